@@ -1,0 +1,21 @@
+FROM node:20-bookworm-slim AS frontend
+WORKDIR /src/frontend
+COPY frontend/package.json frontend/package-lock.json ./
+RUN npm ci --no-audit --no-fund
+COPY frontend/ ./
+RUN npm run build
+
+FROM python:3.11-slim-bookworm
+WORKDIR /app
+COPY pyproject.toml README.md ./
+COPY troublemaker troublemaker
+COPY solver solver
+COPY sim sim
+COPY mqtt_bridge mqtt_bridge
+COPY db db
+COPY backend backend
+COPY benchmarks benchmarks
+RUN pip install --no-cache-dir .
+COPY --from=frontend /src/frontend/dist /app/frontend/dist
+ENV TM_FRONTEND_DIST=/app/frontend/dist
+CMD ["troublemaker", "api"]

@@ -1,0 +1,50 @@
+# The two commands of the README: `make run` and `make test`.  Everything else supports them.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: run test setup frontend lint bench clean system-deps
+
+run: setup frontend
+	$(BIN)/troublemaker up
+
+test: setup frontend system-deps
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+	cd frontend && npm run lint && npm test
+	$(BIN)/python -m pytest
+
+bench: setup
+	mkdir -p bench
+	$(BIN)/troublemaker bench planner --json bench/planner.json
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+frontend: frontend/dist/index.html
+
+frontend/node_modules/.package-lock.json: frontend/package-lock.json
+	cd frontend && npm ci --no-audit --no-fund
+
+frontend/dist/index.html: frontend/node_modules/.package-lock.json $(shell find frontend/src frontend/index.html -type f 2>/dev/null)
+	cd frontend && npm run build
+
+# Debian packages the tests need: chromium (browser tests) and docker-compose (compose config check).
+system-deps:
+	scripts/ensure-system-deps.sh
+
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+
+clean:
+	rm -rf $(VENV) frontend/node_modules frontend/dist .troublemaker

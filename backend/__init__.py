@@ -1,0 +1,1 @@
+"""The command centre's backend: the API, the field supervisor, the queue and the worker."""

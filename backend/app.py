@@ -1,0 +1,131 @@
+"""The FastAPI application: REST + the live WebSocket + the built frontend."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import AsyncIterator
+from pathlib import Path
+
+from fastapi import FastAPI
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from backend.auth import service as auth_service
+from backend.auth.router import router as auth_router
+from backend.context import AppContext
+from backend.errors import DomainError, NotFound, domain_error_handler
+from backend.field.readiness import Tolerances
+from backend.field.router import router as field_router
+from backend.field.service import roles_of_all_scenarios
+from backend.field.supervisor import FieldSupervisor
+from backend.live.router import router as live_router
+from backend.queue import make_queue
+from backend.runs.router import router as runs_router
+from backend.scenarios import service as scenario_service
+from backend.scenarios.router import router as scenarios_router
+from db import migrate
+from db.session import engine_for, session_scope
+from mqtt_bridge.client import MqttLink
+from mqtt_bridge.commands import Commander
+from mqtt_bridge.live import LiveHub
+from solver import catalog
+from troublemaker.settings import Settings
+
+log = logging.getLogger(__name__)
+
+
+def _bootstrap_database(settings: Settings) -> None:
+    assert settings.database_url is not None
+    migrate.upgrade(settings.database_url)
+    with session_scope(settings.database_url) as session:
+        scenario_service.sync_catalog(session)
+        auth_service.ensure_user(
+            session,
+            username=settings.admin_username,
+            password=settings.admin_password,
+            role="admin",
+        )
+
+
+def create_app(settings: Settings) -> FastAPI:
+    if settings.database_url is None:
+        raise ValueError("the API needs DATABASE_URL (troublemaker up provides one)")
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        await asyncio.to_thread(_bootstrap_database, settings)
+        hub = LiveHub(settings.field_id, roles=roles_of_all_scenarios(list(catalog.scenarios())))
+        link = MqttLink(
+            settings.effective_mqtt_url,
+            client_id="tm-api",
+            username=settings.mqtt_username,
+            password=settings.mqtt_password,
+        )
+        hub.attach(link)
+        await asyncio.to_thread(link.connect)
+        commander = Commander(link, settings.field_id)
+        supervisor = FieldSupervisor(
+            database_url=settings.database_url,  # type: ignore[arg-type]
+            field_id=settings.field_id,
+            hub=hub,
+            commander=commander,
+            tolerances=Tolerances(
+                fresh_state_s=settings.fresh_state_s,
+                position_m=settings.start_pose_tolerance_m,
+                yaw_rad=settings.start_pose_tolerance_rad,
+            ),
+            place_on_reset=settings.reset_mode == "place",
+        )
+        queue = make_queue(settings.database_url)  # type: ignore[arg-type]
+        app.state.ctx = AppContext(
+            link=link, hub=hub, commander=commander, supervisor=supervisor, queue=queue
+        )
+        task = asyncio.create_task(supervisor.run())
+        with queue.open():
+            try:
+                yield
+            finally:
+                supervisor.stop()
+                await task
+                link.close()
+                engine_for(settings.database_url).dispose()  # type: ignore[arg-type]
+
+    app = FastAPI(title="Troublemaker", version="0.1.0", lifespan=lifespan)
+    app.state.settings = settings
+    app.add_exception_handler(DomainError, domain_error_handler)
+    for router in (auth_router, scenarios_router, runs_router, field_router, live_router):
+        app.include_router(router)
+
+    @app.get("/api/health", tags=["health"])
+    def health() -> dict[str, str]:
+        return {"status": "ok"}
+
+    _mount_frontend(app, settings.frontend_dist)
+    return app
+
+
+def _mount_frontend(app: FastAPI, dist: Path) -> None:
+    index = dist / "index.html"
+    if not index.exists():
+
+        @app.get("/", include_in_schema=False)
+        def no_frontend() -> JSONResponse:
+            return JSONResponse(
+                {"detail": f"frontend not built: run `make frontend` ({index} is missing)"},
+                status_code=503,
+            )
+
+        return
+    if (dist / "assets").is_dir():
+        app.mount("/assets", StaticFiles(directory=dist / "assets"), name="assets")
+
+    @app.get("/{path:path}", include_in_schema=False)
+    def spa(path: str) -> FileResponse:
+        if path.startswith("api/"):
+            raise NotFound(f"no API route /{path}")
+        candidate = (dist / path).resolve()
+        if path and candidate.is_file() and dist.resolve() in candidate.parents:
+            return FileResponse(candidate)
+        return FileResponse(index)

@@ -1,0 +1,31 @@
+"""What the API process holds for its lifetime: the broker link, the live hub, the supervisor
+and the job queue.  Built in the app's lifespan; routes reach it through ``ContextDep``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated
+
+import procrastinate
+from fastapi import Depends, Request
+
+from backend.field.supervisor import FieldSupervisor
+from mqtt_bridge.client import MqttLink
+from mqtt_bridge.commands import Commander
+from mqtt_bridge.live import LiveHub
+
+
+@dataclass
+class AppContext:
+    link: MqttLink
+    hub: LiveHub
+    commander: Commander
+    supervisor: FieldSupervisor
+    queue: procrastinate.App
+
+
+def get_context(request: Request) -> AppContext:
+    return request.app.state.ctx
+
+
+ContextDep = Annotated[AppContext, Depends(get_context)]

@@ -1,0 +1,58 @@
+"""The field as the operator sees it, and the commands that act on every participant."""
+
+from __future__ import annotations
+
+import logging
+
+from sqlalchemy.orm import Session
+
+from backend.context import AppContext
+from backend.field.schemas import FieldStatus, ParticipantOut
+from backend.runs import service as runs
+from backend.scenarios.service import get_scenario
+
+log = logging.getLogger(__name__)
+
+
+def known_participants(ctx: AppContext) -> list[str]:
+    return list(dict.fromkeys([*ctx.supervisor.view.participants, *ctx.hub.links()]))
+
+
+def status(ctx: AppContext) -> FieldStatus:
+    view = ctx.supervisor.view
+    return FieldStatus(
+        field_id=ctx.supervisor.field_id,
+        state=view.state,
+        reason=view.reason,
+        active_run_id=view.active_run_id,
+        estop_latched=ctx.supervisor.estop_latched,
+        participants=[ParticipantOut(**p) for p in ctx.hub.snapshot(view.participants)],
+    )
+
+
+def emergency_stop(ctx: AppContext, session: Session, *, actor: str) -> int | None:
+    """E-stop every participant first (wire before database), then abort the running run."""
+    participants = known_participants(ctx)
+    ctx.supervisor.estop_latched = True
+    ctx.supervisor.stop_participants(participants, None, emergency=True)
+    running = runs.active_run(session, field_id=ctx.supervisor.field_id, states=("running",))
+    if running is not None:
+        ctx.commander.run_control(running.id, "estop", reason=f"emergency stop by {actor}")
+        runs.transition(
+            session, running.id, "aborted", actor=actor, reason=f"emergency stop by {actor}"
+        )
+    log.warning("EMERGENCY STOP by %s (%d participants)", actor, len(participants))
+    return running.id if running else None
+
+
+def clear_estop(ctx: AppContext, *, actor: str) -> None:
+    ctx.supervisor.estop_latched = False
+    log.warning("emergency stop latch cleared by %s", actor)
+
+
+def roles_of_all_scenarios(keys: list[str]) -> dict[str, str]:
+    roles: dict[str, str] = {}
+    for key in keys:
+        for p in get_scenario(key).participants:
+            roles[p.id] = p.role
+    return roles

@@ -1,0 +1,209 @@
+"""The test field's supervisor: arms the next run only when the field is ready, and manages
+resets after every run.  Runs in the API process, ticking at 5 Hz.
+
+Field states: idle, resetting, armed, running, estopped (latched until an instructor resets).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+from dataclasses import dataclass, field
+
+from sqlalchemy import select
+
+from backend.field.readiness import Tolerances, pose_problem, presence_problem
+from backend.runs import service as runs
+from backend.runs.states import TERMINAL
+from backend.scenarios.service import get_scenario
+from db.models import Run
+from db.session import session_scope
+from mqtt_bridge.commands import Commander
+from mqtt_bridge.live import LiveHub
+from mqtt_bridge.protocol import Pose as WirePose
+from solver.scenario import Pose
+
+log = logging.getLogger(__name__)
+
+TICK_S = 0.2
+RESET_RETRY_S = 60.0
+# A running run whose worker has said nothing for this long is aborted (worker died or none).
+WORKER_SILENCE_S = 3.0
+WORKER_CLAIM_S = 10.0
+
+
+@dataclass
+class FieldView:
+    state: str = "idle"
+    reason: str | None = None
+    active_run_id: int | None = None
+    participants: list[str] = field(default_factory=list)
+
+
+class FieldSupervisor:
+    def __init__(
+        self,
+        *,
+        database_url: str,
+        field_id: str,
+        hub: LiveHub,
+        commander: Commander,
+        tolerances: Tolerances,
+        place_on_reset: bool = False,
+    ) -> None:
+        self.database_url = database_url
+        self.field_id = field_id
+        self.hub = hub
+        self.commander = commander
+        self.tol = tolerances
+        self.place_on_reset = place_on_reset
+        self.view = FieldView()
+        self.estop_latched = False
+        self._reset_target: dict[str, Pose] | None = None
+        self._reset_sent_at = 0.0
+        self._stopping = asyncio.Event()
+
+    # -- the loop --------------------------------------------------------------------------
+    async def run(self) -> None:
+        while not self._stopping.is_set():
+            try:
+                await asyncio.to_thread(self.tick)
+            except Exception:  # the supervisor must survive a database hiccup
+                log.exception("field supervisor tick failed")
+                self.view.reason = "supervisor cannot reach the database"
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._stopping.wait(), TICK_S)
+
+    def stop(self) -> None:
+        self._stopping.set()
+
+    # -- decisions -------------------------------------------------------------------------
+    def start_poses(self, run: Run) -> dict[str, Pose]:
+        concrete = get_scenario(run.scenario_key).concrete(dict(run.params))
+        return {pid: concrete.start_pose(pid) for pid in concrete.start_s}
+
+    def problems(self, poses: dict[str, Pose], *, now: float) -> tuple[list[str], list[str]]:
+        """(presence problems, pose problems) of the participants that ``poses`` name."""
+        presence, placement = [], []
+        for pid, pose in poses.items():
+            link = self.hub.link(pid)
+            problem = presence_problem(pid, link, now, self.tol)
+            if problem:
+                presence.append(problem)
+                continue
+            assert link is not None
+            problem = pose_problem(pid, link, pose, self.tol)
+            if problem:
+                placement.append(problem)
+        return presence, placement
+
+    def tick(self) -> None:
+        now = time.time()
+        with session_scope(self.database_url) as session:
+            active = runs.queue(session, field_id=self.field_id)
+            running = next((r for r in active if r.state == "running"), None)
+            armed = next((r for r in active if r.state == "armed"), None)
+            head = next((r for r in active if r.state == "queued"), None)
+            if running is not None:
+                self._watch_running(session, running, now)
+                return
+            self.view.active_run_id = None
+            if self.estop_latched:
+                self._set("estopped", "emergency stop latched: an instructor must reset the field")
+                return
+            basis = (
+                armed
+                or head
+                or session.scalar(
+                    select(Run)
+                    .where(Run.field_id == self.field_id, Run.state.in_(TERMINAL))
+                    .order_by(Run.id.desc())
+                    .limit(1)
+                )
+            )
+            if basis is None:
+                self._set("idle", "nothing scheduled")
+                return
+            poses = self.start_poses(basis)
+            self.view.participants = list(poses)
+            presence, placement = self.problems(poses, now=now)
+            if armed is not None:
+                if presence or placement:
+                    reason = (presence + placement)[0]
+                    runs.transition(session, armed.id, "queued", actor="supervisor", reason=reason)
+                    self._set("idle", reason)
+                else:
+                    self._set("armed", None, armed.id)
+                return
+            if presence:
+                self._set("idle", f"cannot arm: {presence[0]}")
+                return
+            if placement:
+                self._order_reset(poses, now)
+                self._set("resetting", f"waiting for {placement[0]}")
+                return
+            self._reset_target = None
+            if head is not None:
+                runs.transition(
+                    session,
+                    head.id,
+                    "armed",
+                    actor="supervisor",
+                    reason="every participant ready at its start pose",
+                )
+                self._set("armed", None, head.id)
+            else:
+                self._set("idle", "nothing scheduled")
+
+    def _watch_running(self, session, run: Run, now: float) -> None:  # type: ignore[no-untyped-def]
+        self._set("running", None, run.id)
+        planner = self.hub.last_planner
+        heard = planner is not None and planner.run_id == run.id
+        started = run.started_at or now
+        silent_for = now - (planner.t if heard and planner else started)
+        limit = WORKER_SILENCE_S if heard else WORKER_CLAIM_S
+        if silent_for > limit:
+            reason = (
+                f"no solver worker output for {silent_for:.1f} s: run aborted, targets stopped"
+                if heard
+                else f"no solver worker claimed the run within {WORKER_CLAIM_S:.0f} s"
+            )
+            self.stop_participants(list(self.start_poses(run)), run.id)
+            runs.transition(session, run.id, "aborted", actor="supervisor", reason=reason)
+            log.warning("run %s: %s", run.id, reason)
+
+    def _order_reset(self, poses: dict[str, Pose], now: float) -> None:
+        if self._reset_target == poses and now - self._reset_sent_at < RESET_RETRY_S:
+            return
+        for pid, pose in poses.items():
+            self.commander.control(
+                pid,
+                "reset",
+                pose=WirePose(x_m=pose.x_m, y_m=pose.y_m, yaw_rad=pose.yaw_rad),
+                place=self.place_on_reset,
+            )
+        self._reset_target, self._reset_sent_at = dict(poses), now
+        log.info("reset ordered for %s", ", ".join(poses))
+
+    def _set(self, state: str, reason: str | None, run_id: int | None = None) -> None:
+        self.view.state, self.view.reason, self.view.active_run_id = state, reason, run_id
+
+    # -- commands from the API -------------------------------------------------------------
+    def stop_participants(
+        self, participants: list[str], run_id: int | None, *, emergency: bool = False
+    ) -> None:
+        action = "estop" if emergency else "stop"
+        for pid in participants:
+            self.commander.control(pid, action, run_id=run_id)  # type: ignore[arg-type]
+
+    def check_ready(self, run: Run) -> None:
+        """Raise Conflict unless every participant is ready at the run's start poses."""
+        from backend.errors import Conflict
+
+        presence, placement = self.problems(self.start_poses(run), now=time.time())
+        if presence or placement:
+            raise Conflict(f"field not ready: {(presence + placement)[0]}")
+        if self.estop_latched:
+            raise Conflict("emergency stop latched: reset the field first")

@@ -1,0 +1,47 @@
+"""The live stream: one WebSocket per browser, JSON frames (state, field, run, planner)."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+
+from backend.auth.service import decode_token
+from backend.errors import Unauthorized
+from backend.field import service as field_service
+
+router = APIRouter(tags=["live"])
+FIELD_FRAME_S = 0.5
+
+
+@router.websocket("/api/live")
+async def live(websocket: WebSocket, token: str = "") -> None:
+    settings = websocket.app.state.settings
+    ctx = websocket.app.state.ctx
+    try:
+        decode_token(token, secret=settings.secret_key)
+    except Unauthorized as exc:
+        await websocket.close(code=4401, reason=exc.detail[:120])
+        return
+    await websocket.accept()
+    queue = ctx.hub.subscribe()
+
+    async def field_frames() -> None:
+        while True:
+            frame = {"type": "field", **field_service.status(ctx).model_dump()}
+            ctx.hub.broadcast_to(queue, frame)
+            await asyncio.sleep(FIELD_FRAME_S)
+
+    ticker = asyncio.create_task(field_frames())
+    try:
+        while True:
+            frame = await queue.get()
+            await websocket.send_json(frame)
+    except (WebSocketDisconnect, RuntimeError):
+        pass
+    finally:
+        ticker.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await ticker
+        ctx.hub.unsubscribe(queue)

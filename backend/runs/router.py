@@ -1,0 +1,125 @@
+from __future__ import annotations
+
+from fastapi import APIRouter, Query
+
+from backend.context import ContextDep
+from backend.deps import CallerDep, InstructorDep, OperatorDep, SessionDep, SettingsDep
+from backend.queue import EXECUTE_RUN, RUN_QUEUE
+from backend.runs import service
+from backend.runs.schemas import RunCreate, RunDetail, RunEventOut, RunOut, StopRequest
+from backend.runs.telemetry import RunTelemetry, telemetry_of
+from db.models import Run
+
+router = APIRouter(prefix="/api", tags=["runs"])
+
+
+def _out(run: Run) -> RunOut:
+    return RunOut.model_validate(run, from_attributes=True)
+
+
+@router.post("/runs", status_code=201)
+def create_run(
+    body: RunCreate,
+    session: SessionDep,
+    settings: SettingsDep,
+    ctx: ContextDep,
+    caller: OperatorDep,
+) -> RunOut:
+    run = service.create_run(
+        session,
+        field_id=settings.field_id,
+        scenario_key=body.scenario_key,
+        method=body.method,
+        params=body.params,
+        actor=caller.username,
+    )
+    out = _out(run)
+    ctx.hub.broadcast({"type": "run", "run": out.model_dump()})
+    return out
+
+
+@router.get("/runs")
+def list_runs(
+    session: SessionDep, caller: CallerDep, limit: int = Query(50, ge=1, le=500)
+) -> list[RunOut]:
+    return [_out(r) for r in service.list_runs(session, limit=limit)]
+
+
+@router.get("/queue")
+def get_queue(session: SessionDep, settings: SettingsDep, caller: CallerDep) -> list[RunOut]:
+    return [_out(r) for r in service.queue(session, field_id=settings.field_id)]
+
+
+@router.get("/runs/{run_id}")
+def get_run(run_id: int, session: SessionDep, caller: CallerDep) -> RunDetail:
+    run = service.get_run(session, run_id)
+    return RunDetail(
+        **_out(run).model_dump(),
+        events=[RunEventOut.model_validate(e, from_attributes=True) for e in run.events],
+        metrics=service.metrics_of(session, run_id),
+    )
+
+
+@router.get("/runs/{run_id}/telemetry")
+def get_telemetry(run_id: int, session: SessionDep, caller: CallerDep) -> RunTelemetry:
+    return telemetry_of(session, service.get_run(session, run_id))
+
+
+@router.post("/runs/{run_id}/start")
+def start_run(run_id: int, session: SessionDep, ctx: ContextDep, caller: InstructorDep) -> RunOut:
+    run = service.get_run(session, run_id)
+    if run.state != "armed":
+        from backend.errors import Conflict
+
+        raise Conflict(f"run {run_id} is {run.state}: only an armed run can start")
+    ctx.supervisor.check_ready(run)
+    run = service.transition(
+        session,
+        run_id,
+        "running",
+        actor=caller.username,
+        reason=f"started by {caller.username}",
+        expect=("armed",),
+    )
+    session.commit()
+    ctx.queue.configure_task(EXECUTE_RUN, queue=RUN_QUEUE).defer(run_id=run_id)
+    out = _out(run)
+    ctx.hub.broadcast({"type": "run", "run": out.model_dump()})
+    return out
+
+
+@router.post("/runs/{run_id}/stop")
+def stop_run(
+    run_id: int,
+    session: SessionDep,
+    ctx: ContextDep,
+    caller: InstructorDep,
+    body: StopRequest | None = None,
+) -> RunOut:
+    """Controlled stop of every participant, then the run is aborted (the worker lets go)."""
+    run = service.get_run(session, run_id)
+    reason = f"stopped by {caller.username}" + (f": {body.reason}" if body and body.reason else "")
+    if run.state == "running":
+        ctx.supervisor.stop_participants(list(ctx.supervisor.start_poses(run)), run_id)
+        ctx.commander.run_control(run_id, "stop", reason=reason)
+    run = service.transition(
+        session, run_id, "aborted", actor=caller.username, reason=reason, expect=("running",)
+    )
+    out = _out(run)
+    ctx.hub.broadcast({"type": "run", "run": out.model_dump()})
+    return out
+
+
+@router.post("/runs/{run_id}/cancel")
+def cancel_run(run_id: int, session: SessionDep, ctx: ContextDep, caller: OperatorDep) -> RunOut:
+    run = service.transition(
+        session,
+        run_id,
+        "cancelled",
+        actor=caller.username,
+        reason=f"cancelled by {caller.username}",
+        expect=("queued", "armed"),
+    )
+    out = _out(run)
+    ctx.hub.broadcast({"type": "run", "run": out.model_dump()})
+    return out

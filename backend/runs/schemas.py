@@ -1,0 +1,44 @@
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import BaseModel, Field
+
+
+class RunCreate(BaseModel):
+    scenario_key: str = Field(min_length=1, max_length=64)
+    method: str = Field(min_length=1, max_length=32)
+    params: dict[str, float] = Field(default_factory=dict)
+
+
+class RunEventOut(BaseModel):
+    at: float
+    from_state: str | None
+    to_state: str
+    actor: str
+    reason: str | None
+
+
+class RunOut(BaseModel):
+    id: int
+    scenario_key: str
+    method: str
+    params: dict[str, Any]
+    state: str
+    queue_position: int | None
+    created_by: str | None
+    created_at: float
+    armed_at: float | None
+    started_at: float | None
+    ended_at: float | None
+    result: dict[str, Any] | None
+    abort_reason: str | None
+
+
+class RunDetail(RunOut):
+    events: list[RunEventOut]
+    metrics: list[dict[str, Any]]
+
+
+class StopRequest(BaseModel):
+    reason: str | None = Field(default=None, max_length=300)

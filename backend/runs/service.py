@@ -1,0 +1,140 @@
+"""Runs: scheduling, the queue order, and every state transition (with its RunEvent)."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from backend.errors import Conflict, Invalid, NotFound
+from backend.runs.states import ACTIVE, STAMPS, TERMINAL, allowed
+from backend.scenarios.service import get_scenario
+from db.models import Metric, Run, RunEvent
+from solver.scenario import ScenarioError
+
+
+def create_run(
+    session: Session,
+    *,
+    field_id: str,
+    scenario_key: str,
+    method: str,
+    params: dict[str, float],
+    actor: str,
+) -> Run:
+    scenario = get_scenario(scenario_key)
+    if method not in scenario.methods:
+        raise Invalid(
+            f"method {method!r} is not available for {scenario_key}; "
+            f"choose one of: {', '.join(scenario.methods)}"
+        )
+    try:
+        values = scenario.concrete(params).params
+    except ScenarioError as exc:
+        raise Invalid(str(exc)) from None
+    last = session.scalar(
+        select(func.max(Run.queue_position)).where(Run.field_id == field_id, Run.state.in_(ACTIVE))
+    )
+    run = Run(
+        field_id=field_id,
+        scenario_key=scenario_key,
+        method=method,
+        params=values,
+        state="queued",
+        queue_position=(last or 0) + 1,
+        created_by=actor,
+        created_at=time.time(),
+    )
+    session.add(run)
+    session.flush()
+    session.add(
+        RunEvent(
+            run_id=run.id,
+            at=run.created_at,
+            from_state=None,
+            to_state="queued",
+            actor=actor,
+            reason="scheduled",
+        )
+    )
+    return run
+
+
+def get_run(session: Session, run_id: int, *, lock: bool = False) -> Run:
+    query = select(Run).where(Run.id == run_id)
+    if lock:
+        query = query.with_for_update()
+    run = session.scalar(query)
+    if run is None:
+        raise NotFound(f"run {run_id} does not exist")
+    return run
+
+
+def list_runs(session: Session, *, limit: int = 50) -> list[Run]:
+    return list(session.scalars(select(Run).order_by(Run.id.desc()).limit(limit)))
+
+
+def queue(session: Session, *, field_id: str) -> list[Run]:
+    """Active runs of a field in the order they will run: running, armed, then queued."""
+    order = {"running": 0, "armed": 1, "queued": 2}
+    runs = session.scalars(select(Run).where(Run.field_id == field_id, Run.state.in_(ACTIVE)))
+    return sorted(runs, key=lambda r: (order[r.state], r.queue_position or 0, r.id))
+
+
+def transition(
+    session: Session,
+    run_id: int,
+    to_state: str,
+    *,
+    actor: str,
+    reason: str | None = None,
+    expect: tuple[str, ...] | None = None,
+    result: dict[str, Any] | None = None,
+) -> Run:
+    """Move a run to ``to_state`` under a row lock; Conflict if that is not allowed now."""
+    run = get_run(session, run_id, lock=True)
+    if expect is not None and run.state not in expect:
+        raise Conflict(f"run {run_id} is {run.state}, not {' or '.join(expect)}")
+    if not allowed(run.state, to_state):
+        raise Conflict(f"run {run_id} cannot go from {run.state} to {to_state}")
+    now = time.time()
+    session.add(
+        RunEvent(
+            run_id=run.id,
+            at=now,
+            from_state=run.state,
+            to_state=to_state,
+            actor=actor,
+            reason=reason,
+        )
+    )
+    run.state = to_state
+    if to_state in STAMPS:
+        setattr(run, STAMPS[to_state], now)
+    if to_state in TERMINAL:
+        run.queue_position = None
+    if to_state == "aborted":
+        run.abort_reason = reason
+    if result is not None:
+        run.result = result
+    session.flush()
+    return run
+
+
+def record_metrics(session: Session, run_id: int, metrics: list[dict[str, Any]]) -> None:
+    for m in metrics:
+        session.add(Metric(run_id=run_id, **m))
+
+
+def metrics_of(session: Session, run_id: int) -> list[dict[str, Any]]:
+    rows = session.scalars(select(Metric).where(Metric.run_id == run_id).order_by(Metric.id))
+    return [
+        {"name": m.name, "value": m.value, "expected": m.expected, "units": m.units} for m in rows
+    ]
+
+
+def active_run(session: Session, *, field_id: str, states: tuple[str, ...]) -> Run | None:
+    runs = queue(session, field_id=field_id)
+    return next((r for r in runs if r.state in states), None)

@@ -1,0 +1,24 @@
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from backend.deps import CallerDep
+from backend.scenarios import service
+from backend.scenarios.schemas import MapOut, ScenarioOut
+
+router = APIRouter(prefix="/api/scenarios", tags=["scenarios"])
+
+
+@router.get("")
+def list_scenarios(caller: CallerDep) -> list[ScenarioOut]:
+    return service.list_scenarios()
+
+
+@router.get("/{key}")
+def get_scenario(key: str, caller: CallerDep) -> ScenarioOut:
+    return service.describe(service.get_scenario(key))
+
+
+@router.get("/{key}/map")
+def get_map(key: str, caller: CallerDep) -> MapOut:
+    return service.map_of(service.get_scenario(key))

@@ -1,0 +1,1 @@
+"""The schema (SQLAlchemy 2 models), sessions and Alembic migrations."""

@@ -1,0 +1,142 @@
+"""Tables of the command centre.  Times are unix seconds (double precision), as on the wire.
+
+Telemetry is not keyed by run: a real VBOX knows nothing of runs.  A run's telemetry is the
+field's samples between the run's ``started_at`` and ``ended_at``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+from sqlalchemy import (
+    BigInteger,
+    Boolean,
+    Double,
+    ForeignKey,
+    Index,
+    Integer,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.dialects.postgresql import JSONB
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+
+
+class Base(DeclarativeBase):
+    type_annotation_map: ClassVar = {dict[str, Any]: JSONB}
+
+
+class User(Base):
+    __tablename__ = "users"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    username: Mapped[str] = mapped_column(String(64), unique=True)
+    password_hash: Mapped[str] = mapped_column(Text)
+    role: Mapped[str] = mapped_column(String(16))
+    active: Mapped[bool] = mapped_column(Boolean, default=True)
+    created_at: Mapped[float] = mapped_column(Double)
+
+
+class ScenarioRow(Base):
+    __tablename__ = "scenarios"
+
+    key: Mapped[str] = mapped_column(String(64), primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    description: Mapped[str] = mapped_column(Text)
+    definition: Mapped[dict[str, Any]]
+    updated_at: Mapped[float] = mapped_column(Double)
+
+
+class Run(Base):
+    __tablename__ = "runs"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    field_id: Mapped[str] = mapped_column(String(32))
+    scenario_key: Mapped[str] = mapped_column(ForeignKey("scenarios.key"))
+    method: Mapped[str] = mapped_column(String(32))
+    params: Mapped[dict[str, Any]]
+    state: Mapped[str] = mapped_column(String(16), index=True)
+    queue_position: Mapped[int | None] = mapped_column(Integer)
+    created_by: Mapped[str | None] = mapped_column(String(64))
+    created_at: Mapped[float] = mapped_column(Double)
+    armed_at: Mapped[float | None] = mapped_column(Double)
+    started_at: Mapped[float | None] = mapped_column(Double)
+    ended_at: Mapped[float | None] = mapped_column(Double)
+    result: Mapped[dict[str, Any] | None]
+    abort_reason: Mapped[str | None] = mapped_column(Text)
+
+    events: Mapped[list[RunEvent]] = relationship(
+        back_populates="run", order_by="RunEvent.id", cascade="all, delete-orphan"
+    )
+
+
+class RunEvent(Base):
+    """One state transition of a run: who moved it, from where to where, and why."""
+
+    __tablename__ = "run_events"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"), index=True)
+    at: Mapped[float] = mapped_column(Double)
+    from_state: Mapped[str | None] = mapped_column(String(16))
+    to_state: Mapped[str] = mapped_column(String(16))
+    actor: Mapped[str] = mapped_column(String(64))
+    reason: Mapped[str | None] = mapped_column(Text)
+
+    run: Mapped[Run] = relationship(back_populates="events")
+
+
+class TelemetrySample(Base):
+    """One state message of a participant, as received by the bridge."""
+
+    __tablename__ = "telemetry"
+    __table_args__ = (
+        Index("ix_telemetry_field_participant_t", "field_id", "participant", "t_sent"),
+    )
+
+    id: Mapped[int] = mapped_column(BigInteger, primary_key=True)
+    field_id: Mapped[str] = mapped_column(String(32))
+    participant: Mapped[str] = mapped_column(String(32))
+    seq: Mapped[int] = mapped_column(BigInteger)
+    t_sent: Mapped[float] = mapped_column(Double)
+    t_recv: Mapped[float] = mapped_column(Double)
+    x_m: Mapped[float] = mapped_column(Double)
+    y_m: Mapped[float] = mapped_column(Double)
+    yaw_rad: Mapped[float] = mapped_column(Double)
+    speed_mps: Mapped[float] = mapped_column(Double)
+    accel_mps2: Mapped[float] = mapped_column(Double)
+    fix: Mapped[str] = mapped_column(String(16))
+
+
+class CommandRecord(Base):
+    """Every non-state message on the wire: commands, acks, statuses, planner output."""
+
+    __tablename__ = "commands"
+    __table_args__ = (Index("ix_commands_field_t", "field_id", "t_sent"),)
+
+    id: Mapped[int] = mapped_column(BigInteger, primary_key=True)
+    field_id: Mapped[str] = mapped_column(String(32))
+    participant: Mapped[str] = mapped_column(String(32))
+    channel: Mapped[str] = mapped_column(String(16))
+    kind: Mapped[str] = mapped_column(String(16))
+    cmd_id: Mapped[str | None] = mapped_column(String(64))
+    run_id: Mapped[int | None] = mapped_column(Integer)
+    seq: Mapped[int] = mapped_column(BigInteger)
+    t_sent: Mapped[float] = mapped_column(Double)
+    t_recv: Mapped[float] = mapped_column(Double)
+    payload: Mapped[dict[str, Any]]
+
+
+class Metric(Base):
+    """A named measurement of a run, with what was expected where that applies."""
+
+    __tablename__ = "metrics"
+    __table_args__ = (UniqueConstraint("run_id", "name"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"), index=True)
+    name: Mapped[str] = mapped_column(String(64))
+    value: Mapped[float | None] = mapped_column(Double)
+    expected: Mapped[float | None] = mapped_column(Double)
+    units: Mapped[str] = mapped_column(String(16))

@@ -1,0 +1,1 @@
+"""The wire: topics, the message codec and the MQTT link (docs/protocol.md)."""

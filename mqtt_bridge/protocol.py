@@ -1,0 +1,207 @@
+"""Messages of protocol v1 and their one codec (JSON).  Spec: docs/protocol.md.
+
+Every message carries the protocol version ``v``, its ``type``, the sending or addressed
+``participant``, a per-sender sequence number ``seq`` and the sender's clock ``t`` (unix seconds).
+Decoding validates everything a field engineer could get wrong and raises ``ProtocolError`` with a
+message that says what; it never returns a half-valid message.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from mqtt_bridge.topics import PROTOCOL_VERSION, Topic, TopicError
+
+MAX_PAYLOAD_BYTES = 64 * 1024
+MAX_TRAJECTORY_POINTS = 400
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
+ParticipantId = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_-]{0,31}$")]
+FixQuality = Literal["rtk_fixed", "rtk_float", "dgps", "gps", "none"]
+Mode = Literal["idle", "ready", "running", "stopping", "stopped", "resetting", "estopped"]
+Action = Literal["start", "stop", "estop", "reset"]
+
+
+class ProtocolError(ValueError):
+    """A payload that is not a valid protocol v1 message for its topic."""
+
+
+class _Message(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    v: Literal[1] = PROTOCOL_VERSION
+    participant: ParticipantId
+    seq: Annotated[int, Field(ge=0, lt=2**63)]
+    t: Annotated[float, Field(allow_inf_nan=False, gt=0.0, description="sender clock, unix s")]
+
+
+class StateMsg(_Message):
+    """Kinematic state of a participant (VBOX or chassis), 20 Hz, at its reference point."""
+
+    type: Literal["state"] = "state"
+    x_m: Coordinate
+    y_m: Coordinate
+    yaw_rad: Annotated[float, Field(allow_inf_nan=False, ge=-4 * math.pi, le=4 * math.pi)]
+    speed_mps: Annotated[float, Field(allow_inf_nan=False, ge=-5.0, le=100.0)]
+    accel_mps2: Annotated[float, Field(allow_inf_nan=False, ge=-50.0, le=50.0)]
+    fix: FixQuality = "rtk_fixed"
+
+
+class StatusMsg(_Message):
+    """Presence and mode of a participant; retained, and its last will says ``online=false``."""
+
+    type: Literal["status"] = "status"
+    online: bool
+    mode: Mode | None = None
+    ready: bool = False
+    watchdog: Literal["ok", "tripped"] = "ok"
+    detail: Annotated[str, Field(max_length=500)] | None = None
+
+
+class TrajectoryPoint(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    x_m: Coordinate
+    y_m: Coordinate
+    yaw_rad: Annotated[float, Field(allow_inf_nan=False, ge=-4 * math.pi, le=4 * math.pi)]
+    speed_mps: Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=60.0)]
+    accel_mps2: Annotated[float, Field(allow_inf_nan=False, ge=-15.0, le=15.0)]
+
+
+class TrajectoryMsg(_Message):
+    """A time-stamped trajectory for an object target: point k is due at ``t0 + k * dt_s``."""
+
+    type: Literal["trajectory"] = "trajectory"
+    cmd_id: Annotated[str, Field(min_length=1, max_length=64)]
+    run_id: Annotated[int, Field(ge=1)] | None = None
+    t0: Annotated[float, Field(allow_inf_nan=False, gt=0.0)]
+    dt_s: Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=1.0)]
+    points: Annotated[list[TrajectoryPoint], Field(min_length=1, max_length=MAX_TRAJECTORY_POINTS)]
+
+
+class Pose(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    x_m: Coordinate
+    y_m: Coordinate
+    yaw_rad: Annotated[float, Field(allow_inf_nan=False, ge=-4 * math.pi, le=4 * math.pi)]
+
+
+class ControlMsg(_Message):
+    """start / stop / estop / reset for one participant; acknowledged on its ``ack`` topic."""
+
+    type: Literal["control"] = "control"
+    cmd_id: Annotated[str, Field(min_length=1, max_length=64)]
+    action: Action
+    run_id: Annotated[int, Field(ge=1)] | None = None
+    pose: Pose | None = None
+    place: bool = False
+    cruise_speed_mps: Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=40.0)] | None = None
+
+    @field_validator("pose")
+    @classmethod
+    def _pose_only_for_reset(cls, pose: Pose | None, info: Any) -> Pose | None:
+        if pose is not None and info.data.get("action") != "reset":
+            raise ValueError("pose is only allowed with action 'reset'")
+        return pose
+
+
+class AckMsg(_Message):
+    type: Literal["ack"] = "ack"
+    cmd_id: Annotated[str, Field(min_length=1, max_length=64)]
+    ok: bool
+    detail: Annotated[str, Field(max_length=500)] | None = None
+
+
+class PlannerMsg(_Message):
+    """The planner's decision this cycle, for the live view (``participant`` = the target)."""
+
+    type: Literal["planner"] = "planner"
+    run_id: Annotated[int, Field(ge=1)]
+    predicted_pet_s: Finite | None = None
+    strategy: Annotated[str, Field(max_length=32)] | None = None
+    plan_xy: Annotated[list[tuple[Coordinate, Coordinate]], Field(max_length=MAX_TRAJECTORY_POINTS)]
+    cycle_ms: Annotated[float, Field(allow_inf_nan=False, ge=0.0)] | None = None
+
+
+class RunControlMsg(_Message):
+    """Backend to worker: stop or e-stop the running run (``participant`` = the sender, 'cloud')."""
+
+    type: Literal["run_control"] = "run_control"
+    run_id: Annotated[int, Field(ge=1)]
+    action: Literal["stop", "estop"]
+    reason: Annotated[str, Field(max_length=500)] | None = None
+
+
+Message = StateMsg | StatusMsg | TrajectoryMsg | ControlMsg | AckMsg | PlannerMsg | RunControlMsg
+_BY_TYPE: dict[str, type[_Message]] = {
+    "state": StateMsg,
+    "status": StatusMsg,
+    "trajectory": TrajectoryMsg,
+    "control": ControlMsg,
+    "ack": AckMsg,
+    "planner": PlannerMsg,
+    "run_control": RunControlMsg,
+}
+# Which message types may appear on which channel, and whether the topic names the sender.
+_CHANNEL_TYPES: dict[str, frozenset[str]] = {
+    "state": frozenset({"state"}),
+    "status": frozenset({"status"}),
+    "cmd": frozenset({"trajectory", "control"}),
+    "ack": frozenset({"ack"}),
+    "planner": frozenset({"planner"}),
+    "run_control": frozenset({"run_control"}),
+}
+
+
+def encode(message: Message) -> bytes:
+    return message.model_dump_json(exclude_none=True).encode()
+
+
+def decode(payload: bytes) -> Message:
+    """Parse and validate one payload, whatever its topic."""
+    if len(payload) > MAX_PAYLOAD_BYTES:
+        raise ProtocolError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD_BYTES}")
+    try:
+        raw = json.loads(payload)
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise ProtocolError(f"payload is not JSON: {exc}") from None
+    if not isinstance(raw, dict):
+        raise ProtocolError("payload must be a JSON object")
+    version = raw.get("v")
+    if version != PROTOCOL_VERSION:
+        raise ProtocolError(f"protocol version {version!r} is not supported (expected 1)")
+    kind = raw.get("type")
+    model = _BY_TYPE.get(kind) if isinstance(kind, str) else None
+    if model is None:
+        raise ProtocolError(f"unknown message type {kind!r}")
+    try:
+        return model.model_validate(raw)  # type: ignore[return-value]
+    except ValidationError as exc:
+        problems = "; ".join(
+            f"{'.'.join(str(p) for p in err['loc']) or kind}: {err['msg']}"
+            for err in exc.errors()[:5]
+        )
+        raise ProtocolError(f"invalid {kind} message: {problems}") from None
+
+
+def decode_for_topic(topic: str, payload: bytes) -> tuple[Topic, Message]:
+    """Parse a payload received on ``topic`` and check it belongs there."""
+    try:
+        parsed = Topic.parse(topic)
+    except TopicError as exc:
+        raise ProtocolError(str(exc)) from None
+    message = decode(payload)
+    if message.type not in _CHANNEL_TYPES[parsed.channel]:
+        raise ProtocolError(f"a {message.type} message does not belong on {topic}")
+    if parsed.participant is not None and message.participant != parsed.participant:
+        raise ProtocolError(
+            f"message for participant {message.participant!r} arrived on {parsed.participant!r}'s"
+            " topic"
+        )
+    return parsed, message

@@ -1,0 +1,95 @@
+"""Post-encroachment time over a conflict area: measured after the fact and predicted live.
+
+PET = the time the second vehicle enters the conflict area minus the time the first one left it
+(Allen et al., 1978; METHOD.md).  Signed PET ψ (paper Eq. 10, METHOD.md): positive when the VUT
+passes first, negative when it yields.  PET is *undefined* (None), not zero, when a vehicle never
+passes through the area.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from solver.conflict import Occupancy
+from solver.geometry import FloatArray
+
+
+@dataclass(frozen=True)
+class Passage:
+    """When a vehicle entered and left the conflict area (one clock, s); None if it did not."""
+
+    t_in_s: float | None
+    t_out_s: float | None
+
+
+@dataclass(frozen=True)
+class PetResult:
+    pet_s: float
+    """Entry of the second minus exit of the first (s); negative when occupancies overlapped."""
+    signed_pet_s: float
+    """ψ: +pet when the VUT passed first, -pet when it yielded."""
+    first: str
+    """Which vehicle left the area first: "vut" or "target"."""
+
+
+def _crossing_time(t: FloatArray, s: FloatArray, s_mark: float) -> float | None:
+    """First time s(t) reaches s_mark, linearly interpolated between samples."""
+    above = s >= s_mark
+    if not above.any():
+        return None
+    k = int(np.argmax(above))
+    if k == 0:
+        return float(t[0]) if s[0] >= s_mark else None
+    s0, s1 = s[k - 1], s[k]
+    frac = (s_mark - s0) / (s1 - s0) if s1 != s0 else 0.0
+    return float(t[k - 1] + frac * (t[k] - t[k - 1]))
+
+
+def passage(t: FloatArray, s: FloatArray, occupancy: Occupancy) -> Passage:
+    """Entry and exit times from a sampled arc-length trajectory (vehicles do not reverse)."""
+    t_arr, s_arr = np.asarray(t, dtype=float), np.maximum.accumulate(np.asarray(s, dtype=float))
+    if len(t_arr) == 0:
+        return Passage(None, None)
+    t_in = _crossing_time(t_arr, s_arr, occupancy.s_in_m)
+    t_out = _crossing_time(t_arr, s_arr, occupancy.s_out_m)
+    if t_in is None and s_arr[0] >= occupancy.s_in_m:
+        t_in = float(t_arr[0])
+    return Passage(t_in, t_out)
+
+
+def pet(vut: Passage, target: Passage) -> PetResult | None:
+    """Measured PET of two passages; None when either vehicle did not pass through the area."""
+    if None in (vut.t_in_s, vut.t_out_s, target.t_in_s, target.t_out_s):
+        return None
+    assert vut.t_in_s is not None and vut.t_out_s is not None
+    assert target.t_in_s is not None and target.t_out_s is not None
+    if vut.t_out_s <= target.t_out_s:
+        gap = target.t_in_s - vut.t_out_s
+        return PetResult(pet_s=gap, signed_pet_s=gap, first="vut")
+    gap = vut.t_in_s - target.t_out_s
+    return PetResult(pet_s=gap, signed_pet_s=-gap, first="target")
+
+
+def predicted_passage(
+    *, t_s: float, s_m: float, speed_mps: float, occupancy: Occupancy, past: Passage
+) -> Passage:
+    """Constant-speed extrapolation of entry and exit, keeping what has already happened."""
+    v = max(speed_mps, 0.0)
+
+    def eta(s_mark: float) -> float | None:
+        if s_m >= s_mark:
+            return None
+        return t_s + (s_mark - s_m) / v if v > 0.05 else None
+
+    t_in = past.t_in_s if past.t_in_s is not None else eta(occupancy.s_in_m)
+    t_out = past.t_out_s if past.t_out_s is not None else eta(occupancy.s_out_m)
+    return Passage(t_in, t_out)
+
+
+def time_to_point(*, s_m: float, speed_mps: float, s_point_m: float) -> float | None:
+    """Time to reach an arc length at constant speed (s); None when stopped or already past."""
+    if s_m >= s_point_m or speed_mps <= 0.05:
+        return None
+    return (s_point_m - s_m) / speed_mps

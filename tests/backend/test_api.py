@@ -1,0 +1,110 @@
+import pytest
+from fastapi.testclient import TestClient
+
+from backend.auth.service import ensure_user
+from db.session import session_scope
+from tests.backend.conftest import login
+from troublemaker.settings import Settings
+
+pytestmark = [pytest.mark.database, pytest.mark.broker]
+
+
+def _schedule(client: TestClient, headers: dict[str, str], **params: float):  # type: ignore[no-untyped-def]
+    return client.post("/api/runs", headers=headers,
+                       json={"scenario_key": "left-turn", "method": "baseline", "params": params})
+
+
+def test_login_and_token(client: TestClient) -> None:
+    assert client.post("/api/auth/login",
+                       json={"username": "admin", "password": "nope"}).status_code == 401
+    headers = login(client)
+    assert client.get("/api/auth/me", headers=headers).json() == {"username": "admin",
+                                                                  "role": "admin"}
+
+
+def test_no_anonymous_access(client: TestClient) -> None:
+    assert client.get("/api/scenarios").status_code == 401
+    assert _schedule(client, {}).status_code == 401
+    assert client.post("/api/field/estop").status_code == 401
+    bad = {"Authorization": "Bearer not-a-token"}
+    assert client.get("/api/scenarios", headers=bad).status_code == 401
+
+
+def test_roles_guard_writes(client: TestClient, settings: Settings) -> None:
+    assert settings.database_url
+    with session_scope(settings.database_url) as session:
+        ensure_user(session, username="vera", password="viewer-pw", role="viewer")
+        ensure_user(session, username="otto", password="operator-pw", role="operator")
+    viewer = login(client, "vera", "viewer-pw")
+    operator = login(client, "otto", "operator-pw")
+    assert client.get("/api/scenarios", headers=viewer).status_code == 200
+    denied = _schedule(client, viewer)
+    assert denied.status_code == 403 and "operator" in denied.json()["detail"]
+    run = _schedule(client, operator)
+    assert run.status_code == 201
+    # Starting needs an instructor, even before the state check.
+    assert client.post(f"/api/runs/{run.json()['id']}/start", headers=operator).status_code == 403
+
+
+def test_scenarios_and_map(client: TestClient) -> None:
+    headers = login(client)
+    scenarios = client.get("/api/scenarios", headers=headers).json()
+    assert [s["key"] for s in scenarios] == ["left-turn"]
+    assert "baseline" in scenarios[0]["methods"]
+    m = client.get("/api/scenarios/left-turn/map", headers=headers).json()
+    assert set(m["routes"]) == {"vut", "t1"}
+    assert m["vehicles"]["vut"]["length_m"] == 4.76
+    assert client.get("/api/scenarios/nope/map", headers=headers).status_code == 404
+
+
+def test_schedule_validates_and_queues(client: TestClient) -> None:
+    headers = login(client)
+    bad = _schedule(client, headers, target_speed_mps=100.0)
+    assert bad.status_code == 422
+    assert "target_speed_mps" in bad.json()["detail"]
+    unknown = client.post("/api/runs", headers=headers,
+                          json={"scenario_key": "left-turn", "method": "magic", "params": {}})
+    assert unknown.status_code == 422 and "baseline" in unknown.json()["detail"]
+
+    first = _schedule(client, headers).json()
+    second = _schedule(client, headers, vut_cruise_speed_mps=6.0).json()
+    assert first["state"] == "queued" and second["queue_position"] > first["queue_position"]
+    queue = client.get("/api/queue", headers=headers).json()
+    assert [r["id"] for r in queue] == [first["id"], second["id"]]
+
+    # Not armed (no field is connected): start is refused with the reason.
+    refused = client.post(f"/api/runs/{first['id']}/start", headers=headers)
+    assert refused.status_code == 409 and "armed" in refused.json()["detail"]
+
+    cancelled = client.post(f"/api/runs/{first['id']}/cancel", headers=headers).json()
+    assert cancelled["state"] == "cancelled" and cancelled["ended_at"] is not None
+    detail = client.get(f"/api/runs/{first['id']}", headers=headers).json()
+    assert [e["to_state"] for e in detail["events"]] == ["queued", "cancelled"]
+    assert detail["events"][1]["actor"] == "admin"
+    again = client.post(f"/api/runs/{first['id']}/cancel", headers=headers)
+    assert again.status_code == 409
+
+
+def test_field_reports_why_it_cannot_arm(client: TestClient) -> None:
+    import time
+
+    headers = login(client)
+    _schedule(client, headers)
+    deadline = time.monotonic() + 5
+    field = client.get("/api/field", headers=headers).json()
+    while "cannot arm" not in (field["reason"] or "") and time.monotonic() < deadline:
+        time.sleep(0.1)
+        field = client.get("/api/field", headers=headers).json()
+    assert field["state"] == "idle"
+    assert "no state received" in field["reason"]
+
+
+def test_estop_latches_until_an_instructor_resets(client: TestClient) -> None:
+    headers = login(client)
+    assert client.post("/api/field/estop", headers=headers).json()["ok"] is True
+    assert client.get("/api/field", headers=headers).json()["estop_latched"] is True
+    assert client.post("/api/field/reset", headers=headers).json()["estop_latched"] is False
+
+
+def test_unknown_api_route_is_404_not_the_app(client: TestClient) -> None:
+    assert client.get("/api/nothing-here").status_code == 404

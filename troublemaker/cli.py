@@ -1,0 +1,198 @@
+"""The one command line: ``troublemaker up|api|worker|bridge|sim|broker|db|bench``.
+
+Each process also runs alone (as in docker-compose); ``up`` starts them all on embedded defaults.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import signal
+import sys
+import threading
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from troublemaker.settings import EMBEDDED_MQTT_PORT, Settings, get_settings
+
+app = typer.Typer(no_args_is_help=True, add_completion=False, help=__doc__)
+db_app = typer.Typer(no_args_is_help=True, help="Database schema (Alembic migrations).")
+bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks writing machine-readable JSON.")
+app.add_typer(db_app, name="db")
+app.add_typer(bench_app, name="bench")
+
+
+def _logging(name: str) -> None:
+    logging.basicConfig(
+        level=os.environ.get("TM_LOG_LEVEL", "INFO"),
+        format=f"%(asctime)s [{name}] %(levelname)s %(name)s: %(message)s",
+        datefmt="%H:%M:%S",
+    )
+
+
+def resolved_settings() -> Settings:
+    """Settings with a database URL: DATABASE_URL, or the embedded Postgres started here."""
+    settings = get_settings()
+    if settings.database_url is None:
+        from troublemaker.services import embedded_database_url
+
+        url = embedded_database_url(settings.data_dir)
+        os.environ["DATABASE_URL"] = url
+        get_settings.cache_clear()
+        settings = get_settings()
+    return settings
+
+
+def _stop_event() -> threading.Event:
+    stop = threading.Event()
+
+    def handler(signum: int, frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+    return stop
+
+
+@app.command()
+def up(
+    sim: Annotated[bool, typer.Option(help="Start the simulated test field too.")] = True,
+    vut: Annotated[str, typer.Option(help="VUT driver model for the simulated field.")] = "nominal",
+) -> None:
+    """Start everything: database, broker, migrations, API, bridge, one worker, the field."""
+    from troublemaker.supervisor import run_stack
+
+    _logging("up")
+    raise typer.Exit(run_stack(sim=sim, vut=vut))
+
+
+@app.command()
+def api() -> None:
+    """The REST/WebSocket API and the field supervisor (serves the built frontend)."""
+    import uvicorn
+
+    from backend.app import create_app
+
+    _logging("api")
+    settings = resolved_settings()
+    uvicorn.run(
+        create_app(settings), host=settings.api_host, port=settings.api_port, log_level="warning"
+    )
+
+
+@app.command()
+def worker(concurrency: Annotated[int, typer.Option(min=1, max=8)] = 1) -> None:
+    """A solver worker: claims queued runs and drives their closed loop."""
+    from backend.queue import RUN_QUEUE, make_queue
+    from backend.worker.tasks import blueprint
+
+    _logging("worker")
+    settings = resolved_settings()
+    queue = make_queue(settings.database_url)  # type: ignore[arg-type]
+    queue.add_tasks_from(blueprint, namespace="tm")
+    queue.run_worker(queues=[RUN_QUEUE], concurrency=concurrency, install_signal_handlers=True)
+
+
+@app.command()
+def bridge() -> None:
+    """The MQTT bridge: persists every message of the field to Postgres."""
+    from mqtt_bridge.client import MqttLink
+    from mqtt_bridge.recorder import Recorder
+
+    _logging("bridge")
+    settings = resolved_settings()
+    stop = _stop_event()
+    recorder = Recorder(settings.database_url, settings.field_id)  # type: ignore[arg-type]
+    link = MqttLink(
+        settings.effective_mqtt_url,
+        client_id="tm-bridge",
+        username=settings.mqtt_username,
+        password=settings.mqtt_password,
+    )
+    recorder.attach(link)
+    link.connect()
+    logging.getLogger(__name__).info("recording field %s", settings.field_id)
+    try:
+        recorder.run(stop)
+    finally:
+        link.close()
+
+
+@app.command("sim")
+def sim_command(
+    scenario: Annotated[str, typer.Option(help="Logical scenario key.")] = "left-turn",
+    vut: Annotated[
+        str, typer.Option(help="cautious|nominal|assertive|PATH.py:Class|module:Class")
+    ] = "nominal",
+) -> None:
+    """The simulated test field: every participant of the scenario, over MQTT, in real time."""
+    from sim import field
+
+    _logging("sim")
+    settings = get_settings()
+    stop = _stop_event()
+    field.run(
+        mqtt_url=settings.effective_mqtt_url,
+        field_id=settings.field_id,
+        scenario_key=scenario,
+        vut=vut,
+        stop=stop,
+    )
+
+
+@app.command()
+def broker(
+    port: Annotated[int, typer.Option(help="TCP port on 127.0.0.1.")] = EMBEDDED_MQTT_PORT,
+) -> None:
+    """The embedded MQTT broker (amqtt), for when no MQTT_URL is given."""
+    from troublemaker.services import EmbeddedBroker
+
+    _logging("broker")
+    stop = _stop_event()
+    embedded = EmbeddedBroker(port).start()
+    logging.getLogger(__name__).info("MQTT broker on %s", embedded.url)
+    stop.wait()
+    embedded.stop()
+
+
+@db_app.command("upgrade")
+def db_upgrade(revision: str = "head") -> None:
+    """Apply the migrations (and the job queue's schema)."""
+    from db import migrate
+
+    _logging("db")
+    migrate.upgrade(resolved_settings().database_url, revision)  # type: ignore[arg-type]
+    typer.echo(f"database at {migrate.current(resolved_settings().database_url)}")  # type: ignore[arg-type]
+
+
+@db_app.command("downgrade")
+def db_downgrade(revision: str) -> None:
+    from db import migrate
+
+    _logging("db")
+    migrate.downgrade(resolved_settings().database_url, revision)  # type: ignore[arg-type]
+
+
+@bench_app.command("planner")
+def bench_planner(
+    json_file: Annotated[Path, typer.Option("--json", help="Write the results here.")],
+    conditions: int = 1000,
+    horizon: int = 25,
+) -> None:
+    """Warm-started closed-loop replanning of the left-turn scenario (issue: the planner)."""
+    from benchmarks.planner import run_planner_bench
+
+    result = run_planner_bench(conditions=conditions, horizon=horizon, dt_s=0.2, seed=0)
+    json_file.write_text(json.dumps(result, indent=2))
+    typer.echo(json.dumps(result.get("cycle_ms", {})))
+
+
+def main() -> None:  # pragma: no cover - console entry point
+    app()
+
+
+if __name__ == "__main__":
+    sys.exit(app())

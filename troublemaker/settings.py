@@ -1,0 +1,70 @@
+"""The one settings object every Troublemaker process reads.
+
+Environment variables use the prefix ``TM_``; the two connection strings a newcomer is most
+likely to set keep their conventional names, ``DATABASE_URL`` and ``MQTT_URL``.  Defaults run out
+of the box on a laptop (embedded Postgres and broker, loopback only); secrets refuse their
+placeholder value outside development.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal
+
+from pydantic import AliasChoices, Field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+DEV_SECRET = "development-only-secret-change-me"
+DEV_ADMIN_PASSWORD = "admin"
+EMBEDDED_MQTT_PORT = 18830
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="TM_", extra="ignore", populate_by_name=True)
+
+    env: Literal["development", "production"] = "development"
+    data_dir: Path = Field(default=Path(".troublemaker"), description="embedded Postgres, logs")
+    database_url: str | None = Field(
+        default=None, validation_alias=AliasChoices("DATABASE_URL", "TM_DATABASE_URL")
+    )
+    mqtt_url: str | None = Field(
+        default=None, validation_alias=AliasChoices("MQTT_URL", "TM_MQTT_URL")
+    )
+    mqtt_username: str | None = None
+    mqtt_password: str | None = None
+    field_id: str = "field1"
+    api_host: str = "127.0.0.1"
+    api_port: int = 8000
+    secret_key: str = DEV_SECRET
+    token_ttl_s: int = 12 * 3600
+    admin_username: str = "admin"
+    admin_password: str = DEV_ADMIN_PASSWORD
+    # Ready check: a participant counts as present when its last state is younger than this.
+    fresh_state_s: float = 0.5
+    # A participant is at its start pose when within these tolerances.
+    start_pose_tolerance_m: float = 1.0
+    start_pose_tolerance_rad: float = 0.2
+    # How participants return to their start poses: "place" teleports (simulated field only),
+    # "drive" has each one drive back along a safe path.
+    reset_mode: Literal["place", "drive"] = "place"
+    frontend_dist: Path = Field(default=Path("frontend/dist"))
+
+    @model_validator(mode="after")
+    def _refuse_placeholder_secrets(self) -> Settings:
+        if self.env != "development":
+            if self.secret_key == DEV_SECRET:
+                raise ValueError("TM_SECRET_KEY must be set outside development")
+            if self.admin_password == DEV_ADMIN_PASSWORD:
+                raise ValueError("TM_ADMIN_PASSWORD must be changed outside development")
+        return self
+
+    @property
+    def effective_mqtt_url(self) -> str:
+        """The broker to use: ``MQTT_URL`` or the embedded broker's loopback address."""
+        return self.mqtt_url or f"mqtt://127.0.0.1:{EMBEDDED_MQTT_PORT}"
+
+
+@lru_cache
+def get_settings() -> Settings:
+    return Settings()
