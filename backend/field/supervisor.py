@@ -28,7 +28,8 @@ from solver.scenario import Pose
 log = logging.getLogger(__name__)
 
 TICK_S = 0.2
-RESET_RETRY_S = 60.0
+# A reset that has not brought everyone to their start pose is ordered again after this long.
+RESET_RETRY_S = 15.0
 # A running run whose worker has said nothing for this long is aborted (worker died or none).
 WORKER_SILENCE_S = 3.0
 WORKER_CLAIM_S = 10.0
@@ -141,6 +142,11 @@ class FieldSupervisor:
                 self._set("idle", f"cannot arm: {presence[0]}")
                 return
             if placement:
+                moving = self._moving(poses)
+                if moving:
+                    # A participant is refused a reset while it is still braking.
+                    self._set("resetting", f"waiting for {moving} to come to rest")
+                    return
                 self._order_reset(poses, now)
                 self._set("resetting", f"waiting for {placement[0]}")
                 return
@@ -173,6 +179,17 @@ class FieldSupervisor:
             self.stop_participants(list(self.start_poses(run)), run.id)
             runs.transition(session, run.id, "aborted", actor="supervisor", reason=reason)
             log.warning("run %s: %s", run.id, reason)
+
+    def _moving(self, poses: dict[str, Pose]) -> str | None:
+        for pid in poses:
+            link = self.hub.link(pid)
+            state = link.state if link else None
+            status = link.status if link else None
+            if state is not None and abs(state.speed_mps) > self.tol.speed_mps:
+                return pid
+            if status is not None and status.mode in ("running", "stopping"):
+                return pid
+        return None
 
     def _order_reset(self, poses: dict[str, Pose], now: float) -> None:
         if self._reset_target == poses and now - self._reset_sent_at < RESET_RETRY_S:

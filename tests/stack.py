@@ -1,0 +1,99 @@
+"""Start the whole command centre (`troublemaker up`) against the test's database and broker."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from troublemaker.services import free_port
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass
+class Stack:
+    url: str
+    log: Path
+    process: subprocess.Popen[bytes]
+    token: str = ""
+
+    @property
+    def headers(self) -> dict[str, str]:
+        return {"Authorization": f"Bearer {self.token}"}
+
+    def get(self, path: str) -> Any:
+        response = httpx.get(self.url + path, headers=self.headers, timeout=10)
+        response.raise_for_status()
+        return response.json()
+
+    def post(self, path: str, body: dict[str, Any] | None = None) -> Any:
+        response = httpx.post(self.url + path, headers=self.headers, json=body, timeout=10)
+        response.raise_for_status()
+        return response.json()
+
+    def wait_for(self, what: str, check, timeout_s: float = 60.0):  # type: ignore[no-untyped-def]
+        deadline = time.monotonic() + timeout_s
+        last = None
+        while time.monotonic() < deadline:
+            last = check()
+            if last:
+                return last
+            if self.process.poll() is not None:
+                raise AssertionError(f"the stack exited while waiting for {what}:\n{self.tail()}")
+            time.sleep(0.2)
+        raise AssertionError(f"timed out waiting for {what} (last: {last})\n{self.tail()}")
+
+    def tail(self, lines: int = 60) -> str:
+        return "\n".join(self.log.read_text(errors="replace").splitlines()[-lines:])
+
+
+@contextmanager
+def running_stack(*, database_url: str, mqtt_url: str, field_id: str, workdir: Path,
+                  extra_env: dict[str, str] | None = None) -> Iterator[Stack]:
+    port = free_port()
+    env = {
+        **os.environ,
+        "DATABASE_URL": database_url,
+        "MQTT_URL": mqtt_url,
+        "TM_API_PORT": str(port),
+        "TM_FIELD_ID": field_id,
+        "TM_DATA_DIR": str(workdir / "data"),
+        "TM_FRONTEND_DIST": str(ROOT / "frontend" / "dist"),
+        **(extra_env or {}),
+    }
+    log = workdir / "stack.log"
+    with log.open("wb") as out:
+        process = subprocess.Popen([sys.executable, "-m", "troublemaker.cli", "up"], env=env,
+                                   cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
+    stack = Stack(url=f"http://127.0.0.1:{port}", log=log, process=process)
+    try:
+        def healthy() -> bool:
+            try:
+                return httpx.get(stack.url + "/api/health", timeout=1).status_code == 200
+            except httpx.HTTPError:
+                return False
+
+        stack.wait_for("the API", healthy, timeout_s=90)
+        login = httpx.post(stack.url + "/api/auth/login",
+                           json={"username": "admin", "password": "admin"}, timeout=10)
+        login.raise_for_status()
+        stack.token = login.json()["access_token"]
+        yield stack
+    finally:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+            try:
+                process.wait(timeout=40)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
