@@ -124,7 +124,7 @@ class Recorder:
                 try:
                     self._copy(table, columns, batch)
                 except psycopg.Error as exc:
-                    self._drop_connection()
+                    self.close()
                     self.stats.flush_failures += 1
                     self.stats.last_error = str(exc).strip().splitlines()[0] if str(exc) else "?"
                     log.warning("database write failed, %d rows kept: %s", self.backlog, exc)
@@ -144,7 +144,7 @@ class Recorder:
                 copy.write_row(row)
         self._conn.commit()
 
-    def _drop_connection(self) -> None:
+    def close(self) -> None:
         if self._conn is not None:
             with contextlib.suppress(psycopg.Error):
                 self._conn.close()
@@ -158,4 +158,4 @@ class Recorder:
         while self.backlog and time.monotonic() < deadline:
             if not self.flush():
                 time.sleep(0.2)
-        self._drop_connection()
+        self.close()

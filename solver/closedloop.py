@@ -138,7 +138,8 @@ class RunLoop:
         if t_s - self.t_start_s > self.scenario.max_duration_s:
             return True, f"time limit of {self.scenario.max_duration_s:.0f} s reached"
         exits = [self.passage_of(p.id).t_out_s for p in self.scenario.participants]
-        if all(e is not None for e in exits) and t_s - max(exits) > SETTLE_S:  # type: ignore[type-var]
+        done = [e for e in exits if e is not None]
+        if len(done) == len(exits) and t_s - max(done) > SETTLE_S:
             return True, "every participant has left the conflict area"
         return False, None
 

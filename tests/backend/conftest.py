@@ -12,8 +12,12 @@ from troublemaker.settings import Settings
 
 @pytest.fixture
 def settings(database_url: str, mqtt_url: str, field_id: str, tmp_path: Path) -> Settings:
-    return Settings(database_url=database_url, mqtt_url=mqtt_url, field_id=field_id,
-                    frontend_dist=tmp_path / "no-frontend")
+    return Settings(
+        database_url=database_url,
+        mqtt_url=mqtt_url,
+        field_id=field_id,
+        frontend_dist=tmp_path / "no-frontend",
+    )
 
 
 @pytest.fixture

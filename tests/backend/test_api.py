@@ -10,16 +10,23 @@ pytestmark = [pytest.mark.database, pytest.mark.broker]
 
 
 def _schedule(client: TestClient, headers: dict[str, str], **params: float):  # type: ignore[no-untyped-def]
-    return client.post("/api/runs", headers=headers,
-                       json={"scenario_key": "left-turn", "method": "baseline", "params": params})
+    return client.post(
+        "/api/runs",
+        headers=headers,
+        json={"scenario_key": "left-turn", "method": "baseline", "params": params},
+    )
 
 
 def test_login_and_token(client: TestClient) -> None:
-    assert client.post("/api/auth/login",
-                       json={"username": "admin", "password": "nope"}).status_code == 401
+    assert (
+        client.post("/api/auth/login", json={"username": "admin", "password": "nope"}).status_code
+        == 401
+    )
     headers = login(client)
-    assert client.get("/api/auth/me", headers=headers).json() == {"username": "admin",
-                                                                  "role": "admin"}
+    assert client.get("/api/auth/me", headers=headers).json() == {
+        "username": "admin",
+        "role": "admin",
+    }
 
 
 def test_no_anonymous_access(client: TestClient) -> None:
@@ -62,8 +69,11 @@ def test_schedule_validates_and_queues(client: TestClient) -> None:
     bad = _schedule(client, headers, target_speed_mps=100.0)
     assert bad.status_code == 422
     assert "target_speed_mps" in bad.json()["detail"]
-    unknown = client.post("/api/runs", headers=headers,
-                          json={"scenario_key": "left-turn", "method": "magic", "params": {}})
+    unknown = client.post(
+        "/api/runs",
+        headers=headers,
+        json={"scenario_key": "left-turn", "method": "magic", "params": {}},
+    )
     assert unknown.status_code == 422 and "baseline" in unknown.json()["detail"]
 
     first = _schedule(client, headers).json()

@@ -19,7 +19,7 @@ def _tables(url: str) -> set[str]:
 def test_upgrade_from_empty_downgrade_and_upgrade_again(empty_database_url: str) -> None:
     assert migrate.current(empty_database_url) is None
     migrate.upgrade(empty_database_url)
-    assert TABLES <= _tables(empty_database_url)
+    assert _tables(empty_database_url) >= TABLES
     assert "procrastinate_jobs" in _tables(empty_database_url)
     assert migrate.current(empty_database_url) == "0001"
 
@@ -28,7 +28,7 @@ def test_upgrade_from_empty_downgrade_and_upgrade_again(empty_database_url: str)
     assert migrate.current(empty_database_url) is None
 
     migrate.upgrade(empty_database_url)
-    assert TABLES <= _tables(empty_database_url)
+    assert _tables(empty_database_url) >= TABLES
 
 
 def test_upgrade_is_idempotent(database_url: str) -> None:

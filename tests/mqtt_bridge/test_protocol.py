@@ -21,13 +21,15 @@ def _payload(case: dict) -> bytes:
 
 @pytest.mark.parametrize("case", VECTORS["valid"], ids=lambda c: c["payload"]["type"])
 def test_valid_vectors_round_trip(case: dict) -> None:
-    topic, message = decode_for_topic(case["topic"], _payload(case))
+    _, message = decode_for_topic(case["topic"], _payload(case))
     assert message.type == case["payload"]["type"]
     again = json.loads(encode(message))
     expected = {k: v for k, v in case["payload"].items()}
     # Encoding drops None fields and fills declared defaults; compare on what the vector gives.
     for key, value in expected.items():
-        assert again[key] == pytest.approx(value) if isinstance(value, float) else again[key] == value
+        assert (
+            again[key] == pytest.approx(value) if isinstance(value, float) else again[key] == value
+        )
     assert decode(encode(message)) == message
 
 
@@ -44,8 +46,9 @@ def test_oversized_payload_is_rejected_before_parsing() -> None:
 
 
 def test_encoding_is_compact_json_with_version() -> None:
-    msg = StateMsg(participant="vut", seq=1, t=1.0e9, x_m=0, y_m=0, yaw_rad=0, speed_mps=0,
-                   accel_mps2=0)
+    msg = StateMsg(
+        participant="vut", seq=1, t=1.0e9, x_m=0, y_m=0, yaw_rad=0, speed_mps=0, accel_mps2=0
+    )
     raw = json.loads(encode(msg))
     assert raw["v"] == 1 and raw["type"] == "state"
     assert b" " not in encode(msg)

@@ -14,8 +14,14 @@ def test_field_channel_parses_without_participant() -> None:
 
 
 @pytest.mark.parametrize(
-    "bad", ["tm/v1/field1/t1/teleport", "tm/v1/field1/t1/state/x", "x/v1/field1/t1/cmd",
-            "tm/v1/Field 1/t1/cmd", "tm/v1/field1/nonsense"]
+    "bad",
+    [
+        "tm/v1/field1/t1/teleport",
+        "tm/v1/field1/t1/state/x",
+        "x/v1/field1/t1/cmd",
+        "tm/v1/Field 1/t1/cmd",
+        "tm/v1/field1/nonsense",
+    ],
 )
 def test_bad_topics_are_refused(bad: str) -> None:
     with pytest.raises(TopicError):
