@@ -1,0 +1,68 @@
+import { useCallback, useEffect, useRef, useState } from "react";
+import { errorText } from "../api/client";
+
+/** Re-renders the caller every `intervalMs`; returns the tick count. */
+export function useTicker(intervalMs: number): number {
+  const [tick, setTick] = useState(0);
+  useEffect(() => {
+    const id = setInterval(() => setTick((n) => n + 1), intervalMs);
+    return () => clearInterval(id);
+  }, [intervalMs]);
+  return tick;
+}
+
+export interface Polled<T> {
+  data: T | null;
+  error: string | null;
+  /** Fetch now (coalesced with a request already in flight). */
+  refresh: () => void;
+}
+
+/**
+ * Fetches with `fetcher` at mount and then every `intervalMs` (never two requests at
+ * once). `fetcher` must be stable (wrap it in useCallback); changing it restarts polling.
+ */
+export function usePolling<T>(fetcher: () => Promise<T>, intervalMs: number): Polled<T> {
+  const [data, setData] = useState<T | null>(null);
+  const [error, setError] = useState<string | null>(null);
+  const inFlight = useRef(false);
+  const again = useRef(false);
+  const alive = useRef(true);
+
+  const run = useCallback(async () => {
+    if (inFlight.current) {
+      again.current = true;
+      return;
+    }
+    inFlight.current = true;
+    try {
+      do {
+        again.current = false;
+        try {
+          const value = await fetcher();
+          if (!alive.current) return;
+          setData(value);
+          setError(null);
+        } catch (e) {
+          if (!alive.current) return;
+          setError(errorText(e));
+        }
+      } while (again.current && alive.current);
+    } finally {
+      inFlight.current = false;
+    }
+  }, [fetcher]);
+
+  useEffect(() => {
+    alive.current = true;
+    void run();
+    const id = setInterval(() => void run(), intervalMs);
+    return () => {
+      alive.current = false;
+      clearInterval(id);
+    };
+  }, [run, intervalMs]);
+
+  const refresh = useCallback(() => void run(), [run]);
+  return { data, error, refresh };
+}

@@ -1,0 +1,203 @@
+/**
+ * Canvas drawing of the top-down map. All functions draw in CSS pixels through a
+ * {@link MapView}; the caller owns the context's device-pixel transform.
+ */
+import type { Point, Role, ScenarioMap, StateMessage, VehicleShape } from "../api/types";
+import { type MapView, toCanvas } from "../lib/mapView";
+
+export const ROLE_COLOURS: Record<Role, string> = {
+  vut: "#1864ab",
+  target: "#d9480f",
+};
+const TARGET_SHADES = ["#d9480f", "#a61e4d", "#862e9c", "#5c940d"];
+const STALE_COLOUR = "#868e96";
+
+/**
+ * Hands out one colour per participant, the same on the map and on the chart: the VUT
+ * blue, each target the next warm shade in order of first appearance.
+ */
+export class ParticipantColours {
+  private readonly assigned = new Map<string, string>();
+  private targets = 0;
+
+  of(id: string, role: Role): string {
+    let c = this.assigned.get(id);
+    if (c === undefined) {
+      c =
+        role === "vut"
+          ? ROLE_COLOURS.vut
+          : (TARGET_SHADES[this.targets++ % TARGET_SHADES.length] ?? ROLE_COLOURS.target);
+      this.assigned.set(id, c);
+    }
+    return c;
+  }
+}
+
+/** Used when the map does not list a participant that appears on the stream. */
+const FALLBACK_SHAPES: Record<Role, VehicleShape> = {
+  vut: { role: "vut", length_m: 4.76, width_m: 1.85 },
+  target: { role: "target", length_m: 3.65, width_m: 1.55 },
+};
+
+export function shapeFor(map: ScenarioMap | null, id: string, role: Role): VehicleShape {
+  return map?.vehicles[id] ?? FALLBACK_SHAPES[role];
+}
+
+function tracePath(ctx: CanvasRenderingContext2D, view: MapView, pts: Point[], close: boolean) {
+  ctx.beginPath();
+  pts.forEach(([x, y], i) => {
+    const [px, py] = toCanvas(view, x, y);
+    if (i === 0) ctx.moveTo(px, py);
+    else ctx.lineTo(px, py);
+  });
+  if (close) ctx.closePath();
+}
+
+/** The parts that do not move: roads, markings, conflict area, routes. */
+export function drawStatic(
+  ctx: CanvasRenderingContext2D,
+  view: MapView,
+  map: ScenarioMap,
+  widthPx: number,
+  heightPx: number,
+  colours: ParticipantColours,
+): void {
+  ctx.fillStyle = "#e9ecef";
+  ctx.fillRect(0, 0, widthPx, heightPx);
+
+  ctx.fillStyle = "#495057";
+  for (const poly of map.road_polygons) {
+    tracePath(ctx, view, poly, true);
+    ctx.fill();
+  }
+
+  ctx.strokeStyle = "#f8f9fa";
+  ctx.lineWidth = Math.max(1, 0.15 * view.scale);
+  for (const m of map.lane_markings) {
+    ctx.setLineDash(m.style === "dashed" ? [3 * view.scale, 3 * view.scale] : []);
+    tracePath(ctx, view, m.points, false);
+    ctx.stroke();
+  }
+  ctx.setLineDash([]);
+
+  if (map.conflict_area.length > 2) {
+    ctx.fillStyle = "rgba(224, 49, 49, 0.35)";
+    ctx.strokeStyle = "rgba(224, 49, 49, 0.9)";
+    ctx.lineWidth = 1;
+    tracePath(ctx, view, map.conflict_area, true);
+    ctx.fill();
+    ctx.stroke();
+  }
+  const [cx, cy] = toCanvas(view, map.conflict_point[0], map.conflict_point[1]);
+  ctx.strokeStyle = "#c92a2a";
+  ctx.beginPath();
+  ctx.moveTo(cx - 4, cy - 4);
+  ctx.lineTo(cx + 4, cy + 4);
+  ctx.moveTo(cx + 4, cy - 4);
+  ctx.lineTo(cx - 4, cy + 4);
+  ctx.stroke();
+
+  ctx.lineWidth = 1.5;
+  ctx.setLineDash([6, 4]);
+  for (const [id, route] of Object.entries(map.routes)) {
+    const role = map.vehicles[id]?.role ?? "target";
+    ctx.strokeStyle = colours.of(id, role);
+    tracePath(ctx, view, route, false);
+    ctx.stroke();
+  }
+  ctx.setLineDash([]);
+}
+
+let hatch: CanvasPattern | null = null;
+
+function hatchPattern(ctx: CanvasRenderingContext2D): CanvasPattern | string {
+  if (hatch) return hatch;
+  const tile = document.createElement("canvas");
+  tile.width = 6;
+  tile.height = 6;
+  const t = tile.getContext("2d");
+  if (!t) return STALE_COLOUR;
+  t.fillStyle = "#dee2e6";
+  t.fillRect(0, 0, 6, 6);
+  t.strokeStyle = STALE_COLOUR;
+  t.lineWidth = 1.5;
+  t.beginPath();
+  t.moveTo(0, 6);
+  t.lineTo(6, 0);
+  t.stroke();
+  hatch = ctx.createPattern(tile, "repeat");
+  return hatch ?? STALE_COLOUR;
+}
+
+/**
+ * One vehicle as a rotated rectangle to scale, centred on (x, y), with a nose mark at the
+ * front and its id. yaw is from east, counter-clockwise; the canvas y axis points down, so
+ * the rotation is negated. A stale vehicle is drawn hatched grey with its age.
+ */
+export function drawVehicle(
+  ctx: CanvasRenderingContext2D,
+  view: MapView,
+  state: StateMessage,
+  shape: VehicleShape,
+  colour: string,
+  staleForS: number | null,
+): void {
+  const [px, py] = toCanvas(view, state.x, state.y);
+  const l = shape.length_m * view.scale;
+  const w = shape.width_m * view.scale;
+  const stale = staleForS !== null;
+  ctx.save();
+  ctx.translate(px, py);
+  ctx.rotate(-state.yaw_rad);
+  ctx.fillStyle = stale ? hatchPattern(ctx) : colour;
+  ctx.strokeStyle = stale ? STALE_COLOUR : "#212529";
+  ctx.lineWidth = 1;
+  ctx.setLineDash(stale ? [3, 2] : []);
+  ctx.fillRect(-l / 2, -w / 2, l, w);
+  ctx.strokeRect(-l / 2, -w / 2, l, w);
+  ctx.setLineDash([]);
+  ctx.fillStyle = stale ? STALE_COLOUR : "#f8f9fa";
+  ctx.beginPath();
+  ctx.moveTo(l / 2, 0);
+  ctx.lineTo(l / 2 - Math.min(l / 3, w), -w / 3);
+  ctx.lineTo(l / 2 - Math.min(l / 3, w), w / 3);
+  ctx.closePath();
+  ctx.fill();
+  ctx.restore();
+
+  const label = stale
+    ? `${state.participant} stale ${staleForS.toFixed(1)} s`
+    : `${state.participant} ${state.speed_mps.toFixed(1)} m/s`;
+  ctx.font = "12px system-ui, sans-serif";
+  ctx.textAlign = "left";
+  ctx.textBaseline = "bottom";
+  const lx = px + Math.max(l, w) / 2 + 3;
+  const ly = py - 3;
+  ctx.lineWidth = 3;
+  ctx.strokeStyle = "rgba(255,255,255,0.85)";
+  ctx.strokeText(label, lx, ly);
+  ctx.fillStyle = stale ? "#495057" : colour;
+  ctx.fillText(label, lx, ly);
+}
+
+/** The planner's current plan for the target, as a dotted line. */
+export function drawPlan(ctx: CanvasRenderingContext2D, view: MapView, plan: Point[]): void {
+  if (plan.length < 2) return;
+  ctx.strokeStyle = "#f08c00";
+  ctx.lineWidth = 2;
+  ctx.setLineDash([2, 3]);
+  tracePath(ctx, view, plan, false);
+  ctx.stroke();
+  ctx.setLineDash([]);
+}
+
+/** A banner across the top of the map, e.g. when positions are not live. */
+export function drawBanner(ctx: CanvasRenderingContext2D, widthPx: number, text: string): void {
+  ctx.fillStyle = "rgba(255, 243, 191, 0.92)";
+  ctx.fillRect(0, 0, widthPx, 22);
+  ctx.fillStyle = "#5c3c00";
+  ctx.font = "bold 12px system-ui, sans-serif";
+  ctx.textAlign = "center";
+  ctx.textBaseline = "middle";
+  ctx.fillText(text, widthPx / 2, 11);
+}
