@@ -12,6 +12,8 @@ from fastapi import FastAPI
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
+from backend.audit import service as audit
+from backend.audit.router import router as audit_router
 from backend.auth import service as auth_service
 from backend.auth.router import router as auth_router
 from backend.context import AppContext
@@ -95,7 +97,9 @@ def create_app(settings: Settings) -> FastAPI:
     app = FastAPI(title="Troublemaker", version="0.1.0", lifespan=lifespan)
     app.state.settings = settings
     app.add_exception_handler(DomainError, domain_error_handler)
-    for router in (auth_router, scenarios_router, runs_router, field_router, live_router):
+    audit.install(app, database_url=settings.database_url, secret=settings.secret_key)
+    routers = (auth_router, scenarios_router, runs_router, field_router, live_router, audit_router)
+    for router in routers:
         app.include_router(router)
 
     @app.get("/api/health", tags=["health"])

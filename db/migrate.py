@@ -11,6 +11,11 @@ from alembic.config import Config
 from db.session import libpq_url
 
 
+def include_object(obj, name, type_, reflected, compare_to) -> bool:  # type: ignore[no-untyped-def]
+    """Autogenerate filter: tables only in the database (procrastinate's) are not ours."""
+    return not (type_ == "table" and reflected and compare_to is None)
+
+
 def _config(url: str) -> Config:
     ini = resources.files("db") / "alembic.ini"
     config = Config(str(ini))

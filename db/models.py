@@ -140,3 +140,19 @@ class Metric(Base):
     value: Mapped[float | None] = mapped_column(Double)
     expected: Mapped[float | None] = mapped_column(Double)
     units: Mapped[str] = mapped_column(String(16))
+
+
+class AuditEntry(Base):
+    """One command (any write request) to the API: who, what, from where, and the outcome."""
+
+    __tablename__ = "audit_log"
+
+    id: Mapped[int] = mapped_column(BigInteger, primary_key=True)
+    at: Mapped[float] = mapped_column(Double, index=True)
+    actor: Mapped[str | None] = mapped_column(String(64))
+    role: Mapped[str | None] = mapped_column(String(16))
+    method: Mapped[str] = mapped_column(String(8))
+    path: Mapped[str] = mapped_column(String(300))
+    status: Mapped[int] = mapped_column(Integer)
+    client: Mapped[str | None] = mapped_column(String(64))
+    duration_ms: Mapped[float] = mapped_column(Double)

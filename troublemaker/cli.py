@@ -178,6 +178,19 @@ def db_downgrade(revision: str) -> None:
     migrate.downgrade(resolved_settings().database_url, revision)  # type: ignore[arg-type]
 
 
+@app.command()
+def openapi(
+    out: Annotated[Path, typer.Option(help="Write the schema here.")] = Path(
+        "frontend/openapi.json"
+    ),
+) -> None:
+    """Write the API's OpenAPI schema (the frontend's TypeScript client is generated from it)."""
+    from backend.openapi import schema_json
+
+    out.write_text(schema_json())
+    typer.echo(f"wrote {out}")
+
+
 @bench_app.command("planner")
 def bench_planner(
     json_file: Annotated[Path, typer.Option("--json", help="Write the results here.")],

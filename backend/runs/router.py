@@ -1,13 +1,16 @@
 from __future__ import annotations
 
-from fastapi import APIRouter, Query
+from typing import Literal
+
+from fastapi import APIRouter, Query, Response
 
 from backend.context import ContextDep
 from backend.deps import CallerDep, InstructorDep, OperatorDep, SessionDep, SettingsDep
 from backend.queue import EXECUTE_RUN, RUN_QUEUE
 from backend.runs import service
-from backend.runs.schemas import RunCreate, RunDetail, RunEventOut, RunOut, StopRequest
-from backend.runs.telemetry import RunTelemetry, telemetry_of
+from backend.runs.schemas import QueueOrder, RunCreate, RunDetail, RunEventOut, RunOut, StopRequest
+from backend.runs.states import RunState
+from backend.runs.telemetry import RunTelemetry, as_csv, as_parquet, export_table, telemetry_of
 from db.models import Run
 
 router = APIRouter(prefix="/api", tags=["runs"])
@@ -40,9 +43,18 @@ def create_run(
 
 @router.get("/runs")
 def list_runs(
-    session: SessionDep, caller: CallerDep, limit: int = Query(50, ge=1, le=500)
+    session: SessionDep,
+    caller: CallerDep,
+    limit: int = Query(50, ge=1, le=500),
+    offset: int = Query(0, ge=0),
+    state: RunState | None = None,
+    method: str | None = Query(None, max_length=32),
+    scenario_key: str | None = Query(None, max_length=64),
 ) -> list[RunOut]:
-    return [_out(r) for r in service.list_runs(session, limit=limit)]
+    runs = service.list_runs(
+        session, limit=limit, offset=offset, state=state, method=method, scenario_key=scenario_key
+    )
+    return [_out(r) for r in runs]
 
 
 @router.get("/queue")
@@ -63,6 +75,40 @@ def get_run(run_id: int, session: SessionDep, caller: CallerDep) -> RunDetail:
 @router.get("/runs/{run_id}/telemetry")
 def get_telemetry(run_id: int, session: SessionDep, caller: CallerDep) -> RunTelemetry:
     return telemetry_of(session, service.get_run(session, run_id))
+
+
+@router.get("/runs/{run_id}/telemetry.{fmt}", response_class=Response)
+def download_telemetry(
+    run_id: int, fmt: Literal["csv", "parquet"], session: SessionDep, caller: CallerDep
+) -> Response:
+    """The run's telemetry, one row per state message, for analysis outside the app."""
+    table = export_table(session, service.get_run(session, run_id))
+    body, media = (
+        (as_csv(table), "text/csv")
+        if fmt == "csv"
+        else (as_parquet(table), "application/vnd.apache.parquet")
+    )
+    return Response(
+        body,
+        media_type=media,
+        headers={"Content-Disposition": f'attachment; filename="run-{run_id}-telemetry.{fmt}"'},
+    )
+
+
+@router.post("/queue/order")
+def reorder_queue(
+    body: QueueOrder,
+    session: SessionDep,
+    settings: SettingsDep,
+    ctx: ContextDep,
+    caller: OperatorDep,
+) -> list[RunOut]:
+    """Put the queued runs in the given order (all of them, so a concurrent change is noticed)."""
+    runs = service.reorder(
+        session, field_id=settings.field_id, run_ids=body.run_ids, actor=caller.username
+    )
+    ctx.hub.broadcast({"type": "queue"})
+    return [_out(r) for r in runs]
 
 
 @router.post("/runs/{run_id}/start")

@@ -42,3 +42,7 @@ class RunDetail(RunOut):
 
 class StopRequest(BaseModel):
     reason: str | None = Field(default=None, max_length=300)
+
+
+class QueueOrder(BaseModel):
+    run_ids: list[int] = Field(min_length=1, max_length=1000)

@@ -72,8 +72,43 @@ def get_run(session: Session, run_id: int, *, lock: bool = False) -> Run:
     return run
 
 
-def list_runs(session: Session, *, limit: int = 50) -> list[Run]:
-    return list(session.scalars(select(Run).order_by(Run.id.desc()).limit(limit)))
+def list_runs(
+    session: Session,
+    *,
+    limit: int = 50,
+    offset: int = 0,
+    state: str | None = None,
+    method: str | None = None,
+    scenario_key: str | None = None,
+) -> list[Run]:
+    query = select(Run).order_by(Run.id.desc()).limit(limit).offset(offset)
+    if state is not None:
+        query = query.where(Run.state == state)
+    if method is not None:
+        query = query.where(Run.method == method)
+    if scenario_key is not None:
+        query = query.where(Run.scenario_key == scenario_key)
+    return list(session.scalars(query))
+
+
+def reorder(session: Session, *, field_id: str, run_ids: list[int], actor: str) -> list[Run]:
+    """New queue order for the queued (not yet armed) runs; Conflict if the set has changed."""
+    queued = {
+        r.id: r
+        for r in session.scalars(
+            select(Run).where(Run.field_id == field_id, Run.state == "queued").with_for_update()
+        )
+    }
+    if sorted(run_ids) != sorted(queued):
+        raise Conflict(
+            "the queue has changed: give every queued run exactly once "
+            f"(queued now: {sorted(queued)})"
+        )
+    base = min((r.queue_position or 0) for r in queued.values())
+    for offset, run_id in enumerate(run_ids):
+        queued[run_id].queue_position = base + offset
+    session.flush()
+    return queue(session, field_id=field_id)
 
 
 def queue(session: Session, *, field_id: str) -> list[Run]:

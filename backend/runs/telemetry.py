@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import io
 import time
 
+import pyarrow as pa
+import pyarrow.csv as pa_csv
+import pyarrow.parquet as pq
 from pydantic import BaseModel
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -28,21 +32,58 @@ class RunTelemetry(BaseModel):
     participants: dict[str, Series]
 
 
-def telemetry_of(session: Session, run: Run) -> RunTelemetry:
+EXPORT_COLUMNS = (
+    "participant",
+    "seq",
+    "t_sent",
+    "t_recv",
+    "x_m",
+    "y_m",
+    "yaw_rad",
+    "speed_mps",
+    "accel_mps2",
+    "fix",
+)
+
+
+def _samples(session: Session, run: Run) -> list[TelemetrySample]:
     if run.started_at is None:
-        return RunTelemetry(run_id=run.id, t_start=None, t_end=None, participants={})
+        return []
     t_end = run.ended_at or time.time()
-    rows = session.execute(
-        select(TelemetrySample)
-        .where(
-            TelemetrySample.field_id == run.field_id,
-            TelemetrySample.t_sent >= run.started_at,
-            TelemetrySample.t_sent <= t_end,
+    return list(
+        session.scalars(
+            select(TelemetrySample)
+            .where(
+                TelemetrySample.field_id == run.field_id,
+                TelemetrySample.t_sent >= run.started_at,
+                TelemetrySample.t_sent <= t_end,
+            )
+            .order_by(TelemetrySample.participant, TelemetrySample.t_sent)
         )
-        .order_by(TelemetrySample.participant, TelemetrySample.t_sent)
-    ).scalars()
+    )
+
+
+def export_table(session: Session, run: Run) -> pa.Table:
+    """The run's telemetry as one table (columns EXPORT_COLUMNS), for CSV and Parquet."""
+    rows = _samples(session, run)
+    return pa.table({c: [getattr(r, c) for r in rows] for c in EXPORT_COLUMNS})
+
+
+def as_csv(table: pa.Table) -> bytes:
+    sink = io.BytesIO()
+    pa_csv.write_csv(table, sink)
+    return sink.getvalue()
+
+
+def as_parquet(table: pa.Table) -> bytes:
+    sink = io.BytesIO()
+    pq.write_table(table, sink)
+    return sink.getvalue()
+
+
+def telemetry_of(session: Session, run: Run) -> RunTelemetry:
     series: dict[str, Series] = {}
-    for r in rows:
+    for r in _samples(session, run):
         s = series.setdefault(
             r.participant,
             Series(t=[], x=[], y=[], yaw_rad=[], speed_mps=[], accel_mps2=[], t_recv=[]),

@@ -118,3 +118,48 @@ def test_estop_latches_until_an_instructor_resets(client: TestClient) -> None:
 
 def test_unknown_api_route_is_404_not_the_app(client: TestClient) -> None:
     assert client.get("/api/nothing-here").status_code == 404
+
+
+def test_audit_log_records_every_command(client: TestClient) -> None:
+    headers = login(client)
+    _schedule(client, headers)
+    client.post("/api/field/estop")  # refused: no token; still audited
+    entries = client.get("/api/audit", headers=headers).json()
+    paths = [(e["method"], e["path"], e["status"], e["actor"]) for e in entries]
+    assert ("POST", "/api/runs", 201, "admin") in paths
+    assert ("POST", "/api/field/estop", 401, None) in paths
+    assert any(p[1] == "/api/auth/login" for p in paths)
+
+
+def test_runs_filter_and_queue_reorder(client: TestClient) -> None:
+    headers = login(client)
+    ids = [_schedule(client, headers).json()["id"] for _ in range(3)]
+    client.post(f"/api/runs/{ids[0]}/cancel", headers=headers)
+    cancelled = client.get("/api/runs?state=cancelled", headers=headers).json()
+    assert [r["id"] for r in cancelled] == [ids[0]]
+    assert client.get("/api/runs?state=bogus", headers=headers).status_code == 422
+
+    reordered = client.post("/api/queue/order", headers=headers, json={"run_ids": [ids[2], ids[1]]})
+    assert reordered.status_code == 200
+    assert [r["id"] for r in client.get("/api/queue", headers=headers).json()] == [ids[2], ids[1]]
+    stale = client.post("/api/queue/order", headers=headers, json={"run_ids": [ids[1]]})
+    assert stale.status_code == 409 and "queue has changed" in stale.json()["detail"]
+
+
+def test_telemetry_downloads(client: TestClient) -> None:
+    headers = login(client)
+    run_id = _schedule(client, headers).json()["id"]
+    csv = client.get(f"/api/runs/{run_id}/telemetry.csv", headers=headers)
+    assert csv.status_code == 200 and csv.text.startswith('"participant","seq","t_sent"')
+    parquet = client.get(f"/api/runs/{run_id}/telemetry.parquet", headers=headers)
+    assert parquet.status_code == 200 and parquet.content[:4] == b"PAR1"
+    assert client.get(f"/api/runs/{run_id}/telemetry.xlsx", headers=headers).status_code == 422
+
+
+def test_openapi_schema_in_the_frontend_is_current() -> None:
+    from pathlib import Path
+
+    from backend.openapi import schema_json
+
+    committed = Path(__file__).parents[2] / "frontend" / "openapi.json"
+    assert committed.read_text() == schema_json(), "run `troublemaker openapi` and commit it"

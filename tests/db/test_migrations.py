@@ -5,7 +5,16 @@ from db import migrate
 
 pytestmark = pytest.mark.database
 
-TABLES = {"users", "scenarios", "runs", "run_events", "telemetry", "commands", "metrics"}
+TABLES = {
+    "users",
+    "scenarios",
+    "runs",
+    "run_events",
+    "telemetry",
+    "commands",
+    "metrics",
+    "audit_log",
+}
 
 
 def _tables(url: str) -> set[str]:
@@ -21,7 +30,7 @@ def test_upgrade_from_empty_downgrade_and_upgrade_again(empty_database_url: str)
     migrate.upgrade(empty_database_url)
     assert _tables(empty_database_url) >= TABLES
     assert "procrastinate_jobs" in _tables(empty_database_url)
-    assert migrate.current(empty_database_url) == "0001"
+    assert migrate.current(empty_database_url) == "0002"
 
     migrate.downgrade(empty_database_url, "base")
     assert not (TABLES & _tables(empty_database_url))
@@ -33,4 +42,22 @@ def test_upgrade_from_empty_downgrade_and_upgrade_again(empty_database_url: str)
 
 def test_upgrade_is_idempotent(database_url: str) -> None:
     migrate.upgrade(database_url)
-    assert migrate.current(database_url) == "0001"
+    assert migrate.current(database_url) == "0002"
+
+
+def test_models_and_migrations_agree(database_url: str) -> None:
+    """Autogenerate against the migrated schema finds nothing to do."""
+    from alembic.autogenerate import compare_metadata
+    from alembic.migration import MigrationContext
+    from sqlalchemy import create_engine
+
+    from db.migrate import include_object
+    from db.models import Base
+    from db.session import sqlalchemy_url
+
+    engine = create_engine(sqlalchemy_url(database_url))
+    with engine.connect() as conn:
+        context = MigrationContext.configure(conn, opts={"include_object": include_object})
+        diff = compare_metadata(context, Base.metadata)
+    engine.dispose()
+    assert diff == []

@@ -1,0 +1,13 @@
+"""The OpenAPI schema without a running server (no database, no broker)."""
+
+from __future__ import annotations
+
+import json
+
+from backend.app import create_app
+from troublemaker.settings import Settings
+
+
+def schema_json() -> str:
+    app = create_app(Settings(database_url="postgresql://schema-only/none"))
+    return json.dumps(app.openapi(), indent=2, sort_keys=True) + "\n"
