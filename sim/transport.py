@@ -1,0 +1,276 @@
+"""How participants talk: the ``Link`` interface, an in-memory bus, and link impairments.
+
+``mqtt_bridge.client.MqttLink`` is the real-time implementation of ``Link``.  ``MemoryBus``
+hands out links with the same interface that deliver on a caller-driven clock (lockstep: no
+network, one process, as fast as the CPU allows).  Messages on the bus go through the protocol
+codec (``encode`` / ``decode_for_topic``), so lockstep runs validate exactly what MQTT would.
+``ImpairedLink`` wraps either kind with Gamma-distributed latency and packet loss.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import logging
+import math
+import random
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+from mqtt_bridge.protocol import Message, decode_for_topic, encode
+from mqtt_bridge.topics import Topic
+
+log = logging.getLogger(__name__)
+
+Handler = Callable[[Topic, Message, float], None]
+"""Called with the parsed topic, the message and the receive time (s, on the link's clock)."""
+
+
+class Link(Protocol):
+    """What a participant needs from its connection (``MqttLink`` satisfies it)."""
+
+    def publish(self, topic: str, message: Message, *, qos: int = 0, retain: bool = False) -> None: ...
+
+    def subscribe(self, topic_filter: str, handler: Handler, *, qos: int = 0) -> None: ...
+
+    def close(self) -> None: ...
+
+
+# -- schedulers ------------------------------------------------------------------------------
+class Scheduler(Protocol):
+    def now(self) -> float: ...
+
+    def call_at(self, t_s: float, fn: Callable[[], None]) -> None: ...
+
+
+class ManualScheduler:
+    """Runs callbacks when the owner of the simulated clock says time has come (lockstep)."""
+
+    def __init__(self, t0_s: float) -> None:
+        self._t = t0_s
+        self._heap: list[tuple[float, int, Callable[[], None]]] = []
+        self._order = itertools.count()
+
+    def now(self) -> float:
+        return self._t
+
+    def call_at(self, t_s: float, fn: Callable[[], None]) -> None:
+        heapq.heappush(self._heap, (t_s, next(self._order), fn))
+
+    def advance(self, t_s: float) -> None:
+        """Set the clock to ``t_s`` and run everything due by then, in time order (callbacks may
+        schedule more work; what falls due by ``t_s`` runs too)."""
+        if t_s < self._t:
+            raise ValueError(f"the simulated clock cannot go back ({t_s} < {self._t})")
+        while self._heap and self._heap[0][0] <= t_s:
+            due, _, fn = heapq.heappop(self._heap)
+            self._t = max(self._t, due)
+            fn()
+        self._t = t_s
+
+
+class ThreadScheduler:
+    """Runs callbacks at wall-clock times on one daemon thread (real time)."""
+
+    def __init__(self) -> None:
+        self._heap: list[tuple[float, int, Callable[[], None]]] = []
+        self._order = itertools.count()
+        self._cv = threading.Condition()
+        self._closed = False
+        self._thread = threading.Thread(target=self._loop, name="link-delay", daemon=True)
+        self._thread.start()
+
+    def now(self) -> float:
+        return time.time()
+
+    def call_at(self, t_s: float, fn: Callable[[], None]) -> None:
+        with self._cv:
+            heapq.heappush(self._heap, (t_s, next(self._order), fn))
+            self._cv.notify()
+
+    def close(self) -> None:
+        with self._cv:
+            self._closed = True
+            self._cv.notify()
+        self._thread.join(timeout=2.0)
+
+    def _loop(self) -> None:
+        while True:
+            with self._cv:
+                while not self._closed and (not self._heap or self._heap[0][0] > time.time()):
+                    wait = self._heap[0][0] - time.time() if self._heap else None
+                    self._cv.wait(timeout=wait)
+                if self._closed:
+                    return
+                _, _, fn = heapq.heappop(self._heap)
+            try:
+                fn()
+            except Exception:  # one failed delivery must not stop the others
+                log.exception("delayed delivery failed")
+
+
+# -- the in-memory bus -------------------------------------------------------------------------
+def topic_matches(topic_filter: str, topic: str) -> bool:
+    """MQTT topic-filter matching with ``+`` and ``#``."""
+    f_parts, t_parts = topic_filter.split("/"), topic.split("/")
+    for i, f in enumerate(f_parts):
+        if f == "#":
+            return True
+        if i >= len(t_parts) or (f != "+" and f != t_parts[i]):
+            return False
+    return len(f_parts) == len(t_parts)
+
+
+class MemoryBus:
+    """A broker in the same process: retained messages, wildcards, delivery on a ManualScheduler.
+
+    A message published at t is delivered at t (plus any impairment) the next time the scheduler
+    advances, never inside ``publish``: handlers then run in a deterministic order and cannot
+    re-enter the publisher.
+    """
+
+    def __init__(self, scheduler: ManualScheduler) -> None:
+        self.scheduler = scheduler
+        self._subs: list[tuple[str, Handler]] = []
+        self._retained: dict[str, bytes] = {}
+        self.delivered = 0
+
+    def link(self, client_id: str) -> MemoryLink:
+        return MemoryLink(self, client_id)
+
+    def _publish(self, topic: str, payload: bytes, retain: bool) -> None:
+        if retain:
+            self._retained[topic] = payload
+        self.scheduler.call_at(self.scheduler.now(), lambda: self._deliver(topic, payload))
+
+    def _deliver(self, topic: str, payload: bytes) -> None:
+        parsed, message = decode_for_topic(topic, payload)
+        t = self.scheduler.now()
+        for topic_filter, handler in list(self._subs):
+            if topic_matches(topic_filter, topic):
+                self.delivered += 1
+                handler(parsed, message, t)
+
+    def _subscribe(self, topic_filter: str, handler: Handler) -> None:
+        self._subs.append((topic_filter, handler))
+        for topic, payload in list(self._retained.items()):
+            if topic_matches(topic_filter, topic):
+                parsed, message = decode_for_topic(topic, payload)
+                self.scheduler.call_at(
+                    self.scheduler.now(), lambda h=handler, p=parsed, m=message: h(p, m, self.scheduler.now())
+                )
+
+
+class MemoryLink:
+    """One client on a MemoryBus; same interface as MqttLink."""
+
+    def __init__(self, bus: MemoryBus, client_id: str) -> None:
+        self.bus = bus
+        self.client_id = client_id
+        self._closed = False
+
+    def publish(self, topic: str, message: Message, *, qos: int = 0, retain: bool = False) -> None:
+        if not self._closed:
+            self.bus._publish(topic, encode(message), retain)
+
+    def subscribe(self, topic_filter: str, handler: Handler, *, qos: int = 0) -> None:
+        def guarded(topic: Topic, message: Message, t: float) -> None:
+            if not self._closed:
+                handler(topic, message, t)
+
+        self.bus._subscribe(topic_filter, guarded)
+
+    def close(self) -> None:
+        self._closed = True
+
+
+# -- impairment --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Impairment:
+    """One-way latency and loss applied to a link, in both directions.
+
+    Latency is Gamma-distributed with the given mean and standard deviation (``jitter_s``);
+    delivery stays in order per direction, as over one TCP connection (a late message holds up
+    the ones behind it).  Loss drops QoS 0 messages with probability ``loss``; QoS 1 messages
+    are never lost (MQTT retransmits them) but arrive ``retransmit_s`` later instead.
+    """
+
+    mean_latency_s: float = 0.0
+    jitter_s: float = 0.0
+    loss: float = 0.0
+    retransmit_s: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.mean_latency_s < 0.0 or self.jitter_s < 0.0:
+            raise ValueError("latency mean and jitter must not be negative")
+        if self.jitter_s > 0.0 and self.mean_latency_s == 0.0:
+            raise ValueError("jitter needs a positive mean latency")
+        if not 0.0 <= self.loss < 1.0:
+            raise ValueError(f"loss must be in [0, 1), got {self.loss}")
+
+    @property
+    def active(self) -> bool:
+        return self.mean_latency_s > 0.0 or self.loss > 0.0
+
+    def sample_latency_s(self, rng: random.Random) -> float:
+        if self.mean_latency_s == 0.0:
+            return 0.0
+        if self.jitter_s == 0.0:
+            return self.mean_latency_s
+        shape = (self.mean_latency_s / self.jitter_s) ** 2
+        return rng.gammavariate(shape, self.mean_latency_s / shape)
+
+
+class _Direction:
+    """Delay and loss for one direction of one link, keeping order."""
+
+    def __init__(self, impairment: Impairment, scheduler: Scheduler, rng: random.Random) -> None:
+        self.impairment = impairment
+        self.scheduler = scheduler
+        self.rng = rng
+        self._last_due = -math.inf
+        self._lock = threading.Lock()
+        self.dropped = 0
+
+    def send(self, qos: int, deliver: Callable[[float], None]) -> None:
+        """Schedule ``deliver(t_arrival)`` or drop it."""
+        imp = self.impairment
+        with self._lock:
+            lost = imp.loss > 0.0 and self.rng.random() < imp.loss
+            if lost and qos == 0:
+                self.dropped += 1
+                return
+            delay = imp.sample_latency_s(self.rng) + (imp.retransmit_s if lost else 0.0)
+            due = max(self.scheduler.now() + delay, self._last_due)
+            self._last_due = due
+        self.scheduler.call_at(due, lambda: deliver(due))
+
+
+class ImpairedLink:
+    """A Link with latency and loss on what it publishes and on what it receives."""
+
+    def __init__(
+        self, inner: Link, impairment: Impairment, scheduler: Scheduler, *, seed: int = 0
+    ) -> None:
+        self.inner = inner
+        self.impairment = impairment
+        rng = random.Random(seed)
+        self.uplink = _Direction(impairment, scheduler, random.Random(rng.random()))
+        self.downlink = _Direction(impairment, scheduler, random.Random(rng.random()))
+
+    def publish(self, topic: str, message: Message, *, qos: int = 0, retain: bool = False) -> None:
+        self.uplink.send(
+            qos, lambda _t: self.inner.publish(topic, message, qos=qos, retain=retain)
+        )
+
+    def subscribe(self, topic_filter: str, handler: Handler, *, qos: int = 0) -> None:
+        def delayed(topic: Topic, message: Message, t_recv: float) -> None:
+            self.downlink.send(qos, lambda t_arrival: handler(topic, message, t_arrival))
+
+        self.inner.subscribe(topic_filter, delayed, qos=qos)
+
+    def close(self) -> None:
+        self.inner.close()
