@@ -5,6 +5,7 @@ from pydantic import BaseModel
 
 from backend.audit import service
 from backend.deps import CallerDep, SessionDep
+from backend.types import Username
 
 router = APIRouter(prefix="/api/audit", tags=["audit"])
 
@@ -25,7 +26,7 @@ def list_audit(
     session: SessionDep,
     caller: CallerDep,
     limit: int = Query(200, ge=1, le=2000),
-    actor: str | None = None,
+    actor: Username | None = None,
 ) -> list[AuditOut]:
     return [
         AuditOut.model_validate(e, from_attributes=True)

@@ -1,8 +1,8 @@
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
-from fastapi import APIRouter, Query, Response
+from fastapi import APIRouter, Path, Query, Response
 
 from backend.context import ContextDep
 from backend.deps import CallerDep, InstructorDep, OperatorDep, SessionDep, SettingsDep
@@ -11,9 +11,12 @@ from backend.runs import service
 from backend.runs.schemas import QueueOrder, RunCreate, RunDetail, RunEventOut, RunOut, StopRequest
 from backend.runs.states import RunState
 from backend.runs.telemetry import RunTelemetry, as_csv, as_parquet, export_table, telemetry_of
+from backend.types import Key
 from db.models import Run
 
 router = APIRouter(prefix="/api", tags=["runs"])
+# Run ids are Postgres integers: anything else cannot exist, so it is a 422, not a lookup.
+RunId = Annotated[int, Path(ge=1, le=2**31 - 1)]
 
 
 def _out(run: Run) -> RunOut:
@@ -48,8 +51,8 @@ def list_runs(
     limit: int = Query(50, ge=1, le=500),
     offset: int = Query(0, ge=0),
     state: RunState | None = None,
-    method: str | None = Query(None, max_length=32),
-    scenario_key: str | None = Query(None, max_length=64),
+    method: Key | None = None,
+    scenario_key: Key | None = None,
 ) -> list[RunOut]:
     runs = service.list_runs(
         session, limit=limit, offset=offset, state=state, method=method, scenario_key=scenario_key
@@ -63,7 +66,7 @@ def get_queue(session: SessionDep, settings: SettingsDep, caller: CallerDep) -> 
 
 
 @router.get("/runs/{run_id}")
-def get_run(run_id: int, session: SessionDep, caller: CallerDep) -> RunDetail:
+def get_run(run_id: RunId, session: SessionDep, caller: CallerDep) -> RunDetail:
     run = service.get_run(session, run_id)
     return RunDetail(
         **_out(run).model_dump(),
@@ -73,13 +76,13 @@ def get_run(run_id: int, session: SessionDep, caller: CallerDep) -> RunDetail:
 
 
 @router.get("/runs/{run_id}/telemetry")
-def get_telemetry(run_id: int, session: SessionDep, caller: CallerDep) -> RunTelemetry:
+def get_telemetry(run_id: RunId, session: SessionDep, caller: CallerDep) -> RunTelemetry:
     return telemetry_of(session, service.get_run(session, run_id))
 
 
 @router.get("/runs/{run_id}/telemetry.{fmt}", response_class=Response)
 def download_telemetry(
-    run_id: int, fmt: Literal["csv", "parquet"], session: SessionDep, caller: CallerDep
+    run_id: RunId, fmt: Literal["csv", "parquet"], session: SessionDep, caller: CallerDep
 ) -> Response:
     """The run's telemetry, one row per state message, for analysis outside the app."""
     table = export_table(session, service.get_run(session, run_id))
@@ -112,7 +115,7 @@ def reorder_queue(
 
 
 @router.post("/runs/{run_id}/start")
-def start_run(run_id: int, session: SessionDep, ctx: ContextDep, caller: InstructorDep) -> RunOut:
+def start_run(run_id: RunId, session: SessionDep, ctx: ContextDep, caller: InstructorDep) -> RunOut:
     run = service.get_run(session, run_id)
     if run.state != "armed":
         from backend.errors import Conflict
@@ -136,7 +139,7 @@ def start_run(run_id: int, session: SessionDep, ctx: ContextDep, caller: Instruc
 
 @router.post("/runs/{run_id}/stop")
 def stop_run(
-    run_id: int,
+    run_id: RunId,
     session: SessionDep,
     ctx: ContextDep,
     caller: InstructorDep,
@@ -157,7 +160,7 @@ def stop_run(
 
 
 @router.post("/runs/{run_id}/cancel")
-def cancel_run(run_id: int, session: SessionDep, ctx: ContextDep, caller: OperatorDep) -> RunOut:
+def cancel_run(run_id: RunId, session: SessionDep, ctx: ContextDep, caller: OperatorDep) -> RunOut:
     run = service.transition(
         session,
         run_id,

@@ -4,10 +4,12 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
+from backend.types import Key, Text
+
 
 class RunCreate(BaseModel):
-    scenario_key: str = Field(min_length=1, max_length=64)
-    method: str = Field(min_length=1, max_length=32)
+    scenario_key: Key
+    method: Key
     params: dict[str, float] = Field(default_factory=dict)
 
 
@@ -41,7 +43,7 @@ class RunDetail(RunOut):
 
 
 class StopRequest(BaseModel):
-    reason: str | None = Field(default=None, max_length=300)
+    reason: Text | None = None
 
 
 class QueueOrder(BaseModel):
