@@ -20,6 +20,7 @@ test: setup frontend system-deps
 bench: setup
 	mkdir -p bench
 	$(BIN)/troublemaker bench planner --json bench/planner.json
+	$(BIN)/troublemaker bench estop --json bench/estop.json
 
 setup: $(STAMP)
 

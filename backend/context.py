@@ -24,7 +24,7 @@ class AppContext:
     queue: procrastinate.App
 
 
-def get_context(request: Request) -> AppContext:
+async def get_context(request: Request) -> AppContext:
     return request.app.state.ctx
 
 

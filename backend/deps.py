@@ -16,7 +16,9 @@ from db.session import session_scope
 from troublemaker.settings import Settings
 
 
-def get_settings(request: Request) -> Settings:
+# Dependencies that do no I/O are async so FastAPI does not hop to a worker thread for them:
+# the e-stop path must not wait for a free thread.
+async def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
@@ -39,7 +41,7 @@ class Caller:
     role: str
 
 
-def get_caller(
+async def get_caller(
     settings: SettingsDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
 ) -> Caller:
@@ -55,7 +57,7 @@ CallerDep = Annotated[Caller, Depends(get_caller)]
 def role(needed: Role):  # type: ignore[no-untyped-def]
     """Dependency factory: the caller, provided they hold at least ``needed``."""
 
-    def check(caller: CallerDep) -> Caller:
+    async def check(caller: CallerDep) -> Caller:
         require_role(caller.role, needed)
         return caller
 

@@ -205,6 +205,20 @@ def bench_planner(
     typer.echo(json.dumps(result.get("cycle_ms", {})))
 
 
+@bench_app.command("estop")
+def bench_estop(
+    json_file: Annotated[Path, typer.Option("--json", help="Write the results here.")],
+    iterations: int = 200,
+    participants: int = 4,
+) -> None:
+    """E-stop latency from the API call to the command on every participant's topic."""
+    from benchmarks.estop import run_estop_bench
+
+    result = run_estop_bench(iterations=iterations, participants=participants)
+    json_file.write_text(json.dumps(result, indent=2))
+    typer.echo(json.dumps(result["estop_ms"]))
+
+
 def main() -> None:  # pragma: no cover - console entry point
     app()
 

@@ -1,9 +1,10 @@
 from __future__ import annotations
 
 from fastapi import APIRouter
+from starlette.concurrency import run_in_threadpool
 
 from backend.context import ContextDep
-from backend.deps import CallerDep, InstructorDep, OperatorDep, SessionDep
+from backend.deps import CallerDep, InstructorDep, OperatorDep, SettingsDep
 from backend.field import service
 from backend.field.schemas import FieldStatus
 
@@ -16,8 +17,12 @@ def get_field(ctx: ContextDep, caller: CallerDep) -> FieldStatus:
 
 
 @router.post("/estop")
-def estop(ctx: ContextDep, session: SessionDep, caller: OperatorDep) -> dict[str, object]:
-    run_id = service.emergency_stop(ctx, session, actor=caller.username)
+async def estop(ctx: ContextDep, settings: SettingsDep, caller: OperatorDep) -> dict[str, object]:
+    """Emergency stop: every participant is told on the event loop, before anything else."""
+    service.broadcast_estop(ctx, actor=caller.username)
+    run_id = await run_in_threadpool(
+        service.abort_for_estop, ctx, database_url=settings.database_url, actor=caller.username
+    )
     return {"ok": True, "aborted_run_id": run_id}
 
 

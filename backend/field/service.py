@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import logging
 
-from sqlalchemy.orm import Session
-
 from backend.context import AppContext
 from backend.field.schemas import FieldStatus, ParticipantOut
 from backend.runs import service as runs
 from backend.scenarios.service import get_scenario
+from db.session import session_scope
 
 log = logging.getLogger(__name__)
 
@@ -30,19 +29,24 @@ def status(ctx: AppContext) -> FieldStatus:
     )
 
 
-def emergency_stop(ctx: AppContext, session: Session, *, actor: str) -> int | None:
-    """E-stop every participant first (wire before database), then abort the running run."""
+def broadcast_estop(ctx: AppContext, *, actor: str) -> None:
+    """E-stop every participant and latch the field: the wire first, before any database work."""
     participants = known_participants(ctx)
     ctx.supervisor.estop_latched = True
     ctx.supervisor.stop_participants(participants, None, emergency=True)
-    running = runs.active_run(session, field_id=ctx.supervisor.field_id, states=("running",))
-    if running is not None:
-        ctx.commander.run_control(running.id, "estop", reason=f"emergency stop by {actor}")
-        runs.transition(
-            session, running.id, "aborted", actor=actor, reason=f"emergency stop by {actor}"
-        )
     log.warning("EMERGENCY STOP by %s (%d participants)", actor, len(participants))
-    return running.id if running else None
+
+
+def abort_for_estop(ctx: AppContext, *, database_url: str, actor: str) -> int | None:
+    """After the broadcast: tell the worker, and abort the running run."""
+    with session_scope(database_url) as session:
+        running = runs.active_run(session, field_id=ctx.supervisor.field_id, states=("running",))
+        if running is None:
+            return None
+        reason = f"emergency stop by {actor}"
+        ctx.commander.run_control(running.id, "estop", reason=reason)
+        runs.transition(session, running.id, "aborted", actor=actor, reason=reason)
+        return running.id
 
 
 def clear_estop(ctx: AppContext, *, actor: str) -> None:
