@@ -58,8 +58,14 @@ class Stack:
 
 
 @contextmanager
-def running_stack(*, database_url: str, mqtt_url: str, field_id: str, workdir: Path,
-                  extra_env: dict[str, str] | None = None) -> Iterator[Stack]:
+def running_stack(
+    *,
+    database_url: str,
+    mqtt_url: str,
+    field_id: str,
+    workdir: Path,
+    extra_env: dict[str, str] | None = None,
+) -> Iterator[Stack]:
     port = free_port()
     env = {
         **os.environ,
@@ -73,10 +79,16 @@ def running_stack(*, database_url: str, mqtt_url: str, field_id: str, workdir: P
     }
     log = workdir / "stack.log"
     with log.open("wb") as out:
-        process = subprocess.Popen([sys.executable, "-m", "troublemaker.cli", "up"], env=env,
-                                   cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
+        process = subprocess.Popen(
+            [sys.executable, "-m", "troublemaker.cli", "up"],
+            env=env,
+            cwd=ROOT,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+        )
     stack = Stack(url=f"http://127.0.0.1:{port}", log=log, process=process)
     try:
+
         def healthy() -> bool:
             try:
                 return httpx.get(stack.url + "/api/health", timeout=1).status_code == 200
@@ -84,8 +96,11 @@ def running_stack(*, database_url: str, mqtt_url: str, field_id: str, workdir: P
                 return False
 
         stack.wait_for("the API", healthy, timeout_s=90)
-        login = httpx.post(stack.url + "/api/auth/login",
-                           json={"username": "admin", "password": "admin"}, timeout=10)
+        login = httpx.post(
+            stack.url + "/api/auth/login",
+            json={"username": "admin", "password": "admin"},
+            timeout=10,
+        )
         login.raise_for_status()
         stack.token = login.json()["access_token"]
         yield stack

@@ -1,8 +1,10 @@
 """``troublemaker up``: start the whole stack as child processes and stop it cleanly.
 
 Order: Postgres (embedded unless DATABASE_URL), broker (embedded unless MQTT_URL), migrations,
-then API, bridge, worker and the simulated field.  If any child dies, everything stops: a
-half-running command centre is worse than none.
+then API, bridge, worker and the simulated field.  A child that dies is restarted (a dead worker
+has already had its run aborted by the field supervisor, and the targets stopped by their own
+watchdogs); a child that keeps dying stops everything, because a crash loop on a track day needs
+a human, not more restarts.
 """
 
 from __future__ import annotations
@@ -14,17 +16,46 @@ import subprocess
 import sys
 import time
 import urllib.request
+from collections import deque
+from dataclasses import dataclass, field
 
 from troublemaker.services import EmbeddedBroker, port_open
 from troublemaker.settings import EMBEDDED_MQTT_PORT, get_settings
 
 log = logging.getLogger(__name__)
 
+CRASH_WINDOW_S = 60.0
+MAX_RESTARTS_IN_WINDOW = 3
 
-def _wait_http(url: str, timeout_s: float, children: list[subprocess.Popen[bytes]]) -> bool:
+
+@dataclass
+class Child:
+    name: str
+    args: list[str]
+    env: dict[str, str]
+    process: subprocess.Popen[bytes] | None = None
+    restarts: deque[float] = field(default_factory=deque)
+
+    def start(self) -> None:
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "troublemaker.cli", *self.args],
+            env=self.env,
+            start_new_session=True,  # Ctrl-C reaches `up` only; it stops the children in order
+        )
+
+    def exited(self) -> int | None:
+        return None if self.process is None else self.process.poll()
+
+    def may_restart(self, now: float) -> bool:
+        while self.restarts and now - self.restarts[0] > CRASH_WINDOW_S:
+            self.restarts.popleft()
+        return len(self.restarts) < MAX_RESTARTS_IN_WINDOW
+
+
+def _wait_http(url: str, timeout_s: float, children: list[Child]) -> bool:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        if any(c.poll() is not None for c in children):
+        if any(c.exited() is not None for c in children):
             return False
         try:
             with urllib.request.urlopen(url, timeout=1) as response:
@@ -36,18 +67,19 @@ def _wait_http(url: str, timeout_s: float, children: list[subprocess.Popen[bytes
     return False
 
 
-def _terminate(children: list[tuple[str, subprocess.Popen[bytes]]]) -> None:
-    for _, child in reversed(children):
-        if child.poll() is None:
-            child.send_signal(signal.SIGTERM)
+def _terminate(children: list[Child]) -> None:
+    running = [c for c in reversed(children) if c.process is not None]
+    for child in running:
+        if child.exited() is None:
+            child.process.send_signal(signal.SIGTERM)  # type: ignore[union-attr]
     deadline = time.monotonic() + 15
-    for name, child in reversed(children):
+    for child in running:
         try:
-            child.wait(timeout=max(0.1, deadline - time.monotonic()))
+            child.process.wait(timeout=max(0.1, deadline - time.monotonic()))  # type: ignore[union-attr]
         except subprocess.TimeoutExpired:
-            log.warning("%s did not stop in time; killing it", name)
-            child.kill()
-            child.wait()
+            log.warning("%s did not stop in time; killing it", child.name)
+            child.process.kill()  # type: ignore[union-attr]
+            child.process.wait()  # type: ignore[union-attr]
 
 
 def run_stack(*, sim: bool, vut: str) -> int:
@@ -75,10 +107,10 @@ def run_stack(*, sim: bool, vut: str) -> int:
     log.info("applying migrations")
     migrate.upgrade(settings.database_url)
 
-    commands = [("api", ["api"]), ("bridge", ["bridge"]), ("worker", ["worker"])]
+    specs = [("api", ["api"]), ("bridge", ["bridge"]), ("worker", ["worker"])]
     if sim:
-        commands.append(("sim", ["sim", "--vut", vut]))
-    children: list[tuple[str, subprocess.Popen[bytes]]] = []
+        specs.append(("sim", ["sim", "--vut", vut]))
+    children = [Child(name, args, env) for name, args in specs]
     stopping = False
 
     def on_signal(signum: int, frame: object) -> None:
@@ -89,19 +121,10 @@ def run_stack(*, sim: bool, vut: str) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     code = 0
     try:
-        for name, args in commands:
-            children.append(
-                (
-                    name,
-                    subprocess.Popen(
-                        [sys.executable, "-m", "troublemaker.cli", *args],
-                        env=env,
-                        start_new_session=True,  # Ctrl-C reaches us; we stop children in order
-                    ),
-                )
-            )
+        for child in children:
+            child.start()
         url = f"http://{settings.api_host}:{settings.api_port}"
-        if not _wait_http(f"{url}/api/health", 90, [c for _, c in children]):
+        if not _wait_http(f"{url}/api/health", 90, children):
             log.error("the API did not come up; stopping")
             return 1
         print(
@@ -112,11 +135,23 @@ def run_stack(*, sim: bool, vut: str) -> int:
             flush=True,
         )
         while not stopping:
-            for name, child in children:
-                if child.poll() is not None:
-                    log.error("%s exited with code %s; stopping everything", name, child.returncode)
-                    code = 1
-                    stopping = True
+            now = time.monotonic()
+            for child in children:
+                status = child.exited()
+                if status is None or stopping:
+                    continue
+                if child.may_restart(now):
+                    log.error("%s exited with code %s; restarting it", child.name, status)
+                    child.restarts.append(now)
+                    child.start()
+                else:
+                    log.error(
+                        "%s died %d times within %.0f s; stopping everything",
+                        child.name,
+                        MAX_RESTARTS_IN_WINDOW + 1,
+                        CRASH_WINDOW_S,
+                    )
+                    code, stopping = 1, True
             time.sleep(0.3)
     finally:
         log.info("stopping")

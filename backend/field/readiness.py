@@ -30,17 +30,17 @@ def presence_problem(
     assert age is not None
     if age > tol.fresh_state_s:
         return f"{pid}: no state for {age * 1000:.0f} ms"
-    if link.status.watchdog == "tripped":
-        return f"{pid}: watchdog tripped ({link.status.detail or 'no detail'})"
     if link.state.fix in ("none", "gps"):
         return f"{pid}: positioning fix is {link.state.fix}"
     return None
 
 
 def pose_problem(pid: str, link: ParticipantLink, pose: Pose, tol: Tolerances) -> str | None:
-    """Why a present participant is not ready at ``pose`` (None when it is)."""
+    """Why a present participant is not ready at ``pose`` (None when it is); a reset cures these."""
     state, status = link.state, link.status
     assert state is not None and status is not None
+    if status.watchdog == "tripped":
+        return f"{pid}: watchdog tripped ({status.detail or 'no detail'})"
     distance = math.hypot(state.x_m - pose.x_m, state.y_m - pose.y_m)
     if distance > tol.position_m:
         return f"{pid}: {distance:.1f} m from its start pose"

@@ -56,7 +56,6 @@ def test_presence_problems_say_what_is_wrong() -> None:
     assert "no state received" in (presence_problem("t1", None, NOW, TOL) or "")
     assert "no state for 800 ms" in (presence_problem("t1", _link(age=0.8), NOW, TOL) or "")
     assert "offline" in (presence_problem("t1", _link(online=False), NOW, TOL) or "")
-    assert "watchdog" in (presence_problem("t1", _link(watchdog="tripped"), NOW, TOL) or "")
     assert "fix" in (presence_problem("t1", _link(fix="none"), NOW, TOL) or "")
 
 
@@ -64,6 +63,9 @@ def test_pose_problems_say_how_far_off() -> None:
     assert "3.0 m from its start pose" in (
         pose_problem("t1", _link(x=3.0), Pose(0, 0, 0), TOL) or ""
     )
+    # A tripped watchdog is cured by a reset, so it must not stop the supervisor ordering one.
+    assert presence_problem("t1", _link(watchdog="tripped"), NOW, TOL) is None
+    assert "watchdog" in (pose_problem("t1", _link(watchdog="tripped"), Pose(0, 0, 0), TOL) or "")
     assert "heading" in (pose_problem("t1", _link(yaw=0.5), Pose(0, 0, 0), TOL) or "")
     assert "still moving" in (pose_problem("t1", _link(speed=1.0), Pose(0, 0, 0), TOL) or "")
     assert "not ready" in (

@@ -30,12 +30,17 @@ CHROMIUM_ARGS = [
 
 
 @pytest.fixture(scope="module")
-def stack(postgres_server_url: str, mqtt_url: str,
-          tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
+def stack(
+    postgres_server_url: str, mqtt_url: str, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[Stack]:
     with new_database(postgres_server_url) as url:
         migrate.upgrade(url)
-        with running_stack(database_url=url, mqtt_url=mqtt_url, field_id=f"e2e{uuid.uuid4().hex[:6]}",
-                           workdir=tmp_path_factory.mktemp("stack")) as running:
+        with running_stack(
+            database_url=url,
+            mqtt_url=mqtt_url,
+            field_id=f"e2e{uuid.uuid4().hex[:6]}",
+            workdir=tmp_path_factory.mktemp("stack"),
+        ) as running:
             yield running
 
 
@@ -63,8 +68,9 @@ def page(browser: Browser, stack: Stack) -> Iterator[Page]:
 def _schedule_and_arm(page: Page, stack: Stack) -> int:
     before = {r["id"] for r in stack.get("/api/runs")}
     page.get_by_test_id("schedule").click()
-    run_id = stack.wait_for("the scheduled run",
-                            lambda: ({r["id"] for r in stack.get("/api/runs")} - before) or None)
+    run_id = stack.wait_for(
+        "the scheduled run", lambda: ({r["id"] for r in stack.get("/api/runs")} - before) or None
+    )
     (run_id,) = run_id
     expect(page.get_by_test_id(f"start-{run_id}")).to_be_enabled(timeout=60_000)
     return run_id
@@ -94,13 +100,17 @@ def test_emergency_stop_during_a_run(page: Page, stack: Stack, artifacts: Path) 
     expect(page.get_by_test_id("field-state")).to_contain_text("running", timeout=15_000)
     page.wait_for_timeout(2_000)
     page.get_by_test_id("estop").click()  # one click, no confirmation
-    run = stack.wait_for("the e-stop to abort the run",
-                         lambda: (r := stack.get(f"/api/runs/{run_id}"))["state"] == "aborted" and r)
+    run = stack.wait_for(
+        "the e-stop to abort the run",
+        lambda: (r := stack.get(f"/api/runs/{run_id}"))["state"] == "aborted" and r,
+    )
     assert "emergency stop by admin" in run["abort_reason"]
     expect(page.get_by_test_id("field-state")).to_contain_text("estopped", timeout=10_000)
     # Every participant is told to stop: their status says so.
-    stack.wait_for("every participant e-stopped", lambda: all(
-        p["mode"] == "estopped" for p in stack.get("/api/field")["participants"]))
+    stack.wait_for(
+        "every participant e-stopped",
+        lambda: all(p["mode"] == "estopped" for p in stack.get("/api/field")["participants"]),
+    )
     page.screenshot(path=str(artifacts / "e2e-estop.png"))
     stack.post("/api/field/reset")
     stack.wait_for("the latch to clear", lambda: not stack.get("/api/field")["estop_latched"])

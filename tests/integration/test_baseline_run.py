@@ -27,15 +27,19 @@ def _telemetry(database_url: str, field_id: str, t0: float, t1: float) -> dict[s
     return {k: np.array(v) for k, v in out.items()}
 
 
-def test_baseline_run_completes_and_is_recorded(database_url: str, mqtt_url: str, field_id: str,
-                                                tmp_path: Path) -> None:
-    with running_stack(database_url=database_url, mqtt_url=mqtt_url, field_id=field_id,
-                       workdir=tmp_path) as stack:
-        run = stack.post("/api/runs", {"scenario_key": "left-turn", "method": "baseline",
-                                       "params": {}})
+def test_baseline_run_completes_and_is_recorded(
+    database_url: str, mqtt_url: str, field_id: str, tmp_path: Path
+) -> None:
+    with running_stack(
+        database_url=database_url, mqtt_url=mqtt_url, field_id=field_id, workdir=tmp_path
+    ) as stack:
+        run = stack.post(
+            "/api/runs", {"scenario_key": "left-turn", "method": "baseline", "params": {}}
+        )
         assert run["state"] == "queued"
-        stack.wait_for("the run to arm",
-                       lambda: stack.get(f"/api/runs/{run['id']}")["state"] == "armed")
+        stack.wait_for(
+            "the run to arm", lambda: stack.get(f"/api/runs/{run['id']}")["state"] == "armed"
+        )
         field = stack.get("/api/field")
         assert field["state"] == "armed"
         assert {p["id"] for p in field["participants"]} >= {"vut", "t1"}
@@ -45,21 +49,32 @@ def test_baseline_run_completes_and_is_recorded(database_url: str, mqtt_url: str
         assert started["state"] == "running"
         done = stack.wait_for(
             "the run to end",
-            lambda: (r := stack.get(f"/api/runs/{run['id']}"))["state"] in
-            ("completed", "aborted") and r,
+            lambda: (
+                (r := stack.get(f"/api/runs/{run['id']}"))["state"] in ("completed", "aborted")
+                and r
+            ),
             timeout_s=90,
         )
         assert done["state"] == "completed", (done["abort_reason"], stack.tail())
         result = done["result"]
         assert result["min_pet_s"] is not None, result
         assert result["trigger_t_s"] is not None  # the baseline trigger fired
-        assert [e["to_state"] for e in done["events"]] == ["queued", "armed", "running",
-                                                           "completed"]
+        assert [e["to_state"] for e in done["events"]] == [
+            "queued",
+            "armed",
+            "running",
+            "completed",
+        ]
         assert {m["name"] for m in done["metrics"]} >= {"min_pet_s"}
 
         # The field is reset to the start poses afterwards.
-        stack.wait_for("the reset", lambda: stack.get("/api/field")["state"] == "idle"
-                       and all(p["ready"] for p in stack.get("/api/field")["participants"]))
+        stack.wait_for(
+            "the reset",
+            lambda: (
+                stack.get("/api/field")["state"] == "idle"
+                and all(p["ready"] for p in stack.get("/api/field")["participants"])
+            ),
+        )
 
         telemetry = stack.get(f"/api/runs/{run['id']}/telemetry")
         assert set(telemetry["participants"]) >= {"vut", "t1"}

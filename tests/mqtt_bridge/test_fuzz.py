@@ -20,8 +20,9 @@ TOPICS = sorted({c["topic"] for c in VALID} | {"tm/v1/field1/t1/cmd", "tm/v1/x/y
 
 json_values = st.recursive(
     st.none() | st.booleans() | st.integers() | st.floats(allow_nan=True) | st.text(max_size=20),
-    lambda inner: st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=10), inner,
-                                                                 max_size=5),
+    lambda inner: (
+        st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=10), inner, max_size=5)
+    ),
     max_leaves=20,
 )
 FUZZ = settings(max_examples=3500, deadline=None, suppress_health_check=list(HealthCheck))
@@ -50,8 +51,7 @@ def test_arbitrary_json(topic: str, value: object) -> None:
 
 
 @FUZZ
-@given(case=st.sampled_from(VALID), key=st.text(max_size=12), value=json_values,
-       drop=st.booleans())
+@given(case=st.sampled_from(VALID), key=st.text(max_size=12), value=json_values, drop=st.booleans())
 def test_mutated_valid_messages(case: dict, key: str, value: object, drop: bool) -> None:
     payload = dict(case["payload"])
     target = key if not payload or key in payload or not drop else sorted(payload)[0]

@@ -65,13 +65,13 @@ class Cloud:
         if "pose" in kw and kw["pose"] is not None and not isinstance(kw["pose"], Pose):
             x, y, yaw = kw["pose"]  # type: ignore[misc]
             kw["pose"] = Pose(x_m=x, y_m=y, yaw_rad=yaw)
-        msg = ControlMsg(participant=pid, seq=next(self._seq), t=t_s, cmd_id=cmd_id,
-                         action=action, **kw)  # type: ignore[arg-type]  # fmt: skip
+        msg = ControlMsg(
+            participant=pid, seq=next(self._seq), t=t_s, cmd_id=cmd_id, action=action, **kw
+        )  # type: ignore[arg-type]
         self.link.publish(participant_topic(self.field_id, pid, "cmd"), msg, qos=1)
         return cmd_id
 
-    def trajectory(self, pid: str, path: ReferencePath, *, t0_s: float,
-                   motion: Motion) -> str:  # fmt: skip
+    def trajectory(self, pid: str, path: ReferencePath, *, t0_s: float, motion: Motion) -> str:
         """Points along ``path`` every 0.1 s for 3 s from t0, following ``motion``."""
         cmd_id = f"tr{next(self._ids)}"
         t = t0_s + POINT_DT_S * np.arange(int(HORIZON_S / POINT_DT_S) + 1)
@@ -85,11 +85,18 @@ class Cloud:
                 yaw_rad=float(h),
                 speed_mps=float(vk),
                 accel_mps2=float(ak),
-            )  # fmt: skip
+            )
             for p, h, vk, ak in zip(xy, yaw, v, a, strict=True)
         ]
-        msg = TrajectoryMsg(participant=pid, seq=next(self._seq), t=t0_s, cmd_id=cmd_id,
-                            t0=t0_s, dt_s=POINT_DT_S, points=points)  # fmt: skip
+        msg = TrajectoryMsg(
+            participant=pid,
+            seq=next(self._seq),
+            t=t0_s,
+            cmd_id=cmd_id,
+            t0=t0_s,
+            dt_s=POINT_DT_S,
+            points=points,
+        )
         self.link.publish(participant_topic(self.field_id, pid, "cmd"), msg, qos=1)
         return cmd_id
 
@@ -118,6 +125,21 @@ class Trace:
     lateral_m: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
     decisions: list[str] = field(default_factory=list)
 
+    def overlapped(self) -> bool:
+        """Were both ever inside their conflict-area occupancy at the same time?"""
+        from solver import catalog
+
+        sc = catalog.get("left-turn")
+        occ_v, occ_t = sc.occupancy("vut"), sc.occupancy("t1")
+        sv, st = np.array(self.s_m["vut"]), np.array(self.s_m["t1"])
+        both = (
+            (sv >= occ_v.s_in_m)
+            & (sv <= occ_v.s_out_m)
+            & (st >= occ_t.s_in_m)
+            & (st <= occ_t.s_out_m)
+        )
+        return bool(both.any())
+
     def pet(self):
         from solver import catalog
         from solver.pet import passage, pet
@@ -130,9 +152,15 @@ class Trace:
         )
 
 
-def left_turn(vut: object, *, target_distance_m: float, target_speed_mps: float,
-              duration_s: float = 25.0, cruise_speed_mps: float = 8.0,
-              target_delay_s: float = 0.0) -> Trace:  # fmt: skip
+def left_turn(
+    vut: object,
+    *,
+    target_distance_m: float,
+    target_speed_mps: float,
+    duration_s: float = 25.0,
+    cruise_speed_mps: float = 8.0,
+    target_delay_s: float = 0.0,
+) -> Trace:
     """Both start together; the target waits ``target_delay_s``, then is driven at constant
     speed (after a 2 m/s^2 ramp) from ``target_distance_m`` before the conflict point."""
     from sim.lockstep import Lockstep
@@ -143,13 +171,16 @@ def left_turn(vut: object, *, target_distance_m: float, target_speed_mps: float,
     path = sc.path("t1")
     s0 = sc.occupancy("t1").s_point_m - target_distance_m
     x, y = path.point_at(s0)
-    cloud.control("t1", "reset", ls.t_s, place=True, pose=(float(x), float(y), float(path.yaw_at(s0))))
+    cloud.control(
+        "t1", "reset", ls.t_s, place=True, pose=(float(x), float(y), float(path.yaw_at(s0)))
+    )
     ls.run_for(0.1)
     cloud.control("vut", "start", ls.t_s, cruise_speed_mps=cruise_speed_mps)
     cloud.control("t1", "start", ls.t_s)
     ls.run_for(0.02)
-    motion = ramp(t_start_s=ls.t_s + target_delay_s, s0_m=s0, speed_mps=target_speed_mps,
-                  accel_mps2=2.0)  # fmt: skip
+    motion = ramp(
+        t_start_s=ls.t_s + target_delay_s, s0_m=s0, speed_mps=target_speed_mps, accel_mps2=2.0
+    )
     trace = Trace()
     vehicles = ls.field.participants
     for _ in range(int(duration_s / 0.1)):

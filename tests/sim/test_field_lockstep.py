@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from sim.lockstep import Lockstep
+from sim.transport import Impairment
 from tests.sim.helpers import Cloud, ramp
 
 
@@ -133,8 +135,11 @@ def test_reset_places_at_the_pose_and_reports_ready(field):
     assert not a.ok
     assert ls.run_until(lambda: cloud.status["vut"].mode == "stopped", timeout_s=5.0)
     pose = ls.scenario.concrete({}).start_pose("vut")
-    assert ack(ls, cloud, cloud.control("vut", "reset", ls.t_s, place=True,
-                                        pose=(pose.x_m, pose.y_m, pose.yaw_rad))).ok  # fmt: skip
+    assert ack(
+        ls,
+        cloud,
+        cloud.control("vut", "reset", ls.t_s, place=True, pose=(pose.x_m, pose.y_m, pose.yaw_rad)),
+    ).ok
     assert ls.run_until(lambda: cloud.status["vut"].ready, timeout_s=1.0)
     ls.run_for(0.2)
     st = cloud.latest("vut")
@@ -151,3 +156,31 @@ def test_start_while_resetting_is_rejected():
     ls.run_for(0.1)
     first, second = cloud.acks["c0"], cloud.acks["c1"]
     assert first.ok and not second.ok and "resetting" in second.detail
+
+
+def test_injected_latency_shows_in_measured_link_latency():
+    imp = Impairment(mean_latency_s=0.08, jitter_s=0.02)
+    ls = Lockstep(field_id="lat", impairment=imp)
+    cloud = Cloud(ls.client("cloud"), "lat")
+    ls.run_for(5.0)
+    for pid in ("vut", "t1"):
+        latency = np.array([t_recv - m.t for m, t_recv in cloud.states[pid]])
+        assert len(latency) >= 95
+        assert latency.mean() == pytest.approx(0.08, abs=0.01)
+        assert latency.std() > 0.005
+    # commands are delayed on the way down too: the ack comes back after two link crossings
+    t_sent = ls.t_s
+    cmd = cloud.control("t1", "start", t_sent)
+    assert ls.run_until(lambda: cmd in cloud.acks, timeout_s=2.0)
+    assert ls.t_s - t_sent > 2 * 0.05
+
+
+def test_packet_loss_drops_states_but_not_commands():
+    ls = Lockstep(field_id="loss", impairment=Impairment(loss=0.2))
+    cloud = Cloud(ls.client("cloud"), "loss")
+    ls.run_for(5.0)
+    seqs = [m.seq for m, _ in cloud.states["t1"]]
+    received = len(seqs) / (seqs[-1] + 1)
+    assert 0.7 < received < 0.9, "a gap in seq is a lost state"
+    cmd = cloud.control("t1", "start", ls.t_s)
+    assert ls.run_until(lambda: cmd in cloud.acks, timeout_s=2.0)

@@ -2,21 +2,25 @@
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections.abc import Iterator
 
+import numpy as np
 import pytest
 
 from mqtt_bridge.client import MqttLink
 from sim.field import run
+from sim.transport import Impairment
 from tests.sim.helpers import Cloud
 
 pytestmark = pytest.mark.broker
 
 
-@pytest.fixture
-def live(mqtt_url: str, field_id: str) -> Iterator[Cloud]:
+@contextlib.contextmanager
+def running_field(mqtt_url: str, field_id: str, **options: object) -> Iterator[Cloud]:
+    """sim.field.run in a thread, and a cloud-side client that has seen every status."""
     link = MqttLink(mqtt_url, client_id="test-cloud").connect()
     cloud = Cloud(link, field_id)
     stop = threading.Event()
@@ -24,22 +28,34 @@ def live(mqtt_url: str, field_id: str) -> Iterator[Cloud]:
 
     def target() -> None:
         try:
-            run(mqtt_url=mqtt_url, field_id=field_id, scenario_key="left-turn", vut="nominal",
-                stop=stop)  # fmt: skip
-        except BaseException as exc:  # surfaced by the test below
+            run(
+                mqtt_url=mqtt_url,
+                field_id=field_id,
+                scenario_key="left-turn",
+                vut="nominal",
+                stop=stop,
+                **options,
+            )  # type: ignore[arg-type]
+        except BaseException as exc:  # surfaced below
             errors.append(exc)
 
     thread = threading.Thread(target=target, name="sim-field", daemon=True)
     thread.start()
-    deadline = time.monotonic() + 15.0
-    while time.monotonic() < deadline and not {"vut", "t1"} <= set(cloud.status):
-        time.sleep(0.05)
-    yield cloud
-    stop.set()
-    thread.join(timeout=10.0)
-    link.close()
+    try:
+        assert wait_for(lambda: {"vut", "t1"} <= set(cloud.status), 15.0), errors
+        yield cloud
+    finally:
+        stop.set()
+        thread.join(timeout=10.0)
+        link.close()
     assert not errors, errors
     assert not thread.is_alive()
+
+
+@pytest.fixture
+def live(mqtt_url: str, field_id: str) -> Iterator[Cloud]:
+    with running_field(mqtt_url, field_id) as cloud:
+        yield cloud
 
 
 def wait_for(condition, timeout_s: float = 5.0) -> bool:
@@ -92,3 +108,21 @@ def test_states_at_20_hz_and_commands(live: Cloud):
     st = cloud.latest("vut")
     assert (st.x_m, st.y_m, st.speed_mps) == pytest.approx((pose.x_m, pose.y_m, 0.0), abs=1e-6)
     assert cloud.status["t1"].watchdog == "ok"
+
+
+def test_offline_status_after_shutdown(mqtt_url: str, field_id: str):
+    with running_field(mqtt_url, field_id) as cloud:
+        assert cloud.status["t1"].online
+    assert wait_for(lambda: not cloud.status["t1"].online, 2.0)
+
+
+def test_injected_latency_shows_over_mqtt(mqtt_url: str, field_id: str):
+    imp = Impairment(mean_latency_s=0.1, jitter_s=0.02)
+    with running_field(mqtt_url, field_id, impairment=imp) as cloud:
+        n0 = len(cloud.states["t1"])
+        time.sleep(2.0)
+        window = cloud.states["t1"][n0:]
+    latency = np.array([t_recv - m.t for m, t_recv in window])
+    assert len(latency) >= 35
+    # the broker and the loopback add a few milliseconds to the injected 100 ms
+    assert 0.095 <= latency.mean() <= 0.13

@@ -76,7 +76,9 @@ def test_it_goes_before_a_far_target():
 
 def test_profiles_differ_in_the_gaps_they_accept():
     cautious = left_turn("cautious", target_distance_m=60.0, target_speed_mps=3.0, duration_s=15.0)
-    assertive = left_turn("assertive", target_distance_m=60.0, target_speed_mps=3.0, duration_s=15.0)
+    assertive = left_turn(
+        "assertive", target_distance_m=60.0, target_speed_mps=3.0, duration_s=15.0
+    )
     s_point = catalog.get("left-turn").occupancy("vut").s_out_m
     assert max(assertive.s_m["vut"]) > s_point, "assertive went first"
     assert max(cautious.s_m["vut"]) < s_point, "cautious waited"
@@ -93,10 +95,47 @@ def test_comfort_limits_hold_outside_emergencies():
 
 
 def test_emergency_braking_when_the_target_cuts_in():
-    """Gap accepted, then the target speeds up to 9 m/s: the VUT brakes hard and stops short."""
-    trace = left_turn("assertive", target_distance_m=45.0, target_speed_mps=9.0, duration_s=15.0)
-    result = trace.pet()
-    assert result is None or result.pet_s > 0.0, "no overlap of occupancies (no collision)"
+    """The target waits, so the VUT goes; 10.5 s in, the target pulls out at 2 m/s^2 when the
+    VUT is too close for service braking: it brakes at the emergency limit and stops short."""
+    trace = left_turn(
+        "nominal",
+        target_distance_m=10.0,
+        target_speed_mps=8.0,
+        duration_s=18.0,
+        target_delay_s=10.5,
+    )
+    assert "emergency braking for t1" in trace.decisions
+    assert min(trace.accel_mps2["vut"]) < -7.0
+    assert not trace.overlapped()
+
+
+def test_committed_when_it_is_too_late_to_stop():
+    trace = left_turn(
+        "nominal",
+        target_distance_m=10.0,
+        target_speed_mps=8.0,
+        duration_s=18.0,
+        target_delay_s=11.0,
+    )
+    assert "committed before t1" in trace.decisions
+    assert not trace.overlapped()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("vut", ["cautious", "nominal", "assertive"])
+@pytest.mark.parametrize(
+    ("distance_m", "speed_mps", "delay_s"),
+    [(14.0, 3.0, 0.0), (40.0, 6.0, 0.0), (10.0, 8.0, 9.5), (25.0, 5.0, 6.0)],
+)
+def test_no_overlap_against_a_range_of_targets(vut, distance_m, speed_mps, delay_s):
+    trace = left_turn(
+        vut,
+        target_distance_m=distance_m,
+        target_speed_mps=speed_mps,
+        duration_s=16.0,
+        target_delay_s=delay_s,
+    )
+    assert not trace.overlapped(), trace.decisions
 
 
 def test_reaction_delay_holds_the_first_command():
@@ -104,9 +143,17 @@ def test_reaction_delay_holds_the_first_command():
     sc = catalog.get("left-turn")
     from sim.vut import Observation
 
-    obs = Observation(t_s=0.0, dt_s=0.01, own=view("vut", 1.75, -66.0, math.pi / 2, 0.0),
-                      own_s_m=34.5, own_l_m=0.0, others={}, route=sc.path("vut"), map=sc.map,
-                      cruise_speed_mps=8.0)  # fmt: skip
+    obs = Observation(
+        t_s=0.0,
+        dt_s=0.01,
+        own=view("vut", 1.75, -66.0, math.pi / 2, 0.0),
+        own_s_m=34.5,
+        own_l_m=0.0,
+        others={},
+        route=sc.path("vut"),
+        map=sc.map,
+        cruise_speed_mps=8.0,
+    )
     first = driver.step(obs)
     assert first.accel_mps2 == 0.0 and first.decision == "waiting to react"
     later = [driver.step(obs.__class__(**{**obs.__dict__, "t_s": 0.01 * k})) for k in range(1, 40)]

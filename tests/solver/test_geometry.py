@@ -7,8 +7,10 @@ from solver.geometry import GeometryError, IntersectionMap, ReferencePath
 MAP = {
     "lane_width_m": 3.5,
     "arm_length_m": 90.0,
-    "arms": {a: {"inbound": ["left", "through", "through"], "outbound": 2}
-             for a in ("north", "east", "south", "west")},
+    "arms": {
+        a: {"inbound": ["left", "through", "through"], "outbound": 2}
+        for a in ("north", "east", "south", "west")
+    },
 }
 
 

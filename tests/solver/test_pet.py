@@ -53,14 +53,20 @@ def test_overlapping_occupancy_gives_negative_pet() -> None:
 
 
 def test_prediction_extrapolates_at_constant_speed_and_keeps_the_past() -> None:
-    p = predicted_passage(t_s=10.0, s_m=27.0, speed_mps=10.0, occupancy=OCC,
-                          past=Passage(None, None))
+    p = predicted_passage(
+        t_s=10.0, s_m=27.0, speed_mps=10.0, occupancy=OCC, past=Passage(None, None)
+    )
     assert p.t_in_s == pytest.approx(12.0) and p.t_out_s == pytest.approx(12.6)
-    kept = predicted_passage(t_s=10.0, s_m=50.0, speed_mps=10.0, occupancy=OCC,
-                             past=Passage(9.7, None))
+    kept = predicted_passage(
+        t_s=10.0, s_m=50.0, speed_mps=10.0, occupancy=OCC, past=Passage(9.7, None)
+    )
     assert kept.t_in_s == pytest.approx(9.7) and kept.t_out_s == pytest.approx(10.3)
-    assert predicted_passage(t_s=0, s_m=0, speed_mps=0.0, occupancy=OCC,
-                             past=Passage(None, None)).t_in_s is None
+    assert (
+        predicted_passage(
+            t_s=0, s_m=0, speed_mps=0.0, occupancy=OCC, past=Passage(None, None)
+        ).t_in_s
+        is None
+    )
 
 
 def test_time_to_point() -> None:

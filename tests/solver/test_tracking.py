@@ -92,7 +92,7 @@ def test_pid_rejects_bad_gains_and_steps():
 
 
 def test_stanley_converges_on_a_straight_path():
-    """1.5 m offset and 0.3 rad heading error at 5 m/s: within 5 cm after 6 s, no overshoot > 0.3 m."""
+    """1.5 m offset and 0.3 rad heading error at 5 m/s: within 5 cm after 6 s."""
     path = ReferencePath.from_points(np.array([[0.0, 0.0], [200.0, 0.0]]))
     errors, _ = drive(path, stanley(), x=0.0, y=1.5, yaw=0.3, v=5.0, seconds=12.0)
     assert errors[int(6.0 / DT_S) :].max() < 0.05
@@ -113,16 +113,18 @@ def test_stanley_follows_the_left_turn_route():
 
     path = catalog.get("left-turn").path("vut")
     x, y = path.point_at(60.0)
-    errors, _ = drive(path, stanley(), x=float(x), y=float(y), yaw=float(path.yaw_at(60.0)),
-                      v=5.0, seconds=16.0)  # fmt: skip
+    errors, _ = drive(
+        path, stanley(), x=float(x), y=float(y), yaw=float(path.yaw_at(60.0)), v=5.0, seconds=16.0
+    )
     assert errors.max() < 0.15
 
 
 def test_stanley_reverses_along_a_path():
     """Backwards at 1.5 m/s from 0.5 m off: within 10 cm after 20 m."""
     path = ReferencePath.from_points(np.array([[0.0, 0.0], [-60.0, 0.0]]))  # driven backwards
-    errors, (x, _, _) = drive(path, stanley(), x=0.0, y=0.5, yaw=0.0, v=1.5, seconds=25.0,
-                              reverse=True)  # fmt: skip
+    errors, (x, _, _) = drive(
+        path, stanley(), x=0.0, y=0.5, yaw=0.0, v=1.5, seconds=25.0, reverse=True
+    )
     assert x < -30.0
     assert errors[int(14.0 / DT_S) :].max() < 0.10
 
@@ -134,16 +136,24 @@ def test_stanley_reverses_around_a_curve():
     route = catalog.get("left-turn").path("vut")
     path = ReferencePath.from_points(route.xy[::-1])
     x, y = path.point_at(60.0)
-    errors, _ = drive(path, stanley(), x=float(x), y=float(y),
-                      yaw=float(path.yaw_at(60.0)) + math.pi, v=2.0, seconds=40.0,
-                      reverse=True)  # fmt: skip
+    errors, _ = drive(
+        path,
+        stanley(),
+        x=float(x),
+        y=float(y),
+        yaw=float(path.yaw_at(60.0)) + math.pi,
+        v=2.0,
+        seconds=40.0,
+        reverse=True,
+    )
     assert errors.max() < 0.10
 
 
 def test_polyline_without_length_is_refused():
     with pytest.raises(TrackingError):
-        stanley().steer_on_polyline(np.array([[1.0, 1.0], [1.0, 1.0]]), x_m=0, y_m=0, yaw_rad=0,
-                                    speed_mps=1.0)  # fmt: skip
+        stanley().steer_on_polyline(
+            np.array([[1.0, 1.0], [1.0, 1.0]]), x_m=0, y_m=0, yaw_rad=0, speed_mps=1.0
+        )
 
 
 def test_projector_matches_the_global_projection():
