@@ -11,13 +11,19 @@ from pathlib import Path
 from fastapi import FastAPI
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
+from sqlalchemy.exc import OperationalError
 
 from backend.audit import service as audit
 from backend.audit.router import router as audit_router
 from backend.auth import service as auth_service
 from backend.auth.router import router as auth_router
 from backend.context import AppContext
-from backend.errors import DomainError, NotFound, domain_error_handler
+from backend.errors import (
+    DomainError,
+    NotFound,
+    database_unavailable_handler,
+    domain_error_handler,
+)
 from backend.field.readiness import Tolerances
 from backend.field.router import router as field_router
 from backend.field.service import roles_of_all_scenarios
@@ -97,6 +103,7 @@ def create_app(settings: Settings) -> FastAPI:
     app = FastAPI(title="Troublemaker", version="0.1.0", lifespan=lifespan)
     app.state.settings = settings
     app.add_exception_handler(DomainError, domain_error_handler)
+    app.add_exception_handler(OperationalError, database_unavailable_handler)
     audit.install(app, database_url=settings.database_url, secret=settings.secret_key)
     routers = (auth_router, scenarios_router, runs_router, field_router, live_router, audit_router)
     for router in routers:

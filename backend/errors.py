@@ -40,3 +40,12 @@ async def domain_error_handler(request: Request, exc: Exception) -> JSONResponse
     assert isinstance(exc, DomainError)
     headers = {"WWW-Authenticate": "Bearer"} if isinstance(exc, Unauthorized) else None
     return JSONResponse({"detail": exc.detail}, status_code=exc.status_code, headers=headers)
+
+
+async def database_unavailable_handler(request: Request, exc: Exception) -> JSONResponse:
+    """The database went away: say so (503, retry later) rather than a bare 500."""
+    return JSONResponse(
+        {"detail": "database unreachable: try again shortly (nothing recorded is lost)"},
+        status_code=503,
+        headers={"Retry-After": "5"},
+    )

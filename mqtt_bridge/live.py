@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from mqtt_bridge.client import MqttLink
+from mqtt_bridge.health import SERVICE_IDS
 from mqtt_bridge.protocol import Message, PlannerMsg, StateMsg, StatusMsg
 from mqtt_bridge.topics import Topic, all_participants, field_topic
 
@@ -139,10 +140,26 @@ class LiveHub:
         with self._lock:
             return self._links.get(participant)
 
+    def services(self) -> list[dict[str, Any]]:
+        """Health of the cloud services that report on the wire (the bridge)."""
+        out = []
+        for sid, link in self.links().items():
+            if sid in SERVICE_IDS and link.status is not None:
+                out.append(
+                    {
+                        "id": sid,
+                        "online": link.status.online,
+                        "healthy": link.status.ready,
+                        "detail": link.status.detail,
+                        "t": link.status.t,
+                    }
+                )
+        return out
+
     def snapshot(self, participants: list[str]) -> list[dict[str, Any]]:
         """Link health of the given participants (and any other seen), for the field view."""
         now = time.time()
-        links = self.links()
+        links = {k: v for k, v in self.links().items() if k not in SERVICE_IDS}
         out = []
         for pid in dict.fromkeys([*participants, *links]):
             link = links.get(pid)

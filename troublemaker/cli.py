@@ -11,6 +11,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -101,6 +102,7 @@ def worker(concurrency: Annotated[int, typer.Option(min=1, max=8)] = 1) -> None:
 @app.command()
 def bridge() -> None:
     """The MQTT bridge: persists every message of the field to Postgres."""
+    from mqtt_bridge import health
     from mqtt_bridge.client import MqttLink
     from mqtt_bridge.recorder import Recorder
 
@@ -111,15 +113,39 @@ def bridge() -> None:
     link = MqttLink(
         settings.effective_mqtt_url,
         client_id="tm-bridge",
+        will=health.offline_will(settings.field_id, "bridge"),
         username=settings.mqtt_username,
         password=settings.mqtt_password,
     )
     recorder.attach(link)
     link.connect()
+
+    failures = {"count": 0, "at": 0.0}
+
+    def describe() -> tuple[bool, str]:
+        stats, now = recorder.stats, time.monotonic()
+        if stats.flush_failures != failures["count"]:
+            failures.update(count=stats.flush_failures, at=now)
+        if now - failures["at"] < 3.0:  # a write failed within the last flush retries
+            return False, (
+                f"database unreachable ({stats.last_error}): {recorder.backlog} messages "
+                "buffered, none lost"
+            )
+        return True, f"{stats.persisted} messages recorded, {stats.dropped} dropped"
+
+    health.heartbeat(link, settings.field_id, "bridge", describe, stop)
     logging.getLogger(__name__).info("recording field %s", settings.field_id)
     try:
         recorder.run(stop)
     finally:
+        stats = recorder.stats
+        logging.getLogger(__name__).info(
+            "bridge stopped: received %d, persisted %d, dropped %d, still buffered %d",
+            stats.received,
+            stats.persisted,
+            stats.dropped,
+            recorder.backlog,
+        )
         link.close()
 
 

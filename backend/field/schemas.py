@@ -17,10 +17,20 @@ class ParticipantOut(BaseModel):
     fix: str | None
 
 
+class ServiceOut(BaseModel):
+    id: str
+    online: bool
+    healthy: bool
+    detail: str | None
+    t: float
+
+
 class FieldStatus(BaseModel):
     field_id: str
     state: str
     reason: str | None
     active_run_id: int | None
     estop_latched: bool
+    database_ok: bool
     participants: list[ParticipantOut]
+    services: list[ServiceOut]

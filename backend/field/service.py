@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 
 from backend.context import AppContext
-from backend.field.schemas import FieldStatus, ParticipantOut
+from backend.field.schemas import FieldStatus, ParticipantOut, ServiceOut
 from backend.runs import service as runs
 from backend.scenarios.service import get_scenario
 from db.session import session_scope
@@ -25,7 +25,9 @@ def status(ctx: AppContext) -> FieldStatus:
         reason=view.reason,
         active_run_id=view.active_run_id,
         estop_latched=ctx.supervisor.estop_latched,
+        database_ok=ctx.supervisor.database_ok,
         participants=[ParticipantOut(**p) for p in ctx.hub.snapshot(view.participants)],
+        services=[ServiceOut(**s) for s in ctx.hub.services()],
     )
 
 

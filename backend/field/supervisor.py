@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass, field
 
 from sqlalchemy import select
+from sqlalchemy.exc import OperationalError
 
 from backend.field.readiness import Tolerances, pose_problem, presence_problem
 from backend.runs import service as runs
@@ -62,6 +63,7 @@ class FieldSupervisor:
         self.place_on_reset = place_on_reset
         self.view = FieldView()
         self.estop_latched = False
+        self.database_ok = True
         self._reset_target: dict[str, Pose] | None = None
         self._reset_sent_at = 0.0
         self._stopping = asyncio.Event()
@@ -71,9 +73,15 @@ class FieldSupervisor:
         while not self._stopping.is_set():
             try:
                 await asyncio.to_thread(self.tick)
-            except Exception:  # the supervisor must survive a database hiccup
+                self.database_ok = True
+            except OperationalError as exc:
+                if self.database_ok:
+                    log.error("database unreachable: %s", str(exc).splitlines()[0])
+                self.database_ok = False
+                self.view.reason = "database unreachable: nothing arms until it is back"
+            except Exception:  # the supervisor must survive whatever one tick does
                 log.exception("field supervisor tick failed")
-                self.view.reason = "supervisor cannot reach the database"
+                self.view.reason = "supervisor error (see the API log)"
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._stopping.wait(), TICK_S)
 

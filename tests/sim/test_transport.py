@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mqtt_bridge.protocol import StatusMsg
-from sim.transport import Impairment, ImpairedLink, ManualScheduler, MemoryBus, topic_matches
+from sim.transport import ImpairedLink, Impairment, ManualScheduler, MemoryBus, topic_matches
 
 T0 = 1_700_000_000.0
 
