@@ -33,15 +33,28 @@ FIELD = "estopbench"
 def _participants_loop(link: MqttLink, pids: list[str], stop: threading.Event) -> None:
     seq = 0
     for pid in pids:
-        link.publish(participant_topic(FIELD, pid, "status"),
-                     StatusMsg(participant=pid, seq=0, t=time.time(), online=True, mode="ready",
-                               ready=True), qos=1, retain=True)
+        link.publish(
+            participant_topic(FIELD, pid, "status"),
+            StatusMsg(participant=pid, seq=0, t=time.time(), online=True, mode="ready", ready=True),
+            qos=1,
+            retain=True,
+        )
     while not stop.wait(0.05):
         seq += 1
         for pid in pids:
-            link.publish(participant_topic(FIELD, pid, "state"),
-                         StateMsg(participant=pid, seq=seq, t=time.time(), x_m=0.0, y_m=0.0,
-                                  yaw_rad=0.0, speed_mps=0.0, accel_mps2=0.0))
+            link.publish(
+                participant_topic(FIELD, pid, "state"),
+                StateMsg(
+                    participant=pid,
+                    seq=seq,
+                    t=time.time(),
+                    x_m=0.0,
+                    y_m=0.0,
+                    yaw_rad=0.0,
+                    speed_mps=0.0,
+                    accel_mps2=0.0,
+                ),
+            )
 
 
 def run_estop_bench(*, iterations: int = 200, participants: int = 4) -> dict[str, Any]:
@@ -53,8 +66,15 @@ def run_estop_bench(*, iterations: int = 200, participants: int = 4) -> dict[str
         mqtt_url = broker.url
     database_url = os.environ.get("DATABASE_URL") or embedded_database_url(workdir)
     port = free_port()
-    env = dict(os.environ, DATABASE_URL=database_url, MQTT_URL=mqtt_url, TM_FIELD_ID=FIELD,
-               TM_API_PORT=str(port), TM_DATA_DIR=str(workdir), TM_LOG_LEVEL="WARNING")
+    env = dict(
+        os.environ,
+        DATABASE_URL=database_url,
+        MQTT_URL=mqtt_url,
+        TM_FIELD_ID=FIELD,
+        TM_API_PORT=str(port),
+        TM_DATA_DIR=str(workdir),
+        TM_LOG_LEVEL="WARNING",
+    )
     api = subprocess.Popen([sys.executable, "-m", "troublemaker.cli", "api"], env=env)
     pids = ["vut"] + [f"t{i}" for i in range(1, participants)]
     received: dict[str, float] = {}
@@ -87,8 +107,9 @@ def run_estop_bench(*, iterations: int = 200, participants: int = 4) -> dict[str
                 if time.monotonic() > deadline or api.poll() is not None:
                     raise RuntimeError("the API did not start")
                 time.sleep(0.3)
-            token = http.post("/api/auth/login",
-                              json={"username": "admin", "password": "admin"}).json()["access_token"]
+            token = http.post(
+                "/api/auth/login", json={"username": "admin", "password": "admin"}
+            ).json()["access_token"]
             http.headers["Authorization"] = f"Bearer {token}"
             time.sleep(1.0)  # let the live hub see every participant
             for _ in range(iterations):

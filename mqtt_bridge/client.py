@@ -102,13 +102,15 @@ class MqttLink:
                 time.sleep(0.2)
         self._client.loop_start()
         if not self._connected.wait(max(0.1, deadline - time.monotonic())):
-            self._client.loop_stop()
+            self.close()
             raise LinkError(f"broker {self.address.host}:{self.address.port} did not accept us")
         return self
 
     def close(self) -> None:
         self._client.disconnect()
         self._client.loop_stop()
+        # paho leaves its wake-up socket pair to the garbage collector; close it now.
+        self._client._reset_sockets()
 
     @property
     def connected(self) -> bool:

@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Install the Debian packages the tests need, if they are missing: chromium (browser tests; a
-# test tool cannot download its own browser here) and docker-compose (the compose file check).
+# test tool cannot download its own browser here), mosquitto (the ACL is tested on a real one,
+# started on a free port by the test itself) and docker-compose (the compose file check).
 set -euo pipefail
 missing=()
 [ -x /usr/bin/chromium ] || missing+=(chromium)
+[ -x /usr/sbin/mosquitto ] || missing+=(mosquitto)
 command -v docker-compose >/dev/null 2>&1 || missing+=(docker-compose)
 [ ${#missing[@]} -eq 0 ] && exit 0
 echo "installing Debian packages: ${missing[*]}"

@@ -33,8 +33,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from mqtt_bridge.protocol import ControlMsg, TrajectoryMsg
-from sim.participant import Actuation, CommandRejected, Participant, World
-from sim.vehicle import VehicleParams
+from sim.errors import CommandRejected
+from sim.participant import Participant
+from sim.vehicle import Actuation, VehicleParams
+from sim.world import World
 from solver.geometry import FloatArray, ReferencePath
 from solver.scenario import Pose
 from solver.tracking import PathProjector, PidController, PidGains, clip
@@ -86,7 +88,7 @@ class ActiveTrajectory:
     def __init__(self, msg: TrajectoryMsg) -> None:
         pts = msg.points
         self.msg = msg
-        self.t_s: FloatArray = msg.t0 + msg.dt_s * np.arange(len(pts))
+        self.t_s: FloatArray = msg.t0 + msg.dt_s * np.arange(len(pts), dtype=float)
         self.xy: FloatArray = np.array([[p.x_m, p.y_m] for p in pts], dtype=float)
         self.speed: FloatArray = np.array([p.speed_mps for p in pts], dtype=float)
         self.accel: FloatArray = np.array([p.accel_mps2 for p in pts], dtype=float)
@@ -156,9 +158,13 @@ class ObjectTarget(Participant):
 
     def on_trajectory(self, msg: TrajectoryMsg, now_s: float) -> str | None:
         if self.mode != "running":
-            raise CommandRejected(f"{self.pid} takes trajectories only while running (now {self.mode})")
+            raise CommandRejected(
+                f"{self.pid} takes trajectories only while running (now {self.mode})"
+            )
         if msg.run_id is not None and self.run_id is not None and msg.run_id != self.run_id:
-            raise CommandRejected(f"trajectory for run {msg.run_id}, but {self.pid} runs run {self.run_id}")
+            raise CommandRejected(
+                f"trajectory for run {msg.run_id}, but {self.pid} runs run {self.run_id}"
+            )
         t_end = msg.t0 + msg.dt_s * (len(msg.points) - 1)
         if t_end < now_s - MAX_STALENESS_S:
             raise CommandRejected(

@@ -36,9 +36,11 @@ from mqtt_bridge.protocol import (
 )
 from mqtt_bridge.topics import Topic, participant_topic
 from sim.chassis import ObjectTarget
-from sim.participant import CommandRejected, Participant, StatusView, World
-from sim.transport import Impairment, ImpairedLink, Link, ThreadScheduler
+from sim.errors import CommandRejected
+from sim.participant import Participant, StatusView
+from sim.transport import ImpairedLink, Impairment, Link, ThreadScheduler
 from sim.vut import DriverModel, SimulatedVut, load_driver, vut_plant
+from sim.world import SharedZone, World
 from solver import catalog
 from solver.scenario import Scenario
 
@@ -109,7 +111,12 @@ class SimField:
         missing = set(self.participants) - set(links)
         if missing:
             raise ValueError(f"no link for participant(s) {', '.join(sorted(missing))}")
-        self.world = World(self.participants)
+        vut = scenario.vut.id
+        zones = tuple(
+            SharedZone(vut, scenario.conflict(t.id).a, t.id, scenario.conflict(t.id).b)
+            for t in scenario.targets
+        )
+        self.world = World(self.participants, zones)
         self.place_on_reset = place_on_reset
         self.rate_hz = rate_hz
         self.dt_s = 1.0 / physics_hz
@@ -138,6 +145,7 @@ class SimField:
             self.missed_deadlines += 1
             log.warning("field fell %.2f s behind; skipping ahead", now_s - self._t)
             self._t = now_s - self.dt_s
+            self._next_state_t = self._t
         while self._inbox:
             pid, message = self._inbox.popleft()
             self._apply(pid, message)
@@ -145,12 +153,12 @@ class SimField:
             for p in self.participants.values():
                 p.step(self._t, self.dt_s, self.world)
             self._t += self.dt_s
-        if self._t >= self._next_state_t - 1e-9:
-            for pid in self.participants:
-                self._publish_state(pid)
-            self._next_state_t += 1.0 / self.rate_hz
-            if self._next_state_t < self._t:
-                self._next_state_t = self._t + 1.0 / self.rate_hz
+            # States on a fixed grid of physics time: after a stall of the process they are
+            # sent late, in a burst, but none is missing and each carries its own time.
+            if self._t >= self._next_state_t - 1e-9:
+                for pid in self.participants:
+                    self._publish_state(pid)
+                self._next_state_t = max(self._next_state_t + 1.0 / self.rate_hz, self._t)
         for pid in self.participants:
             self._publish_status(pid)
 
@@ -268,13 +276,16 @@ def run(
     from mqtt_bridge.client import MqttLink
 
     scenario = catalog.get(scenario_key)
+    scenario.concrete({})  # computes the conflict areas (~1 s) before the clock starts
     driver = load_driver(vut)
     raw: dict[str, MqttLink] = {}
     scheduler = ThreadScheduler() if impairment is not None and impairment.active else None
     try:
         for spec in scenario.participants:
             raw[spec.id] = MqttLink(
-                mqtt_url, client_id=f"sim-{field_id}-{spec.id}", will=offline_will(field_id, spec.id)
+                mqtt_url,
+                client_id=f"sim-{field_id}-{spec.id}",
+                will=offline_will(field_id, spec.id),
             ).connect()
         links: dict[str, Link] = dict(raw)
         if scheduler is not None and impairment is not None:
@@ -310,8 +321,11 @@ def _real_time_loop(field: SimField, stop: threading.Event) -> None:
         deadline += period
         slack = deadline - time.monotonic()
         if slack < -5 * period:
-            log.warning("simulated field missed its %.0f ms deadline by %.0f ms",
-                        1000 * period, -1000 * slack)  # fmt: skip
+            log.warning(
+                "simulated field missed its %.0f ms deadline by %.0f ms",
+                1000 * period,
+                -1000 * slack,
+            )
             deadline = time.monotonic()
         elif slack > 0.0:
             stop.wait(slack)

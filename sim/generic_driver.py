@@ -1,31 +1,34 @@
 """The built-in VUT driver: "generic driving behaviour" (paper Remark 3) in three profiles.
 
-What it does each step, in order of precedence:
+What it does each step, for every conflict zone ahead (a crossing of its route by another
+vehicle's predicted path), then for the road:
 
-1. **Emergency braking**: if, at constant speeds, its own occupancy of a conflict zone would
-   overlap another vehicle's within ``aeb_horizon_s`` and it can still stop before the zone at
-   full braking, it brakes with the plant's emergency deceleration (latched while the conflict
-   lasts).  If it can no longer stop before the zone it keeps going: stopping inside the other's
-   path is worse than clearing it.
-2. **Gap acceptance** before each conflict zone (a crossing of its route by another vehicle's
-   predicted straight-line path).  The *lag* is the other vehicle's time to reach the zone,
-   counted from the moment the VUT reaches its waiting position just before the zone; the gap
-   is accepted when ``lag >= critical_gap_s`` **and** the other vehicle arrives at least
+1. **Gap acceptance.**  The *lag* is the other vehicle's time to reach the zone, counted from
+   the moment the VUT reaches its waiting position just before the zone.  The gap is accepted
+   ("going before") when ``lag >= critical_gap_s`` **and** the other arrives at least
    ``min_clear_margin_s`` after the VUT has cleared the zone.  The first rule is how critical
-   headways are measured in the field (Claros et al., TRR 2675(10), 2021: mean 4.87 s for
-   permissive left turns over 2,500 turns); the field value already contains the turner's own
-   clearing time, so the rule does not subtract it again.  The second rule is a physical floor
-   that no profile may undercut.  A rejected gap means braking (IDM towards a virtual stop at
-   the waiting position) and waiting there until a gap is accepted or the other has passed.
-   Once it has gone, it only changes its mind if the margin collapses and it can still stop
-   comfortably; past the last comfortable stopping point it is committed.
-3. **Car-following** (IDM, Treiber et al., 2000) behind a vehicle ahead on its route.
-4. **Cruise** to the set speed, limited by a curvature speed limit ``v <= sqrt(a_lat / |kappa|)``
-   that it anticipates with comfortable braking.
+   headways are measured in the field (Claros et al., TRR 2675(10), 2021: mean 4.87 s over
+   2,500 permissive left turns); the field value already contains the turner's own clearing
+   time, so the rule does not subtract it again.  The second is a physical floor no profile
+   undercuts.  It also passes *behind* a vehicle that will have left the zone
+   ``min_clear_margin_s`` before it arrives.  Otherwise it yields: IDM braking towards a
+   virtual stop at the waiting position, and waiting there until a gap is accepted or the
+   other has passed.  A decision is kept until its test fails by ``_HYSTERESIS_S``.
+2. **Changing its mind.**  When a gap it took closes (the other speeds up), it yields if it
+   can still stop comfortably; if not, and the occupancies are predicted to overlap, it brakes
+   as hard as it can (AEB, latched to a standstill) if it can still stop before the zone,
+   counting its reaction and brake build-up; past that point it is committed and drives on.
+3. **Emergency braking** also when, going before or behind, its occupancy at constant speed
+   overlaps the other's within ``aeb_horizon_s`` and it can still stop.
+4. **Car-following** (IDM, Treiber et al., 2000) behind a vehicle ahead on its route, and a
+   stop at the end of the route.
+5. **Cruise** to the set speed under a curvature speed limit ``v <= sqrt(a_lat / |kappa|)``,
+   anticipated by braking in time.
 
 The output passes a reaction delay (``reaction_time_s``: the command computed at t - tau acts
-at t) and a jerk limiter (except in emergency braking).  Predictions of the others are
-constant-velocity straight lines: the VUT knows the map and its own route, not the others'.
+at t) and a jerk limiter (except in emergency braking).  The others are predicted along
+straight lines from their current heading, at constant acceleration for ``_CA_HORIZON_S`` and
+constant speed after: the VUT knows the map and its own route, not the others' intentions.
 """
 
 from __future__ import annotations
@@ -69,24 +72,54 @@ class DriverProfile:
 
 _PROFILES = {
     "cautious": DriverProfile(
-        name="cautious", cruise_speed_mps=7.0, critical_gap_s=6.0, min_clear_margin_s=2.0,
-        accel_mps2=1.5, comfort_decel_mps2=2.0, max_decel_mps2=4.0, time_headway_s=1.8,
-        standstill_gap_m=3.0, lateral_accel_max_mps2=2.0, jerk_max_mps3=2.0,
-        reaction_time_s=0.4, wait_margin_m=1.5, aeb_horizon_s=3.0,
+        name="cautious",
+        cruise_speed_mps=7.0,
+        critical_gap_s=6.0,
+        min_clear_margin_s=2.0,
+        accel_mps2=1.5,
+        comfort_decel_mps2=2.0,
+        max_decel_mps2=4.0,
+        time_headway_s=1.8,
+        standstill_gap_m=3.0,
+        lateral_accel_max_mps2=2.0,
+        jerk_max_mps3=2.0,
+        reaction_time_s=0.4,
+        wait_margin_m=1.5,
+        aeb_horizon_s=3.0,
     ),
     "nominal": DriverProfile(
-        name="nominal", cruise_speed_mps=8.0, critical_gap_s=4.9, min_clear_margin_s=1.5,
-        accel_mps2=2.0, comfort_decel_mps2=2.5, max_decel_mps2=5.0, time_headway_s=1.5,
-        standstill_gap_m=2.0, lateral_accel_max_mps2=2.5, jerk_max_mps3=2.5,
-        reaction_time_s=0.3, wait_margin_m=1.0, aeb_horizon_s=2.5,
+        name="nominal",
+        cruise_speed_mps=8.0,
+        critical_gap_s=4.9,
+        min_clear_margin_s=1.5,
+        accel_mps2=2.0,
+        comfort_decel_mps2=2.5,
+        max_decel_mps2=5.0,
+        time_headway_s=1.5,
+        standstill_gap_m=2.0,
+        lateral_accel_max_mps2=2.5,
+        jerk_max_mps3=2.5,
+        reaction_time_s=0.3,
+        wait_margin_m=1.0,
+        aeb_horizon_s=2.5,
     ),
     "assertive": DriverProfile(
-        name="assertive", cruise_speed_mps=9.0, critical_gap_s=3.5, min_clear_margin_s=1.0,
-        accel_mps2=2.5, comfort_decel_mps2=3.0, max_decel_mps2=5.5, time_headway_s=1.1,
-        standstill_gap_m=1.5, lateral_accel_max_mps2=3.0, jerk_max_mps3=3.5,
-        reaction_time_s=0.25, wait_margin_m=0.5, aeb_horizon_s=2.0,
+        name="assertive",
+        cruise_speed_mps=9.0,
+        critical_gap_s=3.5,
+        min_clear_margin_s=1.0,
+        accel_mps2=2.5,
+        comfort_decel_mps2=3.0,
+        max_decel_mps2=5.5,
+        time_headway_s=1.1,
+        standstill_gap_m=1.5,
+        lateral_accel_max_mps2=3.0,
+        jerk_max_mps3=3.5,
+        reaction_time_s=0.25,
+        wait_margin_m=0.5,
+        aeb_horizon_s=2.0,
     ),
-}  # fmt: skip
+}
 
 _IDM_DELTA = 4.0
 _HYSTERESIS_S = 0.5
@@ -98,13 +131,17 @@ _ROUTE_END_MARGIN_M = 5.0
 _NOTICEABLE_MPS2 = 0.1
 _CURVE_ONSET = 0.4
 _PLANT_LAG_S = 0.3
+_CA_HORIZON_S = 2.0
+_ACCELERATING_MPS2 = 0.3
 
 
 def profile(name: str) -> DriverProfile:
     try:
         return _PROFILES[name]
     except KeyError:
-        raise ValueError(f"unknown driver profile {name!r}; known: {', '.join(_PROFILES)}") from None
+        raise ValueError(
+            f"unknown driver profile {name!r}; known: {', '.join(_PROFILES)}"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -161,12 +198,26 @@ def crossing_zone(
     u_hi = float(np.max(u[near] + reach))
     if u_hi <= 0.0:
         return None  # the other has passed the crossing
-    v = max(other.speed_mps, 0.0)
-    if v < _MOVING_MPS:
-        if u_lo <= 0.0:
-            return ConflictZone(other.id, s_in, s_out, 0.0, math.inf)  # standing in it
-        return ConflictZone(other.id, s_in, s_out, math.inf, math.inf)  # not coming (yet)
-    return ConflictZone(other.id, s_in, s_out, max(u_lo, 0.0) / v, u_hi / v)
+    v, a = max(other.speed_mps, 0.0), other.accel_mps2
+    t_in = 0.0 if u_lo <= 0.0 else arrival_time(u_lo, v, a)
+    return ConflictZone(other.id, s_in, s_out, t_in, arrival_time(u_hi, v, a))
+
+
+def arrival_time(distance_m: float, speed_mps: float, accel_mps2: float) -> float:
+    """When a vehicle covers ``distance_m``: constant acceleration for up to _CA_HORIZON_S,
+    constant speed after; inf if it stops (or stands) short of it (s)."""
+    v, a = max(speed_mps, 0.0), accel_mps2
+    if v < _MOVING_MPS and a < _ACCELERATING_MPS2:
+        return math.inf
+    t_ca = _CA_HORIZON_S if a >= 0.0 else min(_CA_HORIZON_S, v / -a)
+    d_ca = v * t_ca + 0.5 * a * t_ca**2
+    if distance_m > d_ca:
+        v_end = v + a * t_ca
+        return t_ca + (distance_m - d_ca) / v_end if v_end > _MOVING_MPS else math.inf
+    if abs(a) < 1e-6:
+        return distance_m / v
+    disc = v * v + 2 * a * distance_m
+    return (-v + math.sqrt(max(disc, 0.0))) / a
 
 
 def time_to_cover(
@@ -192,7 +243,8 @@ def idm_accel(
     if gap_m is None:
         return p.accel_mps2 * free
     s_star = p.standstill_gap_m + max(
-        0.0, v * p.time_headway_s + v * dv_mps / (2 * math.sqrt(p.accel_mps2 * p.comfort_decel_mps2))
+        0.0,
+        v * p.time_headway_s + v * dv_mps / (2 * math.sqrt(p.accel_mps2 * p.comfort_decel_mps2)),
     )
     return p.accel_mps2 * (free - (s_star / max(gap_m, 0.1)) ** 2)
 
@@ -251,28 +303,29 @@ class GenericDriver:
         end_gap = obs.route.length_m - _ROUTE_END_MARGIN_M - s + p.standstill_gap_m
         constrain(idm_accel(p, v=v, v0=v0, gap_m=end_gap, dv_mps=v), "stopping at the route's end")
 
-        zones = [
-            z for o in obs.others.values() if (z := crossing_zone(obs.route, obs.own, s, o))
-        ]
+        zones = [z for o in obs.others.values() if (z := crossing_zone(obs.route, obs.own, s, o))]
         live = {z.other for z in zones}
         self._decision = {k: d for k, d in self._decision.items() if k in live}
         if self._emergency_for not in live:
             self._emergency_for = None
         for z in zones:
-            emergency = self._emergency(obs, z)
-            if emergency is not None:
-                return emergency
-        for z in zones:
-            gap_decision = self._gap_decision(obs, z)
-            if gap_decision == "yield":
+            choice = self._conflict_choice(obs, z)
+            if choice == "emergency":
+                return DriverCommand(
+                    -p.emergency_decel_mps2,
+                    emergency=True,
+                    decision=f"emergency braking for {z.other}",
+                )
+            if choice == "yield":
                 s_wait = z.s_in_m - p.wait_margin_m
                 a_wait = idm_accel(p, v=v, v0=v0, gap_m=s_wait - s + p.standstill_gap_m, dv_mps=v)
                 accel, decision = min(accel, a_wait), f"yielding to {z.other}"
             elif decision == "cruising":
-                decision = (
-                    f"going before {z.other}" if gap_decision == "before"
-                    else f"passing behind {z.other}"
-                )  # fmt: skip
+                decision = {
+                    "before": f"going before {z.other}",
+                    "behind": f"passing behind {z.other}",
+                    "committed": f"committed before {z.other}",
+                }[choice]
         return DriverCommand(clip(accel, -p.max_decel_mps2, p.accel_mps2), decision=decision)
 
     # -- pieces ----------------------------------------------------------------------------
@@ -341,63 +394,77 @@ class GenericDriver:
             time_to_cover(z.s_out_m - s, v, v_pass, a, b),
         )
 
-    def _gap_decision(self, obs: Observation, z: ConflictZone) -> str:
-        """"before" (gap accepted), "behind" (it will have left), or "yield"."""
+    def _conflict_choice(self, obs: Observation, z: ConflictZone) -> str:
+        """ "before", "behind", "yield", "committed" or "emergency" for one zone."""
         p = self.profile
         s, v = obs.own_s_m, max(obs.own.speed_mps, 0.0)
-        s_wait = z.s_in_m - p.wait_margin_m
-        t_wait, t_enter, t_clear = self._own_times(obs, z)
-        previous = self._decision.get(z.other)
-        if math.isinf(z.t_other_in_s):
-            decision = "before"
-        else:
-            # Hysteresis: a decision taken is kept until its test fails by _HYSTERESIS_S.
-            keep_before = _HYSTERESIS_S if previous == "before" else 0.0
-            keep_behind = _HYSTERESIS_S if previous == "behind" else 0.0
-            lag_ok = s >= s_wait or z.t_other_in_s - t_wait >= p.critical_gap_s - keep_before
-            margin_ok = z.t_other_in_s - t_clear >= p.min_clear_margin_s - keep_before
-            # Once yielding it waits for the other to pass rather than racing to slip behind
-            # it: that is what stops a yield-accelerate-yield oscillation.
-            behind_ok = previous != "yield" and (
-                z.t_other_out_s + p.min_clear_margin_s <= t_enter + keep_behind
-            )
-            decision = "before" if lag_ok and margin_ok else "behind" if behind_ok else "yield"
-            if decision == "yield" and previous in ("before", "behind"):
-                # Changing its mind needs a comfortable stop before the waiting position.
-                if v**2 / (2 * p.comfort_decel_mps2) > s_wait - s:
-                    decision = previous
-            elif decision == "yield" and v**2 / (2 * p.max_decel_mps2) > s_wait - s + 0.5:
-                decision = "before"  # cannot stop before the zone any more: committed
-        self._decision[z.other] = decision
-        return decision
-
-    def _emergency(self, obs: Observation, z: ConflictZone) -> DriverCommand | None:
-        p = self.profile
-        s, v = obs.own_s_m, max(obs.own.speed_mps, 0.0)
-        room = z.s_in_m - s
-        can_stop = v**2 / (2 * p.emergency_decel_mps2) <= max(room, 0.0)
-        brake = DriverCommand(
-            -p.emergency_decel_mps2, emergency=True, decision=f"emergency braking for {z.other}"
-        )
         if self._emergency_for == z.other:
-            if v > 0.05 and can_stop:
-                return brake
-            # At rest (or past stopping): gap acceptance takes over and waits for a gap.
-            self._emergency_for = None
+            if v > 0.05:
+                return "emergency"  # like AEB: once braking, it brakes to a standstill
+            self._emergency_for = None  # at rest: wait for a gap
             self._decision[z.other] = "yield"
-            return None
-        if v < _MOVING_MPS or room <= 0.0 or not can_stop:
-            return None
-        if self._decision.get(z.other) == "yield":
-            # Yielding already: only an emergency if service braking cannot stop in time.
-            imminent = v**2 / (2 * room) > p.max_decel_mps2
-        else:
-            t_in, t_out = room / v, (z.s_out_m - s) / v
-            overlap = (t_in < z.t_other_out_s + _AEB_OVERLAP_MARGIN_S) and (
-                z.t_other_in_s < t_out + _AEB_OVERLAP_MARGIN_S
-            )
-            imminent = overlap and t_in < p.aeb_horizon_s
-        if imminent:
+        previous = self._decision.get(z.other)
+        choice = self._gap_choice(obs, z, previous)
+        if previous == "committed" and choice == "before":
+            choice = "committed"
+        room = z.s_in_m - s
+        can_brake = v >= _MOVING_MPS and self._stopping_m(v, p.emergency_decel_mps2) <= room
+        if choice == "yield" and v > 0.0:
+            s_wait = z.s_in_m - p.wait_margin_m
+            decel = p.max_decel_mps2 if previous in (None, "yield") else p.comfort_decel_mps2
+            if self._stopping_m(v, decel) > max(s_wait - s, 0.0) + 0.5:
+                # It cannot stop at the waiting position as planned.
+                if can_brake and (previous == "yield" or self._overlap(obs, z)):
+                    choice = "emergency"
+                elif previous in ("before", "behind", "committed"):
+                    choice = "committed"
+                else:
+                    choice = "committed" if not self._overlap(obs, z) else "yield"
+        elif choice in ("before", "behind") and can_brake:
+            t_in = room / v
+            if t_in < p.aeb_horizon_s and self._overlap(obs, z):
+                choice = "emergency"
+        if choice == "emergency":
             self._emergency_for = z.other
-            return brake
-        return None
+        self._decision[z.other] = choice
+        return choice
+
+    def _gap_choice(self, obs: Observation, z: ConflictZone, previous: str | None) -> str:
+        """The gap-acceptance rules alone: "before", "behind" or "yield"."""
+        p = self.profile
+        s = obs.own_s_m
+        if math.isinf(z.t_other_in_s):
+            return "before"
+        if previous == "committed":
+            return "before"
+        t_wait, t_enter, t_clear = self._own_times(obs, z)
+        keep_before = _HYSTERESIS_S if previous == "before" else 0.0
+        keep_behind = _HYSTERESIS_S if previous == "behind" else 0.0
+        lag_ok = (
+            s >= z.s_in_m - p.wait_margin_m
+            or z.t_other_in_s - t_wait >= p.critical_gap_s - keep_before
+        )
+        margin_ok = z.t_other_in_s - t_clear >= p.min_clear_margin_s - keep_before
+        if lag_ok and margin_ok:
+            return "before"
+        # Once yielding it waits for the other to pass rather than racing to slip behind it:
+        # that is what stops a yield-accelerate-yield oscillation.
+        if previous != "yield" and z.t_other_out_s + p.min_clear_margin_s <= t_enter + keep_behind:
+            return "behind"
+        return "yield"
+
+    def _stopping_m(self, v: float, decel: float) -> float:
+        """Distance to a standstill at ``decel``, counting the reaction delay and the brake
+        build-up before the deceleration is there (m)."""
+        return v * (self.profile.reaction_time_s + _PLANT_LAG_S) + v * v / (2 * decel)
+
+    def _overlap(self, obs: Observation, z: ConflictZone) -> bool:
+        """Would the occupancies overlap (within a margin) if the VUT held its speed?"""
+        v = max(obs.own.speed_mps, 0.0)
+        if v < _MOVING_MPS:
+            return False
+        t_in = max(z.s_in_m - obs.own_s_m, 0.0) / v
+        t_out = (z.s_out_m - obs.own_s_m) / v
+        return (t_in < z.t_other_out_s + _AEB_OVERLAP_MARGIN_S) and (
+            z.t_other_in_s < t_out + _AEB_OVERLAP_MARGIN_S
+        )

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from sim.field import PHYSICS_HZ, SimField
-from sim.transport import Impairment, ImpairedLink, Link, ManualScheduler, MemoryBus, MemoryLink
+from sim.transport import ImpairedLink, Impairment, Link, ManualScheduler, MemoryBus, MemoryLink
 from sim.vut import DriverModel, load_driver
 from solver import catalog
 

@@ -9,21 +9,25 @@ Modes (protocol v1 ``StatusMsg.mode``) and the commands that move between them::
 
 A command that does not fit the current mode is rejected (``CommandRejected``) and changes
 nothing.  ``stop`` and ``estop`` are accepted in every mode: a safety command must never be
-refused.  Subclasses supply the driving in ``running`` (``_drive``) and the lateral reference
-used while stopping (``_stop_reference``).
+refused (``stop`` in ``ready`` makes it ``stopped``: it needs a reset before the next start).
+``reset`` places the vehicle at the pose (``place``, or the field's ``place_on_reset``) or
+drives it back there along its route (``sim.reset``).  Subclasses supply the driving in
+``running`` (``_drive``) and the lateral reference used while stopping (``_stop_reference``).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from mqtt_bridge.protocol import ControlMsg, Mode, TrajectoryMsg
 from sim import vehicle
-from sim.vehicle import VehicleParams, VehicleState
+from sim.errors import CommandRejected
+from sim.reset import DriveBack
+from sim.vehicle import Actuation, VehicleParams, VehicleState
+from sim.world import World
 from solver.geometry import ReferencePath
 from solver.scenario import Pose
-from solver.tracking import StanleyController, StanleyGains
+from solver.tracking import PathProjector, StanleyController, StanleyGains
 
 AT_REST_MPS = 0.05
 _HOLD_BRAKE_MPS2 = 1.0
@@ -31,20 +35,6 @@ _HOLD_BRAKE_MPS2 = 1.0
 # the vehicle comes to rest without the jerk spike of releasing full braking at v = 0.
 _STOP_FADE_PER_S = 1.5
 _STOP_FADE_FLOOR_MPS2 = 0.3
-
-
-class CommandRejected(Exception):
-    """A command that does not fit the participant's mode; ``str(exc)`` goes into the ack."""
-
-
-@dataclass(frozen=True)
-class Actuation:
-    """What a participant asks of its vehicle for one step."""
-
-    accel_mps2: float
-    steer_rad: float
-    emergency: bool = False
-    reverse: bool = False
 
 
 @dataclass(frozen=True)
@@ -87,9 +77,14 @@ class Participant:
         self.detail: str | None = None
         self.run_id: int | None = None
         self._reset_goal: Pose | None = None
-        self._reset_place = True
+        self.drive_back: DriveBack | None = None
+        self.route_projector = PathProjector(route)
 
     # -- status ----------------------------------------------------------------------------
+    def route_position(self) -> tuple[float, float]:
+        """(s, l) of the geometric centre on the participant's own route (m)."""
+        return self.route_projector.project(self.state.x_m, self.state.y_m)
+
     @property
     def at_rest(self) -> bool:
         return abs(self.state.speed_mps) < AT_REST_MPS
@@ -104,6 +99,7 @@ class Participant:
         """Apply a control command; returns a detail for the ack or raises CommandRejected."""
         if msg.action == "estop":
             self.mode, self.detail = "estopped", "e-stop: maximum braking"
+            self.drive_back = None
             return None
         if msg.action == "stop":
             if self.mode == "estopped":
@@ -111,6 +107,7 @@ class Participant:
             if self.mode == "stopped":
                 return "already stopped"
             self.mode, self.detail = "stopping", "controlled stop"
+            self.drive_back = None
             return None
         if msg.action == "reset":
             return self._on_reset(msg, place_default=place_default)
@@ -135,10 +132,12 @@ class Participant:
             )
         pose = msg.pose
         goal = Pose(pose.x_m, pose.y_m, pose.yaw_rad) if pose is not None else self.start_pose
-        self._reset_goal = goal
-        self._reset_place = msg.place or place_default
+        place = msg.place or place_default
+        # Plan the drive-back now, so a pose it cannot drive to is refused in the ack.
+        drive_back = None if place else DriveBack.plan(self, goal)
+        self._reset_goal, self.drive_back = goal, drive_back
         self.mode, self.watchdog, self.run_id = "resetting", "ok", None
-        self.detail = "placing at the start pose" if self._reset_place else "driving back"
+        self.detail = "placing at the start pose" if place else "driving back"
         self._on_reset_begin()
         return None
 
@@ -191,7 +190,7 @@ class Participant:
                 reverse=self._reversing,
             )
         if self.mode == "resetting":
-            return self._reset_step(world)
+            return self._reset_step(dt_s, world)
         return self._hold()
 
     @property
@@ -209,10 +208,16 @@ class Participant:
             path, x_m=s.x_m, y_m=s.y_m, yaw_rad=s.yaw_rad, speed_mps=s.speed_mps
         ).steer_rad
 
-    def _reset_step(self, world: World) -> Actuation:
-        # Drive-back is not there yet: every reset places the vehicle at its goal.
-        self.place(self._reset_goal or self.start_pose)
-        return self._hold()
+    def _reset_step(self, dt_s: float, world: World) -> Actuation:
+        if self.drive_back is None:
+            self.place(self._reset_goal or self.start_pose)
+            return self._hold()
+        act = self.drive_back.actuation(self, dt_s, world)
+        self.detail = self.drive_back.detail
+        if self.drive_back.arrived(self):
+            world.release_all(self.pid)
+            self.place_done()
+        return act
 
     def place(self, pose: Pose) -> None:
         """Teleport to ``pose`` at rest and report ready."""
@@ -220,22 +225,7 @@ class Participant:
         self.place_done()
 
     def place_done(self) -> None:
+        """At the goal: at rest, ready."""
         self.state = self.state.at_rest()
         self.mode, self.detail = "ready", None
-        self._reset_goal = None
-
-    def pose_error(self, pose: Pose) -> tuple[float, float]:
-        """Distance (m) and heading difference (rad) from ``pose``."""
-        d = math.hypot(self.state.x_m - pose.x_m, self.state.y_m - pose.y_m)
-        dyaw = (self.state.yaw_rad - pose.yaw_rad + math.pi) % (2 * math.pi) - math.pi
-        return d, abs(dyaw)
-
-
-class World:
-    """The true states of every participant at the current step, as the field knows them."""
-
-    def __init__(self, participants: dict[str, Participant]) -> None:
-        self.participants = participants
-
-    def others(self, pid: str) -> dict[str, Participant]:
-        return {k: p for k, p in self.participants.items() if k != pid}
+        self._reset_goal, self.drive_back = None, None

@@ -9,6 +9,7 @@ codec (``encode`` / ``decode_for_topic``), so lockstep runs validate exactly wha
 
 from __future__ import annotations
 
+import functools
 import heapq
 import itertools
 import logging
@@ -32,7 +33,9 @@ Handler = Callable[[Topic, Message, float], None]
 class Link(Protocol):
     """What a participant needs from its connection (``MqttLink`` satisfies it)."""
 
-    def publish(self, topic: str, message: Message, *, qos: int = 0, retain: bool = False) -> None: ...
+    def publish(
+        self, topic: str, message: Message, *, qos: int = 0, retain: bool = False
+    ) -> None: ...
 
     def subscribe(self, topic_filter: str, handler: Handler, *, qos: int = 0) -> None: ...
 
@@ -158,10 +161,13 @@ class MemoryBus:
         self._subs.append((topic_filter, handler))
         for topic, payload in list(self._retained.items()):
             if topic_matches(topic_filter, topic):
-                parsed, message = decode_for_topic(topic, payload)
                 self.scheduler.call_at(
-                    self.scheduler.now(), lambda h=handler, p=parsed, m=message: h(p, m, self.scheduler.now())
+                    self.scheduler.now(), functools.partial(self._replay, handler, topic, payload)
                 )
+
+    def _replay(self, handler: Handler, topic: str, payload: bytes) -> None:
+        parsed, message = decode_for_topic(topic, payload)
+        handler(parsed, message, self.scheduler.now())
 
 
 class MemoryLink:
@@ -171,6 +177,11 @@ class MemoryLink:
         self.bus = bus
         self.client_id = client_id
         self._closed = False
+        self._seq = itertools.count()
+
+    def next_seq(self) -> int:
+        """A per-client sequence number, as ``MqttLink.next_seq``."""
+        return next(self._seq)
 
     def publish(self, topic: str, message: Message, *, qos: int = 0, retain: bool = False) -> None:
         if not self._closed:
@@ -188,14 +199,20 @@ class MemoryLink:
 
 
 # -- impairment --------------------------------------------------------------------------------
+QOS0_TYPES = frozenset({"state", "trajectory", "planner"})
+"""Message types protocol v1 publishes at QoS 0 (a newer one follows within 100 ms)."""
+
+
 @dataclass(frozen=True)
 class Impairment:
     """One-way latency and loss applied to a link, in both directions.
 
     Latency is Gamma-distributed with the given mean and standard deviation (``jitter_s``);
     delivery stays in order per direction, as over one TCP connection (a late message holds up
-    the ones behind it).  Loss drops QoS 0 messages with probability ``loss``; QoS 1 messages
-    are never lost (MQTT retransmits them) but arrive ``retransmit_s`` later instead.
+    the ones behind it, so the measured mean is a little above the configured one at high
+    message rates).  Loss drops QoS 0 messages (states, trajectories) with probability
+    ``loss``; QoS 1 messages (control, ack, status) are never lost, MQTT retransmits them, but
+    such a message arrives ``retransmit_s`` later and holds up what follows it.
     """
 
     mean_latency_s: float = 0.0
@@ -262,15 +279,19 @@ class ImpairedLink:
         self.downlink = _Direction(impairment, scheduler, random.Random(rng.random()))
 
     def publish(self, topic: str, message: Message, *, qos: int = 0, retain: bool = False) -> None:
-        self.uplink.send(
-            qos, lambda _t: self.inner.publish(topic, message, qos=qos, retain=retain)
-        )
+        self.uplink.send(qos, lambda _t: self.inner.publish(topic, message, qos=qos, retain=retain))
 
     def subscribe(self, topic_filter: str, handler: Handler, *, qos: int = 0) -> None:
         def delayed(topic: Topic, message: Message, t_recv: float) -> None:
-            self.downlink.send(qos, lambda t_arrival: handler(topic, message, t_arrival))
+            # The delivery QoS is the lower of publisher's and subscriber's; the handler does
+            # not see the publisher's, but protocol v1 fixes it per message type.
+            effective = 0 if message.type in QOS0_TYPES else min(qos, 1)
+            self.downlink.send(effective, lambda t_arrival: handler(topic, message, t_arrival))
 
         self.inner.subscribe(topic_filter, delayed, qos=qos)
+
+    def next_seq(self) -> int:
+        return self.inner.next_seq()  # type: ignore[attr-defined]
 
     def close(self) -> None:
         self.inner.close()

@@ -48,11 +48,19 @@ class VehicleParams:
 
     def __post_init__(self) -> None:
         positive = (
-            self.length_m, self.width_m, self.wheelbase_m, self.accel_max_mps2,
-            self.decel_max_mps2, self.jerk_max_mps3, self.jerk_emergency_mps3,
-            self.steer_max_rad, self.steer_rate_max_radps, self.tau_accel_s, self.tau_steer_s,
+            self.length_m,
+            self.width_m,
+            self.wheelbase_m,
+            self.accel_max_mps2,
+            self.decel_max_mps2,
+            self.jerk_max_mps3,
+            self.jerk_emergency_mps3,
+            self.steer_max_rad,
+            self.steer_rate_max_radps,
+            self.tau_accel_s,
+            self.tau_steer_s,
             self.speed_max_mps,
-        )  # fmt: skip
+        )
         if min(positive) <= 0.0:
             raise VehicleError("vehicle dimensions, limits and time constants must be positive")
         if self.wheelbase_m >= self.length_m:
@@ -80,6 +88,16 @@ class VehicleState:
 
     def at_rest(self) -> VehicleState:
         return replace(self, speed_mps=0.0, accel_mps2=0.0)
+
+
+@dataclass(frozen=True)
+class Actuation:
+    """What a controller asks of the vehicle for one step."""
+
+    accel_mps2: float
+    steer_rad: float
+    emergency: bool = False
+    reverse: bool = False
 
 
 _MAX_SUBSTEP_S = 0.01

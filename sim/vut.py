@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import logging
 import math
 import sys
 from collections.abc import Mapping
@@ -26,11 +27,13 @@ from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 from mqtt_bridge.protocol import ControlMsg
-from sim.participant import Actuation, Participant, World
-from sim.vehicle import VehicleParams, VehicleState
+from sim.participant import Participant
+from sim.vehicle import Actuation, VehicleParams, VehicleState
+from sim.world import World
 from solver.geometry import IntersectionMap, ReferencePath
 from solver.scenario import Pose
-from solver.tracking import PathProjector
+
+log = logging.getLogger(__name__)
 
 VUT_STOP_DECEL_MPS2 = 3.0
 
@@ -158,7 +161,6 @@ class SimulatedVut(Participant):
         self.cruise_speed_mps = driver.default_cruise_speed_mps
         self._t_start_s = 0.0
         self.decision: str | None = None
-        self._projector = PathProjector(route)
 
     def _on_start(self, msg: ControlMsg, now_s: float) -> None:
         self.cruise_speed_mps = (
@@ -172,7 +174,7 @@ class SimulatedVut(Participant):
 
     def observe(self, now_s: float, dt_s: float, world: World) -> Observation:
         st = self.state
-        s, l = self._projector.project(st.x_m, st.y_m)
+        s, l = self.route_position()
         return Observation(
             t_s=now_s - self._t_start_s,
             dt_s=dt_s,
@@ -186,9 +188,15 @@ class SimulatedVut(Participant):
         )
 
     def _drive(self, now_s: float, dt_s: float, world: World) -> Actuation:
-        cmd = self.driver.step(self.observe(now_s, dt_s, world))
-        if not math.isfinite(cmd.accel_mps2):
-            raise DriverModelError(f"driver model returned a non-finite acceleration {cmd!r}")
+        try:
+            cmd = self.driver.step(self.observe(now_s, dt_s, world))
+            if not isinstance(cmd, DriverCommand) or not math.isfinite(cmd.accel_mps2):
+                raise DriverModelError(f"step() must return a finite DriverCommand, got {cmd!r}")
+        except Exception as exc:  # a user's model must not take the field down with it
+            log.exception("VUT driver model failed")
+            self.mode = "stopping"
+            self.detail = f"{self.pid}: driver model failed ({exc!r}); controlled stop"
+            return self._actuation(now_s, dt_s, world)
         self.decision = cmd.decision
         self.detail = cmd.decision
         return Actuation(cmd.accel_mps2, self._track(self.route), emergency=cmd.emergency)

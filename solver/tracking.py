@@ -1,4 +1,4 @@
-"""Path and speed tracking controllers: PID (longitudinal) and Stanley (lateral), paper Sec. III-B.3.
+"""Tracking controllers: PID on speed (longitudinal), Stanley (lateral); paper Sec. III-B.3.
 
 Pure: no I/O, no clock; the caller passes ``dt_s``.  The same objects run in the simulated field
 (``sim/``) and can run on a real chassis computer.
@@ -39,7 +39,7 @@ class PathProjector:
     def __init__(self, path: ReferencePath, *, window_m: float = 8.0) -> None:
         self.path = path
         step = float(path.s[1] - path.s[0]) if len(path.s) > 1 else 1.0
-        self._half = max(2, int(math.ceil(window_m / step)))
+        self._half = max(2, math.ceil(window_m / step))
         self._last: int | None = None
 
     def project(self, x_m: float, y_m: float) -> tuple[float, float]:

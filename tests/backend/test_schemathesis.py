@@ -26,8 +26,11 @@ def test_no_input_gives_a_server_error(settings: Settings) -> None:
         for operation in operations:
 
             @given(case=operation.as_strategy())
-            @hypothesis_settings(max_examples=EXAMPLES_PER_OPERATION, deadline=None,
-                                 suppress_health_check=list(HealthCheck))
+            @hypothesis_settings(
+                max_examples=EXAMPLES_PER_OPERATION,
+                deadline=None,
+                suppress_health_check=list(HealthCheck),
+            )
             def check(case: schemathesis.Case) -> None:
                 response = case.call(headers=headers)
                 assert response.status_code < 500, (case.as_curl_command(), response.text[:300])

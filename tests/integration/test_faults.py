@@ -162,3 +162,54 @@ def httpx_get(stack: Stack, path: str):  # type: ignore[no-untyped-def]
     import httpx
 
     return httpx.get(stack.url + path, headers=stack.headers, timeout=10)
+
+
+def test_broker_restarts_mid_run(database_url: str, field_id: str, tmp_path: Path) -> None:
+    """A broker of its own, restarted mid-run: clients reconnect, the run aborts safely, and the
+    bridge persists everything it received."""
+    import re
+
+    from troublemaker.services import EmbeddedBroker, free_port
+
+    port = free_port()
+    broker = EmbeddedBroker(port).start()
+    try:
+        with running_stack(
+            database_url=database_url, mqtt_url=broker.url, field_id=field_id, workdir=tmp_path
+        ) as stack:
+            run_id = _start_run(stack)
+            stack.wait_for(
+                "the run to drive",
+                lambda: any(
+                    p["mode"] == "running" for p in stack.get("/api/field")["participants"]
+                ),
+            )
+            time.sleep(2.0)
+            broker.stop()
+            time.sleep(3.0)
+            broker = EmbeddedBroker(port).start()
+            run = stack.wait_for(
+                "the run to end",
+                lambda: (
+                    (r := stack.get(f"/api/runs/{run_id}"))["state"] in ("completed", "aborted")
+                    and r
+                ),
+                timeout_s=30,
+            )
+            assert run["state"] == "aborted"
+            assert (
+                "no state for" in run["abort_reason"] or "no solver worker" in run["abort_reason"]
+            )
+            # Everyone is back: the field resets and a new run arms.
+            _start_run(stack)
+            assert stack.process.poll() is None
+        bridge_summary = re.findall(
+            r"bridge stopped: received (\d+), persisted (\d+), dropped "
+            r"(\d+), still buffered (\d+)",
+            stack.log.read_text(),
+        )
+        assert bridge_summary, stack.tail()
+        received, persisted, dropped, buffered = map(int, bridge_summary[-1])
+        assert received > 0 and persisted == received and dropped == 0 and buffered == 0
+    finally:
+        broker.stop()

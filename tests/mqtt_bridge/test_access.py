@@ -1,0 +1,141 @@
+"""The ACL, enforced by a real Mosquitto and by the embedded broker: a target may publish only
+its own state and read only its own commands; nobody gets in without a password."""
+
+from __future__ import annotations
+
+import asyncio
+import shutil
+import subprocess
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from mqtt_bridge.access import Account, amqtt_config, generate_accounts, mosquitto_files
+from mqtt_bridge.client import LinkError, MqttLink
+from mqtt_bridge.protocol import Message, StateMsg
+from mqtt_bridge.topics import Topic, participant_topic
+from troublemaker.services import free_port, port_open
+
+pytestmark = pytest.mark.broker
+FIELD = "acl"
+MOSQUITTO = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
+
+
+def _state(pid: str) -> StateMsg:
+    return StateMsg(
+        participant=pid, seq=1, t=time.time(), x_m=0, y_m=0, yaw_rad=0, speed_mps=0, accel_mps2=0
+    )
+
+
+@pytest.fixture
+def accounts() -> list[Account]:
+    return generate_accounts(["vut", "t1", "t2"])
+
+
+@pytest.fixture(params=["mosquitto", "amqtt"])
+def broker_url(
+    request: pytest.FixtureRequest, accounts: list[Account], tmp_path: Path
+) -> Iterator[str]:
+    port = free_port()
+    if request.param == "mosquitto":
+        if not Path(MOSQUITTO).exists():
+            pytest.fail("mosquitto is not installed: run scripts/ensure-system-deps.sh")
+        for name, text in mosquitto_files(accounts, FIELD, port=port, directory=tmp_path).items():
+            (tmp_path / name).write_text(text)
+            (tmp_path / name).chmod(0o644)
+        # Started as root, Mosquitto drops to its own user, which must be able to read these.
+        for directory in (tmp_path, *tmp_path.parents):
+            if directory == Path("/tmp"):
+                break
+            directory.chmod(directory.stat().st_mode | 0o055)
+        log = (tmp_path / "mosquitto.log").open("wb")
+        process = subprocess.Popen([MOSQUITTO, "-c", str(tmp_path / "mosquitto.conf")], stderr=log)
+        deadline = time.monotonic() + 10
+        while not port_open("127.0.0.1", port):
+            assert time.monotonic() < deadline and process.poll() is None, (
+                tmp_path / "mosquitto.log"
+            ).read_text()
+            time.sleep(0.05)
+        yield f"mqtt://127.0.0.1:{port}"
+        process.terminate()
+        process.wait(timeout=10)
+        log.close()
+    else:
+        from amqtt.broker import Broker
+
+        config = amqtt_config(
+            accounts, FIELD, host="127.0.0.1", port=port, password_file=tmp_path / "amqtt-passwd"
+        )
+        loop = asyncio.new_event_loop()
+        thread = threading.Thread(target=loop.run_forever, daemon=True)
+        thread.start()
+
+        async def start() -> Broker:
+            broker = Broker(config, loop=loop)
+            await broker.start()
+            return broker
+
+        broker = asyncio.run_coroutine_threadsafe(start(), loop).result(15)
+        yield f"mqtt://127.0.0.1:{port}"
+        asyncio.run_coroutine_threadsafe(broker.shutdown(), loop).result(15)
+        loop.call_soon_threadsafe(loop.stop)
+        thread.join(5)
+        loop.close()
+
+
+def _link(url: str, account: Account) -> MqttLink:
+    return MqttLink(
+        url, client_id=account.username, username=account.username, password=account.password
+    )
+
+
+def test_participants_are_confined_to_their_own_topics(
+    broker_url: str, accounts: list[Account]
+) -> None:
+    by_name = {a.username: a for a in accounts}
+    heard: list[tuple[str, str]] = []
+
+    def record(topic: Topic, message: Message, received: float) -> None:
+        heard.append((str(topic), message.participant))
+
+    api = _link(broker_url, by_name["cloud-api"])
+    api.subscribe(f"tm/v1/{FIELD}/#", record)
+    api.connect()
+    t1 = _link(broker_url, by_name["t1"])
+    t1_cmds: list[str] = []
+    t1.subscribe(
+        participant_topic(FIELD, "t1", "cmd"),
+        lambda topic, message, received: t1_cmds.append(str(topic)),
+    )
+    t1.subscribe(
+        participant_topic(FIELD, "t2", "cmd"),  # not allowed: must never deliver
+        lambda topic, message, received: t1_cmds.append(str(topic)),
+    )
+    t1.connect()
+    try:
+        time.sleep(0.5)
+        t1.publish(participant_topic(FIELD, "t1", "state"), _state("t1"), qos=1)
+        t1.publish(participant_topic(FIELD, "vut", "state"), _state("vut"), qos=1)  # forged
+        from mqtt_bridge.commands import Commander
+
+        commander = Commander(api, FIELD)
+        commander.control("t1", "stop")
+        commander.control("t2", "stop")
+        time.sleep(1.5)
+    finally:
+        t1.close()
+        api.close()
+    assert (participant_topic(FIELD, "t1", "state"), "t1") in heard
+    assert (participant_topic(FIELD, "vut", "state"), "vut") not in heard
+    assert t1_cmds == [participant_topic(FIELD, "t1", "cmd")]
+
+
+def test_no_entry_without_the_right_password(broker_url: str, accounts: list[Account]) -> None:
+    with pytest.raises(LinkError):
+        MqttLink(broker_url, client_id="anon").connect(timeout_s=2)
+    impostor = Account("t1", "wrong-password-of-some-length", "participant")
+    with pytest.raises(LinkError):
+        _link(broker_url, impostor).connect(timeout_s=2)
