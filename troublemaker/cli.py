@@ -155,19 +155,33 @@ def sim_command(
     vut: Annotated[
         str, typer.Option(help="cautious|nominal|assertive|PATH.py:Class|module:Class")
     ] = "nominal",
+    place: Annotated[
+        bool, typer.Option("--place/--drive-back", help="On reset: teleport, or drive back.")
+    ] = True,
+    latency_ms: Annotated[float, typer.Option(min=0.0, help="Mean one-way link latency.")] = 0.0,
+    jitter_ms: Annotated[float, typer.Option(min=0.0, help="Std. dev. of the latency.")] = 0.0,
+    loss: Annotated[float, typer.Option(min=0.0, max=0.99, help="QoS 0 loss probability.")] = 0.0,
+    seed: int = 0,
 ) -> None:
     """The simulated test field: every participant of the scenario, over MQTT, in real time."""
     from sim import field
+    from sim.transport import Impairment
 
     _logging("sim")
     settings = get_settings()
     stop = _stop_event()
+    impairment = Impairment(
+        mean_latency_s=latency_ms / 1000.0, jitter_s=jitter_ms / 1000.0, loss=loss
+    )
     field.run(
         mqtt_url=settings.effective_mqtt_url,
         field_id=settings.field_id,
         scenario_key=scenario,
         vut=vut,
         stop=stop,
+        place_on_reset=place,
+        impairment=impairment if impairment.active else None,
+        seed=seed,
     )
 
 

@@ -109,7 +109,8 @@ def run_stack(*, sim: bool, vut: str) -> int:
 
     specs = [("api", ["api"]), ("bridge", ["bridge"]), ("worker", ["worker"])]
     if sim:
-        specs.append(("sim", ["sim", "--vut", vut]))
+        reset = "--place" if settings.reset_mode == "place" else "--drive-back"
+        specs.append(("sim", ["sim", "--vut", vut, reset]))
     children = [Child(name, args, env) for name, args in specs]
     stopping = False
 
