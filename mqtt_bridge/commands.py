@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import time
 import uuid
+from collections.abc import Callable
 
-from mqtt_bridge.client import MqttLink
+from mqtt_bridge.link import Link
 from mqtt_bridge.protocol import (
     Action,
     ControlMsg,
@@ -21,9 +22,12 @@ CLOUD_ID = "cloud"
 
 
 class Commander:
-    def __init__(self, link: MqttLink, field_id: str) -> None:
+    """Sends on any ``Link``; ``clock`` stamps ``t`` (the wall clock, or a simulated one)."""
+
+    def __init__(self, link: Link, field_id: str, clock: Callable[[], float] = time.time) -> None:
         self.link = link
         self.field_id = field_id
+        self.clock = clock
 
     def control(
         self,
@@ -40,7 +44,7 @@ class Commander:
         message = ControlMsg(
             participant=participant,
             seq=self.link.next_seq(),
-            t=time.time(),
+            t=self.clock(),
             cmd_id=cmd_id,
             action=action,
             run_id=run_id,
@@ -64,7 +68,7 @@ class Commander:
         message = TrajectoryMsg(
             participant=participant,
             seq=self.link.next_seq(),
-            t=time.time(),
+            t=self.clock(),
             cmd_id=cmd_id,
             run_id=run_id,
             t0=t0,
@@ -79,7 +83,7 @@ class Commander:
         message = RunControlMsg(
             participant=CLOUD_ID,
             seq=self.link.next_seq(),
-            t=time.time(),
+            t=self.clock(),
             run_id=run_id,
             action=action,  # type: ignore[arg-type]
             reason=reason,
@@ -99,7 +103,7 @@ class Commander:
         message = PlannerMsg(
             participant=participant,
             seq=self.link.next_seq(),
-            t=time.time(),
+            t=self.clock(),
             run_id=run_id,
             predicted_pet_s=predicted_pet_s,
             strategy=strategy,

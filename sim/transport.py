@@ -21,6 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
+from mqtt_bridge.link import Link
 from mqtt_bridge.protocol import Message, decode_for_topic, encode
 from mqtt_bridge.topics import Topic
 
@@ -28,18 +29,6 @@ log = logging.getLogger(__name__)
 
 Handler = Callable[[Topic, Message, float], None]
 """Called with the parsed topic, the message and the receive time (s, on the link's clock)."""
-
-
-class Link(Protocol):
-    """What a participant needs from its connection (``MqttLink`` satisfies it)."""
-
-    def publish(
-        self, topic: str, message: Message, *, qos: int = 0, retain: bool = False
-    ) -> None: ...
-
-    def subscribe(self, topic_filter: str, handler: Handler, *, qos: int = 0) -> None: ...
-
-    def close(self) -> None: ...
 
 
 # -- schedulers ------------------------------------------------------------------------------

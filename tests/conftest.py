@@ -17,7 +17,8 @@ import pytest
 
 from db import migrate
 from db.session import libpq_url
-from troublemaker.services import EmbeddedBroker, embedded_database_url, free_port
+from tests.brokers import BrokerProcess
+from troublemaker.services import embedded_database_url
 
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
 
@@ -69,7 +70,7 @@ def mqtt_url() -> Iterator[str]:
     if url:
         yield url
         return
-    broker = EmbeddedBroker(free_port()).start()
+    broker = BrokerProcess().start()
     yield broker.url
     broker.stop()
 

@@ -188,13 +188,17 @@ def sim_command(
 @app.command()
 def broker(
     port: Annotated[int, typer.Option(help="TCP port on 127.0.0.1.")] = EMBEDDED_MQTT_PORT,
+    config: Annotated[
+        Path | None, typer.Option(help="amqtt configuration (JSON), e.g. with accounts and ACL.")
+    ] = None,
 ) -> None:
     """The embedded MQTT broker (amqtt), for when no MQTT_URL is given."""
     from troublemaker.services import EmbeddedBroker
 
     _logging("broker")
     stop = _stop_event()
-    embedded = EmbeddedBroker(port).start()
+    embedded = EmbeddedBroker(port, config=json.loads(config.read_text()) if config else None)
+    embedded.start()
     logging.getLogger(__name__).info("MQTT broker on %s", embedded.url)
     stop.wait()
     embedded.stop()

@@ -4,6 +4,7 @@ an MQTT broker (amqtt), used only when DATABASE_URL / MQTT_URL are not given."""
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 import os
 import socket
@@ -62,8 +63,9 @@ def broker_config(host: str, port: int) -> dict:
 class EmbeddedBroker:
     """amqtt on its own thread and event loop, loopback only by default."""
 
-    def __init__(self, port: int, host: str = "127.0.0.1") -> None:
+    def __init__(self, port: int, host: str = "127.0.0.1", config: dict | None = None) -> None:
         self.host, self.port = host, port
+        self.config = config or broker_config(host, port)
         self._loop = asyncio.new_event_loop()
         self._thread = threading.Thread(target=self._loop.run_forever, daemon=True, name="amqtt")
         self._broker = None
@@ -78,7 +80,7 @@ class EmbeddedBroker:
         self._thread.start()
 
         async def _start():  # type: ignore[no-untyped-def]
-            broker = Broker(broker_config(self.host, self.port), loop=self._loop)
+            broker = Broker(self.config, loop=self._loop)
             await broker.start()
             return broker
 
@@ -87,9 +89,21 @@ class EmbeddedBroker:
 
     def stop(self) -> None:
         if self._broker is not None:
-            asyncio.run_coroutine_threadsafe(self._broker.shutdown(), self._loop).result(timeout=10)
-            self._broker = None
+            broker, self._broker = self._broker, None
+
+            async def _shutdown() -> None:
+                await broker.shutdown()
+                pending = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
+                for task in pending:
+                    task.cancel()
+                await asyncio.gather(*pending, return_exceptions=True)
+
+            asyncio.run_coroutine_threadsafe(_shutdown(), self._loop).result(timeout=10)
+            del broker
         self._loop.call_soon_threadsafe(self._loop.stop)
         self._thread.join(timeout=5)
         if not self._thread.is_alive():
+            # Let amqtt's connection objects close their transports while the loop can still
+            # take it, then close the loop itself.
+            gc.collect()
             self._loop.close()

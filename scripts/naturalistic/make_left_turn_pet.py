@@ -99,7 +99,7 @@ class Trace:
     route: tuple[str, str]
     size: int
     lane: int = -1
-    """Through lane index on the approach (SUMO numbering, 0 = rightmost); -1 for turners."""
+    """Through lane it enters the junction from (SUMO numbering, 0 = rightmost); -1 for turners."""
     t: list[float] = field(default_factory=list)
     x: list[float] = field(default_factory=list)
     y: list[float] = field(default_factory=list)
@@ -300,9 +300,11 @@ def simulate(net: Path, routes: Path, params: Parameters, sumo_seed: int) -> tup
                     if vid.startswith("turner"):
                         trace = Trace(route=TURNER_ROUTE, size=size)
                     else:
-                        lane = vehicle.getLaneIndex(vid)
-                        trace = Trace(route=OPPOSING_ROUTE, size=size, lane=lane)
+                        trace = Trace(route=OPPOSING_ROUTE, size=size)
                     traces[vid] = trace
+                if trace.route == OPPOSING_ROUTE and vehicle.getRoadID(vid) == OPPOSING_ROUTE[0]:
+                    # The lane it enters the junction from (it may still change lanes on approach).
+                    trace.lane = vehicle.getLaneIndex(vid)
                 trace.t.append(t)
                 trace.x.append(x)
                 trace.y.append(y)

@@ -169,10 +169,9 @@ def test_broker_restarts_mid_run(database_url: str, field_id: str, tmp_path: Pat
     bridge persists everything it received."""
     import re
 
-    from troublemaker.services import EmbeddedBroker, free_port
+    from tests.brokers import BrokerProcess
 
-    port = free_port()
-    broker = EmbeddedBroker(port).start()
+    broker = BrokerProcess().start()
     try:
         with running_stack(
             database_url=database_url, mqtt_url=broker.url, field_id=field_id, workdir=tmp_path
@@ -187,7 +186,7 @@ def test_broker_restarts_mid_run(database_url: str, field_id: str, tmp_path: Pat
             time.sleep(2.0)
             broker.stop()
             time.sleep(3.0)
-            broker = EmbeddedBroker(port).start()
+            broker.start()
             run = stack.wait_for(
                 "the run to end",
                 lambda: (

@@ -3,10 +3,8 @@ its own state and read only its own commands; nobody gets in without a password.
 
 from __future__ import annotations
 
-import asyncio
 import shutil
 import subprocess
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -17,6 +15,7 @@ from mqtt_bridge.access import Account, amqtt_config, generate_accounts, mosquit
 from mqtt_bridge.client import LinkError, MqttLink
 from mqtt_bridge.protocol import Message, StateMsg
 from mqtt_bridge.topics import Topic, participant_topic
+from tests.brokers import BrokerProcess
 from troublemaker.services import free_port, port_open
 
 pytestmark = pytest.mark.broker
@@ -64,26 +63,12 @@ def broker_url(
         process.wait(timeout=10)
         log.close()
     else:
-        from amqtt.broker import Broker
-
         config = amqtt_config(
             accounts, FIELD, host="127.0.0.1", port=port, password_file=tmp_path / "amqtt-passwd"
         )
-        loop = asyncio.new_event_loop()
-        thread = threading.Thread(target=loop.run_forever, daemon=True)
-        thread.start()
-
-        async def start() -> Broker:
-            broker = Broker(config, loop=loop)
-            await broker.start()
-            return broker
-
-        broker = asyncio.run_coroutine_threadsafe(start(), loop).result(15)
-        yield f"mqtt://127.0.0.1:{port}"
-        asyncio.run_coroutine_threadsafe(broker.shutdown(), loop).result(15)
-        loop.call_soon_threadsafe(loop.stop)
-        thread.join(5)
-        loop.close()
+        broker = BrokerProcess(port, config=config, workdir=tmp_path).start()
+        yield broker.url
+        broker.stop()
 
 
 def _link(url: str, account: Account) -> MqttLink:

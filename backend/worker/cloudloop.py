@@ -1,0 +1,149 @@
+"""One run's cloud side on any link and any clock: the code path both clocks share.
+
+It starts the participants, feeds their states into ``solver.closedloop.RunLoop``, sends the
+targets' trajectories every cycle, watches for stale links and for stop / e-stop from the
+backend, and stops everyone at the end.  The real-time worker calls ``cycle(time.time())`` at
+10 Hz; a lockstep campaign calls it from the simulated clock's tick.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from mqtt_bridge.commands import Commander
+from mqtt_bridge.link import Link
+from mqtt_bridge.protocol import Message, RunControlMsg, StateMsg, TrajectoryPoint
+from mqtt_bridge.topics import Topic, all_participants, field_topic
+from solver.closedloop import RunLoop
+from solver.geometry import ReferencePath
+from solver.trajectory import PathTrajectory
+
+log = logging.getLogger(__name__)
+
+CYCLE_S = 0.1
+STALE_S = 0.5
+# Participants need a moment to act on "start" before their silence means anything.
+START_GRACE_S = 1.0
+
+
+@dataclass(frozen=True)
+class Outcome:
+    state: str
+    """"completed" or "aborted"."""
+    reason: str | None
+    emergency: bool = False
+
+
+def trajectory_points(trajectory: PathTrajectory, path: ReferencePath) -> list[TrajectoryPoint]:
+    """A path trajectory as wire points (x, y, yaw, speed, accel)."""
+    xs, ys, yaws = trajectory.cartesian(path)
+    return [
+        TrajectoryPoint(
+            x_m=float(x), y_m=float(y), yaw_rad=float(h), speed_mps=float(v), accel_mps2=float(a)
+        )
+        for x, y, h, v, a in zip(
+            xs, ys, yaws, trajectory.speed_mps, trajectory.accel_mps2, strict=True
+        )
+    ]
+
+
+class CloudLoop:
+    def __init__(
+        self,
+        *,
+        loop: RunLoop,
+        link: Link,
+        field_id: str,
+        run_id: int,
+        clock: Callable[[], float],
+        cycle_ms: Callable[[], float] | None = None,
+    ) -> None:
+        self.loop = loop
+        self.link = link
+        self.field_id = field_id
+        self.run_id = run_id
+        self.clock = clock
+        self.commander = Commander(link, field_id, clock)
+        self.participants = [p.id for p in loop.scenario.participants]
+        self._lock = threading.Lock()
+        self._last_seen: dict[str, float] = {}
+        self._stop: Outcome | None = None
+        self._t_start: float | None = None
+        self._cycle_ms = cycle_ms
+
+    # -- wiring ----------------------------------------------------------------------------
+    def attach(self) -> None:
+        self.link.subscribe(all_participants(self.field_id, "state"), self._on_state)
+        self.link.subscribe(field_topic(self.field_id, "run_control"), self._on_run_control, qos=1)
+
+    def _on_state(self, topic: Topic, message: Message, received: float) -> None:
+        assert isinstance(message, StateMsg)
+        with self._lock:
+            self.loop.observe(
+                message.participant,
+                t_s=message.t,
+                x_m=message.x_m,
+                y_m=message.y_m,
+                speed_mps=message.speed_mps,
+            )
+            self._last_seen[message.participant] = received
+
+    def _on_run_control(self, topic: Topic, message: Message, received: float) -> None:
+        assert isinstance(message, RunControlMsg)
+        if message.run_id == self.run_id:
+            with self._lock:
+                self._stop = Outcome(
+                    "aborted",
+                    message.reason or f"{message.action} requested",
+                    emergency=message.action == "estop",
+                )
+
+    # -- the run ---------------------------------------------------------------------------
+    def start(self, *, cruise_speed_mps: float | None) -> None:
+        self._t_start = self.clock()
+        for p in self.loop.scenario.participants:
+            self.commander.control(
+                p.id,
+                "start",
+                run_id=self.run_id,
+                cruise_speed_mps=cruise_speed_mps if p.role == "vut" else None,
+            )
+
+    def cycle(self, now: float) -> Outcome | None:
+        """One planning cycle at ``now``; the outcome once the run is over."""
+        assert self._t_start is not None, "start() first"
+        with self._lock:
+            if self._stop is not None:
+                return self._stop
+            if now - self._t_start > START_GRACE_S:
+                for pid in self.participants:
+                    age = now - self._last_seen.get(pid, self._t_start)
+                    if age > STALE_S:
+                        return Outcome(
+                            "aborted", f"{pid}: no state for {age * 1000:.0f} ms, run aborted"
+                        )
+            out = self.loop.step(now)
+        scenario = self.loop.scenario
+        for pid, trajectory in out.trajectories.items():
+            points = trajectory_points(trajectory, scenario.path(pid))
+            self.commander.trajectory(
+                pid, run_id=self.run_id, t0=trajectory.t0_s, dt_s=trajectory.dt_s, points=points
+            )
+            self.commander.planner(
+                pid,
+                run_id=self.run_id,
+                predicted_pet_s=out.predicted_pet_s,
+                strategy=out.strategy,
+                plan_xy=[(p.x_m, p.y_m) for p in points],
+                cycle_ms=self._cycle_ms() if self._cycle_ms else None,
+            )
+        return Outcome("completed", out.done_reason) if out.done else None
+
+    def finish(self, outcome: Outcome) -> None:
+        """Stop every participant: e-stop after an emergency, a controlled stop otherwise."""
+        action = "estop" if outcome.emergency else "stop"
+        for pid in self.participants:
+            self.commander.control(pid, action, run_id=self.run_id)  # type: ignore[arg-type]

@@ -1,0 +1,1 @@
+"""Campaign reports that open without the app (HTML with embedded charts)."""

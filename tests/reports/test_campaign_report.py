@@ -1,0 +1,86 @@
+"""The campaign report: a self-contained HTML file that shows what the metrics say."""
+
+from __future__ import annotations
+
+import copy
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from reports.campaign import (
+    CampaignFileError,
+    main,
+    render_campaign_report,
+    runs_from_campaign,
+    write_campaign_report,
+)
+from solver.metrics import campaign_metrics
+
+
+def test_report_is_self_contained_and_complete(campaign: dict[str, Any], tmp_path: Path) -> None:
+    path = write_campaign_report(campaign, tmp_path / "out")
+    assert path == tmp_path / "out" / "synthetic-demo.html"
+    text = path.read_text(encoding="utf-8")
+    assert len(re.findall(r"src='data:image/png;base64,", text)) == 4  # ψ, risk, PET, speed
+    assert "http://" not in text and "https://" not in text  # nothing to fetch
+    assert "Synthetic runs." in text
+    assert "simulated (traffic microsimulation), <b>not observed</b>" in text
+    assert "the VUT never reached the conflict area" in text  # the invalid run, with its reason
+    assert "vut-never-reached-conflict: 1" in text
+    for heading in ("Summary", "Runs", "Risk distribution", "PET over time", "Speed curves"):
+        assert heading in text
+
+
+def test_report_numbers_are_the_metrics(campaign: dict[str, Any]) -> None:
+    metrics = campaign_metrics(runs_from_campaign(campaign))
+    text = render_campaign_report(campaign)
+    assert f"{metrics.n_valid} / {metrics.n_runs}" in text
+    assert metrics.pet_error_s is not None
+    assert f"{metrics.pet_error_s.mean:.2f} ± {metrics.pet_error_s.std_error:.2f} s" in text
+    assert metrics.severe is not None
+    assert f"{metrics.severe.rate:.2f} ({metrics.severe.k}/{metrics.severe.n};" in text
+
+
+def test_cli(campaign: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    src = tmp_path / "c.json"
+    src.write_text(json.dumps(campaign))
+    assert main([str(src), str(tmp_path / "html")]) == 0
+    assert capsys.readouterr().out.strip().endswith("synthetic-demo.html")
+    assert main([str(tmp_path / "missing.json"), str(tmp_path)]) == 1
+    assert main([]) == 2
+
+
+@pytest.mark.parametrize(
+    ("mutate", "message"),
+    [
+        (lambda c: c.pop("runs"), "missing field 'runs'"),
+        (lambda c: c.update(runs=[]), "non-empty list"),
+        (lambda c: c["runs"][0].pop("t_s"), r"runs\[0\]: missing field 't_s'"),
+        (lambda c: c["runs"][1]["vut"].update(speed_mps=[1.0, 2.0]), r"runs\[1\].vut.speed_mps"),
+        (lambda c: c["runs"][0].update(psi_target_s="fast"), r"runs\[0\].psi_target_s"),
+        (lambda c: c["runs"][0]["targets"]["t1"]["pose"][3].__setitem__(0, None), "pose"),
+    ],
+)
+def test_bad_campaign_files(campaign: dict[str, Any], mutate: Any, message: str) -> None:
+    bad = copy.deepcopy(campaign)
+    mutate(bad)
+    with pytest.raises(CampaignFileError, match=message):
+        render_campaign_report(bad)
+
+
+def test_minimal_campaign_without_exposure(campaign: dict[str, Any]) -> None:
+    """A baseline campaign: no naturalistic data, no proposal, no weights, no PET curves."""
+    bare = {
+        "campaign_id": "baseline",
+        "runs": [
+            {k: v for k, v in run.items() if k not in ("weight", "predicted_pet", "sample")}
+            for run in campaign["runs"][:3]
+        ],
+    }
+    text = render_campaign_report(bare)
+    assert len(re.findall(r"src='data:image/png;base64,", text)) == 3  # no PET-over-time chart
+    assert "Naturalistic PET data" not in text and "Synthetic runs." not in text
+    assert "P(severe) under p (importance sampling, plain)</td><td>—" in text

@@ -1,0 +1,52 @@
+"""Proposals q(ψ): the normal default and the defensive mixture."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import integrate, stats
+
+from solver.exposure.kde import NaturalisticDensity
+from solver.exposure.proposal import DefensiveMixture, NormalProposal, Proposal, ProposalError
+
+
+def test_normal_proposal_is_a_proposal_and_a_normal() -> None:
+    q = NormalProposal(mean_s=0.5, std_s=1.3)
+    assert isinstance(q, Proposal)
+    psi = np.array([-1.0, 0.5, 2.0])
+    np.testing.assert_allclose(q.pdf(psi), stats.norm.pdf(psi, 0.5, 1.3))
+    np.testing.assert_allclose(q.logpdf(psi), stats.norm.logpdf(psi, 0.5, 1.3))
+    draws = q.sample(4000, np.random.default_rng(1))
+    assert abs(draws.mean() - 0.5) < 0.1 and abs(draws.std() - 1.3) < 0.1
+    assert q.describe() == {"kind": "normal", "mean_s": 0.5, "std_s": 1.3}
+
+
+def test_default_puts_most_draws_in_the_severe_region() -> None:
+    q = NormalProposal()
+    severe = stats.norm.cdf(2.32, q.mean_s, q.std_s) - stats.norm.cdf(-2.32, q.mean_s, q.std_s)
+    assert 0.88 < severe < 0.95  # the paper's 0.9 under its proposal
+
+
+@pytest.mark.parametrize(("mean", "std"), [(0.0, 0.0), (0.0, -1.0), (np.nan, 1.0)])
+def test_normal_proposal_validates(mean: float, std: float) -> None:
+    with pytest.raises(ProposalError):
+        NormalProposal(mean, std)
+
+
+def test_defensive_mixture_caps_the_weights() -> None:
+    p = NaturalisticDensity.fit(np.array([-6.0, -5.0, -3.0, 3.5, 5.0]))
+    q = DefensiveMixture(p, NormalProposal(0.0, 1.0), alpha=0.2)
+    assert isinstance(q, Proposal)
+    psi = np.linspace(-12, 12, 241)
+    assert np.all(p.pdf(psi) / q.pdf(psi) <= 1 / 0.2 + 1e-9)
+    np.testing.assert_allclose(np.exp(q.logpdf(psi)), q.pdf(psi), rtol=1e-9)
+    total, _ = integrate.quad(lambda x: float(q.pdf(x)), -30, 30, limit=200)
+    assert total == pytest.approx(1.0, abs=1e-6)
+    draws = q.sample(20000, np.random.default_rng(2))
+    assert (
+        stats.kstest(draws, lambda x: 0.2 * p.cdf(x) + 0.8 * stats.norm.cdf(x, 0.0, 1.0)).pvalue
+        > 1e-3
+    )
+    assert q.describe()["kind"] == "defensive-mixture"
+    with pytest.raises(ProposalError):
+        DefensiveMixture(p, NormalProposal(), alpha=1.0)
