@@ -17,10 +17,12 @@ test: setup frontend system-deps
 	cd frontend && npm run lint && npm test
 	$(BIN)/python -m pytest
 
-bench: setup
+bench: setup frontend
 	mkdir -p bench
 	$(BIN)/troublemaker bench planner --json bench/planner.json
 	$(BIN)/troublemaker bench estop --json bench/estop.json
+	$(BIN)/python -m benchmarks.live_view --json bench/live_view.json
+	$(BIN)/troublemaker bench table2 --json bench/table2.json
 
 setup: $(STAMP)
 

@@ -9,6 +9,7 @@ import json
 import logging
 import os
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -223,6 +224,55 @@ def db_downgrade(revision: str) -> None:
 
 
 @app.command()
+def campaign(
+    json_file: Annotated[Path, typer.Option("--json", help="Write the campaign file here.")],
+    method: Annotated[str, typer.Option(help="troublemaker | baseline")] = "troublemaker",
+    sampling: Annotated[str, typer.Option(help="fixed | naturalistic | proposal")] = "proposal",
+    pet: Annotated[float | None, typer.Option(help="ψ* (s) for --sampling fixed.")] = None,
+    runs: Annotated[int, typer.Option(min=1, max=10_000)] = 30,
+    scenario: str = "left-turn",
+    vut: Annotated[
+        str, typer.Option(help="cautious|nominal|assertive|PATH.py:Class|...")
+    ] = "nominal",
+    seed: int = 0,
+    report: Annotated[Path | None, typer.Option(help="Also write the HTML report here.")] = None,
+    realtime: Annotated[
+        bool, typer.Option(help="Run on the real-time field through the API's queue instead.")
+    ] = False,
+) -> None:
+    """A campaign of concrete scenarios, in lockstep (as fast as the CPU allows) by default."""
+    from backend.campaigns.runner import CampaignSpec, run_campaign
+
+    if realtime:
+        typer.echo(
+            "real-time campaigns are scheduled from the command centre (Campaigns view); "
+            "the CLI runs them in lockstep",
+            err=True,
+        )
+        raise typer.Exit(2)
+    try:
+        spec = CampaignSpec(
+            method=method,
+            sampling=sampling,
+            runs=runs,
+            scenario=scenario,  # type: ignore[arg-type]
+            pet_s=pet,
+            vut=vut,
+            seed=seed,
+        )
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    with typer.progressbar(length=runs, label=f"{method} x {runs} ({sampling})") as bar:
+        result = run_campaign(spec, progress=lambda i, n, entry: bar.update(1))
+    json_file.write_text(json.dumps(result))
+    typer.echo(json.dumps(result["summary"], indent=2))
+    if report is not None:
+        from reports.campaign import write_campaign_report
+
+        typer.echo(f"report: {write_campaign_report(result, report)}")
+
+
+@app.command()
 def openapi(
     out: Annotated[Path, typer.Option(help="Write the schema here.")] = Path(
         "frontend/openapi.json"
@@ -233,6 +283,11 @@ def openapi(
 
     out.write_text(schema_json())
     typer.echo(f"wrote {out}")
+    frontend = out.parent
+    if out.name == "openapi.json" and (frontend / "node_modules").is_dir():
+        # The TypeScript client is generated from it; the frontend's tests check it is current.
+        subprocess.run(["npm", "run", "--silent", "gen:api"], cwd=frontend, check=True)
+        typer.echo("regenerated the frontend's TypeScript client")
 
 
 @bench_app.command("planner")
@@ -261,6 +316,24 @@ def bench_estop(
     result = run_estop_bench(iterations=iterations, participants=participants)
     json_file.write_text(json.dumps(result, indent=2))
     typer.echo(json.dumps(result["estop_ms"]))
+
+
+@bench_app.command("table2")
+def bench_table2(
+    json_file: Annotated[Path, typer.Option("--json", help="Write the results here.")],
+    runs: Annotated[int, typer.Option(min=2)] = 30,
+    profiles: str = "cautious,nominal,assertive",
+    methods: str = "baseline,troublemaker",
+    seed: int = 0,
+) -> None:
+    """The paper's Table II in lockstep, per method and built-in VUT profile."""
+    from benchmarks.table2 import run_table2
+
+    result = run_table2(
+        runs=runs, profiles=profiles.split(","), methods=methods.split(","), seed=seed
+    )
+    json_file.write_text(json.dumps(result, indent=2))
+    typer.echo(result["table"])
 
 
 def main() -> None:  # pragma: no cover - console entry point

@@ -89,4 +89,6 @@ def run_lockstep(
     field.run_for(0.2)
     result = loop.result()
     result["end_reason"] = finished[0].reason
+    result["vut_entered_conflict"] = loop.passage_of(concrete.scenario.vut.id).t_in_s is not None
+    result["predicted_pets"] = list(loop.predicted_pets)
     return LockstepRun(outcome=finished[0], result=result, samples=samples)

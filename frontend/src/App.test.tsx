@@ -4,10 +4,10 @@ import { afterEach, describe, expect, it, vi } from "vitest";
 import { App } from "./App";
 import type { ApiClient } from "./api/client";
 
-// The dashboard's canvas and chart need a real browser; here it only has to make one
-// authenticated call so the test can watch what a 401 does to the session.
-vi.mock("./components/Dashboard", () => ({
-  Dashboard: ({ api }: { api: ApiClient }) => {
+// The logged-in views need a real browser (canvas, charts, WebSocket); here the shell only
+// has to make one authenticated call so the test can watch what a 401 does to the session.
+vi.mock("./components/Shell", () => ({
+  Shell: ({ api }: { api: ApiClient }) => {
     useEffect(() => {
       api.queue().catch(() => {});
     }, [api]);
@@ -15,12 +15,18 @@ vi.mock("./components/Dashboard", () => ({
   },
 }));
 
-function stubFetch(handler: (url: string, init: RequestInit) => Response) {
-  const mock = vi.fn(async (url: string | URL | Request, init?: RequestInit) =>
-    handler(String(url), init ?? {}),
-  );
+/** Every request the app made: its path and headers. */
+function stubFetch(handler: (path: string) => Response) {
+  const calls: Array<{ path: string; headers: Headers }> = [];
+  const mock = vi.fn(async (input: string | URL | Request, init?: RequestInit) => {
+    const req =
+      input instanceof Request ? input : new Request(new URL(String(input), location.href), init);
+    const path = new URL(req.url).pathname;
+    calls.push({ path, headers: req.headers });
+    return handler(path);
+  });
   vi.stubGlobal("fetch", mock);
-  return mock;
+  return calls;
 }
 
 const json = (status: number, body: unknown) =>
@@ -32,8 +38,8 @@ afterEach(() => {
 
 describe("App", () => {
   it("logs in, keeps the token for the tab and sends it on calls", async () => {
-    const fetchMock = stubFetch((url) =>
-      url === "/api/auth/login"
+    const calls = stubFetch((path) =>
+      path === "/api/auth/login"
         ? json(200, {
             access_token: "tok1",
             token_type: "bearer",
@@ -50,11 +56,10 @@ describe("App", () => {
     await screen.findByTestId("dashboard");
     expect(JSON.parse(sessionStorage.getItem("troublemaker.session") ?? "{}").token).toBe("tok1");
     expect(screen.getByTestId("login-status").textContent).toContain("op (operator)");
-    await waitFor(() => expect(fetchMock).toHaveBeenCalledTimes(2));
-    const [, init] = fetchMock.mock.calls[1] ?? [];
-    expect((init?.headers as Record<string, string> | undefined)?.Authorization).toBe(
-      "Bearer tok1",
-    );
+    await waitFor(() => expect(calls.some((c) => c.path === "/api/queue")).toBe(true));
+    const queueCall = calls.find((c) => c.path === "/api/queue");
+    expect(queueCall?.headers.get("Authorization")).toBe("Bearer tok1");
+    expect(calls[0]?.headers.get("Authorization")).toBeNull();
   });
 
   it("returns to the login form when the backend answers 401", async () => {
@@ -67,6 +72,16 @@ describe("App", () => {
     expect(await screen.findByText(/session has expired/)).toBeTruthy();
     expect(screen.queryByTestId("dashboard")).toBeNull();
     expect(sessionStorage.getItem("troublemaker.session")).toBeNull();
+  });
+
+  it("keeps the e-stop visible when logged out, and says it needs a login", async () => {
+    const calls = stubFetch(() => json(401, { detail: "log in first" }));
+    render(<App />);
+    const estop = screen.getByTestId("estop");
+    expect(estop.textContent).toContain("needs login");
+    fireEvent.click(estop);
+    expect((await screen.findByText("NOT SENT: log in first")).textContent).toBeTruthy();
+    expect(calls).toEqual([]);
   });
 
   it("shows why a login failed", async () => {

@@ -1,5 +1,5 @@
-import { useCallback, useMemo, useRef, useState } from "react";
-import { ApiClient } from "./api/client";
+import { useCallback, useEffect, useMemo, useRef, useState } from "react";
+import { ApiClient, type Capabilities, NO_CAPABILITIES } from "./api/client";
 import {
   clearSession,
   loadSession,
@@ -7,14 +7,48 @@ import {
   saveSession,
   sessionFromLogin,
 } from "./api/session";
-import { Dashboard } from "./components/Dashboard";
+import type { Dashboards } from "./api/types";
 import { Header } from "./components/Header";
 import { LoginForm } from "./components/LoginForm";
+import { Shell } from "./components/Shell";
 import { useTicker } from "./lib/hooks";
+import { useRoute } from "./lib/route";
+import { PaintLagProbe } from "./live/paintLag";
 import { LiveStore } from "./live/store";
 
 /** How often the tables and indicators re-read the live store. */
 const UI_TICK_MS = 250;
+/** The viewers' addresses can change when their processes restart. */
+const DASHBOARDS_POLL_MS = 60_000;
+
+/** Which announced features the backend serves, and where the viewers are, while logged in. */
+function useBackendFeatures(api: ApiClient, session: Session | null) {
+  const [capabilities, setCapabilities] = useState<Capabilities>(NO_CAPABILITIES);
+  const [dashboards, setDashboards] = useState<Dashboards | null>(null);
+  const loggedIn = session !== null;
+  useEffect(() => {
+    if (!loggedIn) return;
+    let alive = true;
+    let timer: ReturnType<typeof setInterval> | undefined;
+    api.capabilities().then((caps) => {
+      if (!alive) return;
+      setCapabilities(caps);
+      if (!caps.dashboards) return;
+      const load = () =>
+        api.dashboards().then(
+          (d) => alive && setDashboards(d),
+          () => alive && setDashboards(null),
+        );
+      void load();
+      timer = setInterval(load, DASHBOARDS_POLL_MS);
+    });
+    return () => {
+      alive = false;
+      clearInterval(timer);
+    };
+  }, [api, loggedIn]);
+  return { capabilities, dashboards };
+}
 
 export function App() {
   const [session, setSession] = useState<Session | null>(() => loadSession());
@@ -23,6 +57,13 @@ export function App() {
   sessionRef.current = session;
 
   const store = useMemo(() => new LiveStore(), []);
+  const probe = useMemo(() => new PaintLagProbe(), []);
+  useEffect(() => {
+    window.__tmPaintLag = probe;
+    return () => {
+      delete window.__tmPaintLag;
+    };
+  }, [probe]);
 
   const endSession = useCallback(
     (why: string | null) => {
@@ -60,6 +101,8 @@ export function App() {
     [api],
   );
 
+  const route = useRoute();
+  const { capabilities, dashboards } = useBackendFeatures(api, session);
   useTicker(UI_TICK_MS);
   const now = store.now();
 
@@ -70,14 +113,20 @@ export function App() {
         field={session ? store.field : null}
         link={session ? store.link() : null}
         now={now}
+        route={route}
+        capabilities={capabilities}
+        dashboards={dashboards}
         onLogout={() => endSession(null)}
-        onEstop={() => api.estop()}
+        onEstop={session ? () => api.estop() : null}
       />
       {session ? (
-        <Dashboard
+        <Shell
           api={api}
           store={store}
-          token={session.token}
+          probe={probe}
+          session={session}
+          route={route}
+          capabilities={capabilities}
           now={now}
           onAuthFailure={onAuthFailure}
         />

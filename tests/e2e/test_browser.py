@@ -1,5 +1,6 @@
 """The command centre in a real browser (Debian chromium through Playwright), against the whole
-stack: schedule -> start -> watch -> complete, and an emergency stop during a run."""
+stack: schedule -> start -> watch -> complete -> replay, an emergency stop during a run (and the
+instructor's reset), and the queue, history and audit views."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
+import httpx
 import pytest
 from playwright.sync_api import Browser, Page, expect, sync_playwright
 
@@ -92,6 +94,54 @@ def test_schedule_start_watch_complete(page: Page, stack: Stack, artifacts: Path
     run = stack.get(f"/api/runs/{run_id}")
     assert run["state"] == "completed"
     assert f"{run['result']['min_pet_s']:.2f}" in result.inner_text()
+    _replay(page, stack, run, artifacts)
+
+
+def _scrub(page: Page, fraction: float) -> float:
+    """Click the replay's timeline at `fraction` of its width; the replayed time, s."""
+    slider = page.get_by_test_id("replay-slider")
+    box = slider.bounding_box()
+    assert box is not None
+    slider.click(position={"x": box["width"] * fraction, "y": box["height"] / 2})
+    shown = page.get_by_test_id("replay-time").inner_text()  # "12.35 s / 21.50 s"
+    at, total = (float(part.split()[0]) for part in shown.split("/"))
+    assert abs(at / total - fraction) < 0.08, shown
+    return at
+
+
+def _replay(page: Page, stack: Stack, run: dict, artifacts: Path) -> None:
+    """Open the completed run from the runs table, read its result, scrub, download."""
+    run_id = run["id"]
+    page.get_by_test_id(f"open-run-{run_id}").click()
+    expect(page.get_by_test_id(f"run-page-{run_id}")).to_be_visible()
+    expect(page.get_by_test_id("run-state")).to_have_text("completed")
+    expect(page.get_by_test_id("result-min-pet")).to_have_text(
+        f"{run['result']['min_pet_s']:.3f} s"
+    )
+    expect(page.get_by_test_id("metric-min_pet_s")).to_contain_text("min_pet_s")
+    expect(page.get_by_test_id("event-completed")).to_contain_text("by worker")
+    expect(page.get_by_test_id("replay-slider")).to_be_visible(timeout=20_000)
+    telemetry = stack.get(f"/api/runs/{run_id}/telemetry")
+    for pid, series in telemetry["participants"].items():
+        expect(page.get_by_test_id("replay-coverage")).to_contain_text(
+            f"{pid}: {len(series['t'])} samples"
+        )
+    # Scrubbing moves the vehicles: the map at 20 % and at 60 % of the run differ.
+    replay_map = page.get_by_test_id("replay-map")
+    _scrub(page, 0.2)
+    page.wait_for_timeout(300)
+    early = replay_map.screenshot()
+    _scrub(page, 0.6)
+    page.wait_for_timeout(300)
+    assert replay_map.screenshot() != early, "the replay map did not change when scrubbed"
+    page.screenshot(path=str(artifacts / "e2e-replay.png"), full_page=True)
+    # Downloads carry the bearer token (fetch + blob), so the browser saves a real file.
+    with page.expect_download() as download:
+        page.get_by_test_id("download-csv").click()
+    assert download.value.suggested_filename == f"run-{run_id}-telemetry.csv"
+    header = Path(download.value.path()).read_text().splitlines()[0]
+    assert "participant" in header and "speed_mps" in header
+    expect(page.get_by_test_id("download-status")).to_contain_text("saved")
 
 
 def test_emergency_stop_during_a_run(page: Page, stack: Stack, artifacts: Path) -> None:
@@ -112,5 +162,55 @@ def test_emergency_stop_during_a_run(page: Page, stack: Stack, artifacts: Path) 
         lambda: all(p["mode"] == "estopped" for p in stack.get("/api/field")["participants"]),
     )
     page.screenshot(path=str(artifacts / "e2e-estop.png"))
+    # The latch holds until an instructor resets it, from the live view.
+    expect(page.get_by_test_id("estop-latched")).to_be_visible()
+    page.get_by_test_id("field-reset").click()
+    expect(page.get_by_test_id("estop-latched")).to_be_hidden(timeout=10_000)
     stack.post("/api/field/reset")
     stack.wait_for("the latch to clear", lambda: not stack.get("/api/field")["estop_latched"])
+
+
+def test_queue_reorder_history_and_audit(page: Page, stack: Stack, artifacts: Path) -> None:
+    before = {r["id"] for r in stack.get("/api/runs")}
+    page.get_by_test_id("run-count").fill("3")
+    page.get_by_test_id("schedule").click()
+    new = stack.wait_for(
+        "three scheduled runs",
+        lambda: len(ids := {r["id"] for r in stack.get("/api/runs")} - before) == 3 and ids,
+    )
+    head, *queued = sorted(new)
+    # The head of the queue arms; the two behind it can be reordered.
+    expect(page.get_by_test_id(f"start-{head}")).to_be_enabled(timeout=60_000)
+    expect(page.get_by_test_id(f"down-{queued[0]}")).to_be_enabled()
+    page.get_by_test_id(f"down-{queued[0]}").click()
+    stack.wait_for(
+        "the new queue order",
+        lambda: (
+            [r["id"] for r in stack.get("/api/queue") if r["state"] == "queued"]
+            == [queued[1], queued[0]]
+        ),
+    )
+    rows = page.get_by_test_id(re.compile(r"^queue-run-"))
+    expect(rows).to_have_count(3)
+    expect(rows.nth(1)).to_have_attribute("data-testid", f"queue-run-{queued[1]}")
+    page.screenshot(path=str(artifacts / "e2e-queue-reordered.png"))
+    for run_id in (queued[0], queued[1], head):
+        page.get_by_test_id(f"cancel-{run_id}").click()
+        expect(page.get_by_test_id(f"queue-run-{run_id}")).to_be_hidden(timeout=10_000)
+
+    page.get_by_test_id("nav-history").click()
+    page.get_by_test_id("filter-state").select_option("cancelled")
+    for run_id in new:
+        expect(page.get_by_test_id(f"run-{run_id}")).to_contain_text("cancelled")
+    expect(page.get_by_test_id(re.compile(r"^run-\d+$"))).to_have_count(3)
+
+    page.get_by_test_id("nav-audit").click()
+    audit = page.get_by_test_id("audit")
+    expect(audit).to_contain_text("POST /api/queue/order")
+    expect(audit).to_contain_text(f"POST /api/runs/{head}/cancel")
+    page.screenshot(path=str(artifacts / "e2e-audit.png"))
+
+    # Campaigns (issue 5) are not served yet: the page says so instead of showing nothing.
+    if "/api/campaigns" not in httpx.get(stack.url + "/openapi.json", timeout=10).json()["paths"]:
+        page.get_by_test_id("nav-campaigns").click()
+        expect(page.get_by_test_id("campaigns-unavailable")).to_contain_text("not available yet")

@@ -2,51 +2,83 @@
 import { describe, expect, it, vi } from "vitest";
 import { ApiClient, ApiError, describeErrorBody } from "./client";
 
-function jsonResponse(status: number, body: unknown): Response {
+function jsonResponse(status: number, body: unknown, headers: Record<string, string> = {}) {
   return new Response(JSON.stringify(body), {
     status,
-    headers: { "Content-Type": "application/json" },
+    headers: { "Content-Type": "application/json", ...headers },
   });
 }
 
-function client(token: string | null, respond: (url: string, init: RequestInit) => Response) {
-  const fetchMock = vi.fn(async (url: string | URL | Request, init?: RequestInit) =>
-    respond(String(url), init ?? {}),
-  );
+interface Sent {
+  path: string;
+  method: string;
+  headers: Headers;
+  body: string;
+}
+
+const ORIGIN = "http://cc.test";
+
+function client(token: string | null, respond: (sent: Sent) => Response) {
+  const sent: Sent[] = [];
+  const fetchMock = vi.fn(async (input: string | URL | Request, init?: RequestInit) => {
+    const req = input instanceof Request ? input : new Request(String(input), init);
+    const url = new URL(req.url);
+    const s = {
+      path: url.pathname + url.search,
+      method: req.method,
+      headers: req.headers,
+      body: await req.text(),
+    };
+    sent.push(s);
+    return respond(s);
+  });
   const onUnauthorized = vi.fn();
   const api = new ApiClient({
     getToken: () => token,
     onUnauthorized,
     fetch: fetchMock as unknown as typeof fetch,
+    origin: ORIGIN,
   });
-  return { api, fetchMock, onUnauthorized };
+  return { api, sent, onUnauthorized };
 }
 
 describe("ApiClient", () => {
   it("sends the bearer token and a JSON body on writes", async () => {
-    const { api, fetchMock } = client("tok", () => jsonResponse(201, { id: 7 }));
+    const { api, sent } = client("tok", () => jsonResponse(201, { id: 7 }));
     await api.createRun({ scenario_key: "left-turn", method: "baseline", params: { v: 3 } });
-    const [url, init] = fetchMock.mock.calls[0] ?? [];
-    expect(url).toBe("/api/runs");
-    expect(init?.method).toBe("POST");
-    expect((init?.headers as Record<string, string> | undefined)?.Authorization).toBe("Bearer tok");
-    expect(JSON.parse(String(init?.body))).toEqual({
+    const [s] = sent;
+    expect(s?.path).toBe("/api/runs");
+    expect(s?.method).toBe("POST");
+    expect(s?.headers.get("Authorization")).toBe("Bearer tok");
+    expect(s?.headers.get("Content-Type")).toBe("application/json");
+    expect(JSON.parse(s?.body ?? "")).toEqual({
       scenario_key: "left-turn",
       method: "baseline",
       params: { v: 3 },
     });
   });
 
-  it("uses relative URLs for the action endpoints", async () => {
-    const { api, fetchMock } = client("tok", () => jsonResponse(200, {}));
+  it("addresses the endpoints as the schema names them", async () => {
+    const { api, sent } = client("tok", () => jsonResponse(200, {}));
     await api.runAction(3, "cancel");
-    await api.runs(50);
+    await api.runAction(3, "stop");
+    await api.runs({ limit: 20, state: "aborted", method: "baseline" });
     await api.scenarioMap("left-turn");
-    expect(fetchMock.mock.calls.map((c) => c[0])).toEqual([
-      "/api/runs/3/cancel",
-      "/api/runs?limit=50",
-      "/api/scenarios/left-turn/map",
+    await api.reorderQueue([4, 2]);
+    await api.audit({ limit: 100, actor: "op" });
+    await api.resetField();
+    await api.telemetry(9);
+    expect(sent.map((s) => `${s.method} ${s.path}`)).toEqual([
+      "POST /api/runs/3/cancel",
+      "POST /api/runs/3/stop",
+      "GET /api/runs?limit=20&state=aborted&method=baseline",
+      "GET /api/scenarios/left-turn/map",
+      "POST /api/queue/order",
+      "GET /api/audit?limit=100&actor=op",
+      "POST /api/field/reset",
+      "GET /api/runs/9/telemetry",
     ]);
+    expect(JSON.parse(sent[4]?.body ?? "")).toEqual({ run_ids: [4, 2] });
   });
 
   it("reports a 401 on an authenticated call and throws", async () => {
@@ -78,8 +110,42 @@ describe("ApiClient", () => {
       getToken: () => null,
       onUnauthorized: () => {},
       fetch: (() => Promise.reject(new TypeError("failed"))) as unknown as typeof fetch,
+      origin: ORIGIN,
     });
     await expect(api.field()).rejects.toMatchObject({ status: 0, detail: "backend unreachable" });
+  });
+
+  it("downloads telemetry as a blob named by the backend, with the token", async () => {
+    const { api, sent } = client(
+      "tok",
+      () =>
+        new Response("participant,seq\nvut,1\n", {
+          status: 200,
+          headers: {
+            "Content-Type": "text/csv",
+            "Content-Disposition": 'attachment; filename="run-5-telemetry.csv"',
+          },
+        }),
+    );
+    const file = await api.downloadTelemetry(5, "csv");
+    expect(sent[0]?.path).toBe("/api/runs/5/telemetry.csv");
+    expect(sent[0]?.headers.get("Authorization")).toBe("Bearer tok");
+    expect(file.filename).toBe("run-5-telemetry.csv");
+    expect(await file.blob.text()).toBe("participant,seq\nvut,1\n");
+  });
+
+  it("finds out which announced routes the backend serves", async () => {
+    const { api } = client("tok", ({ path }) =>
+      path === "/openapi.json"
+        ? jsonResponse(200, { paths: { "/api/dashboards": {}, "/api/runs": {} } })
+        : jsonResponse(404, { detail: "no" }),
+    );
+    expect(await api.capabilities()).toEqual({ dashboards: true, recording: false });
+  });
+
+  it("assumes nothing announced is served when the schema cannot be read", async () => {
+    const { api } = client("tok", () => new Response("not json", { status: 200 }));
+    expect(await api.capabilities()).toEqual({ dashboards: false, recording: false });
   });
 });
 

@@ -1,19 +1,27 @@
 /**
  * Typed HTTP client for the Troublemaker API. Every HTTP call of the app goes through here.
  *
- * URLs are relative (`/api/...`) so the same build works behind the backend and behind the
- * Vite dev proxy. A 401 on any authenticated call clears the session (the app then shows the
- * login form); every other non-2xx response becomes an {@link ApiError} whose `detail` is the
- * backend's explanation, meant to be shown to the operator as is.
+ * Paths, parameters and bodies are checked against the backend's OpenAPI schema through
+ * openapi-fetch and the generated `schema.gen.ts`. URLs are relative to the page's origin, so
+ * the same build works behind the backend and behind the Vite dev proxy. A 401 on any
+ * authenticated call clears the session (the app then shows the login form); every other
+ * non-2xx response becomes an {@link ApiError} whose `detail` is the backend's explanation,
+ * meant to be shown to the operator as is.
  */
+import createClient, { type Client } from "openapi-fetch";
+import type { paths } from "./schema.gen";
 import type {
+  AuditEntry,
   CreateRunRequest,
+  Dashboards,
   ErrorBody,
-  EstopResponse,
   FieldStatus,
   LoginRequest,
   LoginResponse,
   Run,
+  RunDetail,
+  RunFilters,
+  RunTelemetry,
   Scenario,
   ScenarioMap,
 } from "./types";
@@ -51,77 +59,238 @@ export interface ClientOptions {
   /** Called once per 401 on an authenticated request. */
   onUnauthorized: () => void;
   fetch?: typeof fetch;
+  /** Origin the relative API paths resolve against; the page's own by default. */
+  origin?: string;
+}
+
+/** What an operator or instructor can ask of one run. */
+export type RunAction = "start" | "stop" | "cancel";
+export type TelemetryFormat = "csv" | "parquet";
+
+/** A downloaded file, ready to be saved. */
+export interface Download {
+  blob: Blob;
+  filename: string;
+}
+
+/**
+ * Routes the app can use that are announced but not yet in the OpenAPI schema. Which of them
+ * a backend serves is read from its live `/openapi.json` (see {@link ApiClient.capabilities}),
+ * so the UI lights them up when they land, and says "not available yet" until then.
+ */
+export const PENDING_ROUTES = {
+  dashboards: "/api/dashboards",
+  recording: "/api/runs/{run_id}/recording.rrd",
+} as const;
+export type PendingFeature = keyof typeof PENDING_ROUTES;
+export type Capabilities = Record<PendingFeature, boolean>;
+
+export const NO_CAPABILITIES: Capabilities = { dashboards: false, recording: false };
+
+interface Outcome<T> {
+  data?: T;
+  error?: unknown;
+  response: Response;
+}
+
+function filenameOf(response: Response, fallback: string): string {
+  const cd = response.headers.get("Content-Disposition") ?? "";
+  const m = /filename="?([^";]+)"?/i.exec(cd);
+  return m?.[1] ?? fallback;
 }
 
 export class ApiClient {
   private readonly opts: ClientOptions;
+  private readonly http: Client<paths>;
+  private readonly origin: string;
 
   constructor(opts: ClientOptions) {
     this.opts = opts;
+    this.origin = opts.origin ?? globalThis.location?.origin ?? "";
+    this.http = createClient<paths>({
+      baseUrl: this.origin,
+      // Looked up per call, so a fetch replaced after construction (tests) is the one used.
+      fetch: (req: Request) => (this.opts.fetch ?? globalThis.fetch)(req),
+    });
+    this.http.use({
+      onRequest: ({ request }) => {
+        const token = this.opts.getToken();
+        if (token) request.headers.set("Authorization", `Bearer ${token}`);
+        request.headers.set("Accept", "application/json");
+        return request;
+      },
+    });
   }
 
-  private async request<T>(method: string, path: string, body?: unknown): Promise<T> {
-    const headers: Record<string, string> = { Accept: "application/json" };
-    const token = this.opts.getToken();
-    if (token) headers.Authorization = `Bearer ${token}`;
-    if (body !== undefined) headers["Content-Type"] = "application/json";
-    const doFetch = this.opts.fetch ?? fetch;
-    let res: Response;
+  /** Awaits an openapi-fetch call and turns its outcome into data or an {@link ApiError}. */
+  private async call<T>(pending: Promise<Outcome<T>>, authenticated = true): Promise<T> {
+    let outcome: Outcome<T>;
     try {
-      res = await doFetch(path, {
-        method,
-        headers,
-        body: body === undefined ? undefined : JSON.stringify(body),
-      });
+      outcome = await pending;
     } catch {
       throw new ApiError(0, "backend unreachable");
     }
-    const parsed: unknown = await res.json().catch(() => null);
-    if (!res.ok) {
-      if (res.status === 401 && path !== "/api/auth/login") this.opts.onUnauthorized();
-      throw new ApiError(res.status, describeErrorBody(parsed, res.status));
+    const { data, error, response } = outcome;
+    if (!response.ok) {
+      if (response.status === 401 && authenticated) this.opts.onUnauthorized();
+      throw new ApiError(response.status, describeErrorBody(error, response.status));
     }
-    return parsed as T;
+    return data as T;
+  }
+
+  /**
+   * For a response that the schema types more loosely than types.ts does (a `str` state, a
+   * free `dict` result: see `Refine` there). The refined types keep the schema's field names.
+   */
+  private refined<R>(pending: Promise<Outcome<unknown>>): Promise<R> {
+    return this.call(pending) as Promise<R>;
+  }
+
+  /** For the routes not in the schema yet ({@link PENDING_ROUTES}); same auth and errors. */
+  private async untyped<T>(path: string, parseAs: "json" | "blob" = "json"): Promise<Outcome<T>> {
+    const headers: Record<string, string> = { Accept: "application/json" };
+    const token = this.opts.getToken();
+    if (token) headers.Authorization = `Bearer ${token}`;
+    const response = await (this.opts.fetch ?? globalThis.fetch)(
+      new Request(this.origin + path, { headers }),
+    );
+    if (!response.ok) {
+      const text = await response.text();
+      let error: unknown = text;
+      try {
+        error = JSON.parse(text);
+      } catch {
+        // A plain-text error body is shown as the status only.
+      }
+      return { error, response };
+    }
+    return { data: (await response[parseAs]()) as T, response };
+  }
+
+  /** Awaits a file download and names it after the backend's Content-Disposition. */
+  private async file(pending: Promise<Outcome<unknown>>, fallback: string): Promise<Download> {
+    let response: Response | undefined;
+    const blob = await this.call<Blob>(
+      pending.then((o) => {
+        response = o.response;
+        return o as Outcome<Blob>;
+      }),
+    );
+    return { blob, filename: response ? filenameOf(response, fallback) : fallback };
   }
 
   login(req: LoginRequest): Promise<LoginResponse> {
-    return this.request("POST", "/api/auth/login", req);
+    return this.call(this.http.POST("/api/auth/login", { body: req }), false);
   }
 
   scenarios(): Promise<Scenario[]> {
-    return this.request("GET", "/api/scenarios");
+    return this.call(this.http.GET("/api/scenarios"));
   }
 
   scenarioMap(key: string): Promise<ScenarioMap> {
-    return this.request("GET", `/api/scenarios/${encodeURIComponent(key)}/map`);
+    return this.refined(this.http.GET("/api/scenarios/{key}/map", { params: { path: { key } } }));
   }
 
   createRun(req: CreateRunRequest): Promise<Run> {
-    return this.request("POST", "/api/runs", req);
+    return this.refined(this.http.POST("/api/runs", { body: req }));
   }
 
-  runs(limit = 50): Promise<Run[]> {
-    return this.request("GET", `/api/runs?limit=${limit}`);
+  runs(filters: RunFilters = {}): Promise<Run[]> {
+    return this.refined(
+      this.http.GET("/api/runs", { params: { query: { limit: 50, ...filters } } }),
+    );
   }
 
-  run(id: number): Promise<Run> {
-    return this.request("GET", `/api/runs/${id}`);
+  run(id: number): Promise<RunDetail> {
+    return this.refined(this.http.GET("/api/runs/{run_id}", { params: { path: { run_id: id } } }));
+  }
+
+  telemetry(id: number): Promise<RunTelemetry> {
+    return this.call(
+      this.http.GET("/api/runs/{run_id}/telemetry", { params: { path: { run_id: id } } }),
+    );
+  }
+
+  /** The run's telemetry as a file (the bearer token is needed, so not a bare link). */
+  downloadTelemetry(id: number, fmt: TelemetryFormat): Promise<Download> {
+    return this.file(
+      this.http.GET("/api/runs/{run_id}/telemetry.{fmt}", {
+        params: { path: { run_id: id, fmt } },
+        parseAs: "blob",
+      }),
+      `run-${id}-telemetry.${fmt}`,
+    );
+  }
+
+  /** The run's Rerun recording; only where {@link capabilities} says `recording`. */
+  downloadRecording(id: number): Promise<Download> {
+    const path = PENDING_ROUTES.recording.replace("{run_id}", String(id));
+    return this.file(this.untyped(path, "blob"), `run-${id}.rrd`);
+  }
+
+  /** Where the viser and Rerun viewers are; only where {@link capabilities} says `dashboards`. */
+  dashboards(): Promise<Dashboards> {
+    return this.call(this.untyped<Dashboards>(PENDING_ROUTES.dashboards));
   }
 
   queue(): Promise<Run[]> {
-    return this.request("GET", "/api/queue");
+    return this.refined(this.http.GET("/api/queue"));
   }
 
-  runAction(id: number, action: "start" | "stop" | "cancel"): Promise<Run> {
-    return this.request("POST", `/api/runs/${id}/${action}`);
+  /** New order of every queued run (409 with the reason when the queue changed meanwhile). */
+  reorderQueue(runIds: number[]): Promise<Run[]> {
+    return this.refined(this.http.POST("/api/queue/order", { body: { run_ids: runIds } }));
+  }
+
+  runAction(id: number, action: RunAction): Promise<Run> {
+    const opts = { params: { path: { run_id: id } } };
+    switch (action) {
+      case "start":
+        return this.refined(this.http.POST("/api/runs/{run_id}/start", opts));
+      case "stop":
+        return this.refined(this.http.POST("/api/runs/{run_id}/stop", opts));
+      case "cancel":
+        return this.refined(this.http.POST("/api/runs/{run_id}/cancel", opts));
+    }
   }
 
   field(): Promise<FieldStatus> {
-    return this.request("GET", "/api/field");
+    return this.refined(this.http.GET("/api/field"));
   }
 
-  estop(): Promise<EstopResponse> {
-    return this.request("POST", "/api/field/estop");
+  estop(): Promise<unknown> {
+    return this.call(this.http.POST("/api/field/estop"));
+  }
+
+  /** Clears a latched emergency stop (instructor). */
+  resetField(): Promise<FieldStatus> {
+    return this.refined(this.http.POST("/api/field/reset"));
+  }
+
+  audit(query: { limit?: number; actor?: string } = {}): Promise<AuditEntry[]> {
+    return this.call(this.http.GET("/api/audit", { params: { query } }));
+  }
+
+  /**
+   * Which of the {@link PENDING_ROUTES} this backend serves, from its live OpenAPI document.
+   * Anything unreadable counts as "not available": the UI then says so instead of guessing.
+   */
+  async capabilities(): Promise<Capabilities> {
+    try {
+      const res = await (this.opts.fetch ?? globalThis.fetch)(
+        new Request(`${this.origin}/openapi.json`),
+      );
+      if (!res.ok) return NO_CAPABILITIES;
+      const doc = (await res.json()) as { paths?: Record<string, unknown> };
+      const served = new Set(Object.keys(doc.paths ?? {}));
+      const out = { ...NO_CAPABILITIES };
+      for (const [feature, path] of Object.entries(PENDING_ROUTES)) {
+        out[feature as PendingFeature] = served.has(path);
+      }
+      return out;
+    } catch {
+      return NO_CAPABILITIES;
+    }
   }
 }
 
@@ -129,4 +298,17 @@ export class ApiClient {
 export function errorText(e: unknown): string {
   if (e instanceof ApiError) return e.detail;
   return e instanceof Error ? e.message : String(e);
+}
+
+/** Hands a downloaded file to the browser as a save. */
+export function saveDownload({ blob, filename }: Download): void {
+  const url = URL.createObjectURL(blob);
+  const a = document.createElement("a");
+  a.href = url;
+  a.download = filename;
+  document.body.appendChild(a);
+  a.click();
+  a.remove();
+  // Revoked later: some browsers start reading the URL only after click() returns.
+  setTimeout(() => URL.revokeObjectURL(url), 10_000);
 }

@@ -28,7 +28,7 @@ export function backoffDelayMs(
   return base / 2 + random() * (base / 2);
 }
 
-const KNOWN_TYPES = new Set(["state", "field", "run", "planner"]);
+const KNOWN_TYPES = new Set(["state", "field", "run", "planner", "queue"]);
 
 /** Parses one frame; returns null for anything that is not a known message. */
 export function parseLiveMessage(data: unknown): LiveMessage | null {

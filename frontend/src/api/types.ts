@@ -1,59 +1,50 @@
 /**
- * Wire types of the Troublemaker HTTP + WebSocket API.
+ * Wire types of the Troublemaker API.
  *
- * This file mirrors the backend contract by hand and is the only place the shapes are
- * declared; it is meant to be replaced by a client generated from the OpenAPI schema.
+ * HTTP shapes come from `schema.gen.ts`, generated from the backend's OpenAPI schema
+ * (`npm run gen:api`; the build fails when it is out of date). Where the schema is looser
+ * than the contract the backend actually keeps (a plain `str` for an enumerated state, a
+ * free `dict` for the run result), the type is refined here, field by field, with
+ * {@link Refine}: the rest of the shape still follows the schema, so a renamed or removed
+ * field fails the type check. The WebSocket frames are not part of OpenAPI and are declared
+ * by hand at the end of this file, as are the two routes announced but not yet served.
+ *
  * Times are unix seconds (float, backend clock); all quantities are SI.
  */
+import type { components } from "./schema.gen";
+
+type Schemas = components["schemas"];
+
+/** `T` with the fields named in `R` replaced by `R`'s (narrower) types. */
+type Refine<T, R extends { [K in keyof R]: K extends keyof T ? unknown : never }> = Omit<
+  T,
+  keyof R
+> &
+  R;
 
 export type Role = "vut" | "target";
+
+/** Roles of a logged-in user, weakest first (backend/auth/service.py). */
+export const USER_ROLES = ["viewer", "operator", "instructor", "admin"] as const;
+export type UserRole = (typeof USER_ROLES)[number];
 
 export type FieldState = "idle" | "armed" | "running" | "resetting" | "estopped";
 
 export type RunState = "queued" | "armed" | "running" | "completed" | "aborted" | "cancelled";
 
+export type FixQuality = "rtk_fixed" | "rtk_float" | "dgps" | "gps" | "none";
+
 /** A point in the map frame: x east, y north, metres; origin at the intersection centre. */
 export type Point = [number, number];
 
-export interface LoginRequest {
-  username: string;
-  password: string;
-}
+export type LoginRequest = Schemas["LoginRequest"];
+export type LoginResponse = Schemas["TokenResponse"];
 
-export interface LoginResponse {
-  access_token: string;
-  token_type: "bearer";
-  username: string;
-  role: string;
-}
+export type ScenarioParameter = Schemas["ParameterOut"];
+export type Scenario = Schemas["ScenarioOut"];
 
-export interface ScenarioParameter {
-  name: string;
-  label: string;
-  unit: string;
-  min: number;
-  max: number;
-  default: number | null;
-}
-
-export interface Scenario {
-  key: string;
-  name: string;
-  description: string;
-  methods: string[];
-  parameters: ScenarioParameter[];
-}
-
-export interface LaneMarking {
-  points: Point[];
-  style: "solid" | "dashed";
-}
-
-export interface VehicleShape {
-  role: Role;
-  length_m: number;
-  width_m: number;
-}
+export type LaneMarking = Refine<Schemas["LaneMarking"], { style: "solid" | "dashed" }>;
+export type VehicleShape = Refine<Schemas["VehicleOut"], { role: Role }>;
 
 export interface MapBounds {
   xmin: number;
@@ -62,77 +53,113 @@ export interface MapBounds {
   ymax: number;
 }
 
-export interface ScenarioMap {
-  bounds: MapBounds;
-  road_polygons: Point[][];
-  lane_markings: LaneMarking[];
-  conflict_area: Point[];
-  conflict_point: Point;
-  routes: Record<string, Point[]>;
-  vehicles: Record<string, VehicleShape>;
-}
+export type ScenarioMap = Refine<
+  Schemas["MapOut"],
+  {
+    bounds: MapBounds;
+    lane_markings: LaneMarking[];
+    vehicles: Record<string, VehicleShape>;
+  }
+>;
 
+/** What the worker writes when a run ends (backend/worker/executor.py, solver/closedloop.py). */
 export interface RunResult {
+  /** Smallest measured |PET|, s; null when the conflict area was never shared. */
   min_pet_s: number | null;
+  /** Measured PET with its sign, s: > 0 when the VUT passed first. */
   signed_pet_s: number | null;
-  /** Participant id that passed the conflict area first. */
+  /** Which vehicle left the conflict area first: "vut" or "target" (solver/pet.py). */
   first: string | null;
   min_predicted_pet_s: number | null;
+  valid?: boolean | null;
+  invalid_reason?: string | null;
+  /** When the target's trigger fired (unix s), null if it never did. */
+  trigger_t_s?: number | null;
+  /** Why the run ended, in the worker's words. */
+  end_reason?: string | null;
+  /** State samples the worker used, per participant. */
+  samples?: Record<string, number> | null;
 }
 
-export interface Run {
-  id: number;
-  scenario_key: string;
-  method: string;
-  params: Record<string, number>;
-  state: RunState;
-  queue_position: number | null;
-  created_at: number;
-  armed_at: number | null;
-  started_at: number | null;
-  ended_at: number | null;
-  result: RunResult | null;
-  abort_reason: string | null;
+export type Run = Refine<
+  Schemas["RunOut"],
+  { state: RunState; params: Record<string, number>; result: RunResult | null }
+>;
+
+export type RunEvent = Refine<
+  Schemas["RunEventOut"],
+  { from_state: RunState | null; to_state: RunState }
+>;
+
+/** One criterion of a run: what was measured against what was expected (CARLA style). */
+export interface Metric {
+  name: string;
+  value: number | null;
+  expected: number | null;
+  units: string | null;
 }
 
-export interface CreateRunRequest {
-  scenario_key: string;
-  method: string;
-  params: Record<string, number>;
+export type RunDetail = Refine<
+  Schemas["RunDetail"],
+  {
+    state: RunState;
+    params: Record<string, number>;
+    result: RunResult | null;
+    events: RunEvent[];
+    metrics: Metric[];
+  }
+>;
+
+export type CreateRunRequest = Schemas["RunCreate"];
+
+export interface RunFilters {
+  limit?: number;
+  offset?: number;
+  state?: RunState;
+  method?: string;
+  scenario_key?: string;
 }
 
-export interface Participant {
-  id: string;
-  role: Role;
-  online: boolean;
-  /** Seconds since the backend last heard from this participant; null if never. */
-  age_s: number | null;
-  rate_hz: number;
-  ready: boolean;
-  mode: string | null;
-}
+export type TelemetrySeries = Schemas["Series"];
+export type RunTelemetry = Schemas["RunTelemetry"];
 
-export interface FieldStatus {
-  state: FieldState;
-  /** Why the field cannot arm (or why it stopped); null when there is nothing to say. */
-  reason: string | null;
-  active_run_id: number | null;
-  participants: Participant[];
-}
+export type AuditEntry = Schemas["AuditOut"];
 
-export interface EstopResponse {
-  ok: true;
-}
+export type Participant = Refine<
+  Schemas["ParticipantOut"],
+  {
+    role: Role | null;
+    watchdog: "ok" | "tripped" | null;
+    fix: FixQuality | null;
+  }
+>;
+
+export type FieldStatus = Refine<
+  Schemas["FieldStatus"],
+  { state: FieldState; participants: Participant[] }
+>;
 
 /** Body of every non-2xx response. FastAPI validation errors (422) carry a list here. */
 export interface ErrorBody {
   detail: string | Array<{ loc?: Array<string | number>; msg: string; type?: string }>;
 }
 
+// --- Announced, not served yet: not in the OpenAPI schema (see `capabilities` in client.ts).
+
+/** `GET /api/dashboards`: where the viser and Rerun viewers of this field are. */
+export interface Dashboards {
+  viser_url: string | null;
+  rerun_url: string | null;
+}
+
+// --- WebSocket /api/live frames (not in OpenAPI; mqtt_bridge/live.py, backend/live).
+
 export interface StateMessage {
   type: "state";
   participant: string;
-  role: Role;
+  /** Null for a participant that no scenario names (drawn as a generic target). */
+  role: Role | null;
+  /** Sender clock, unix s. */
   t: number;
   x: number;
   y: number;
@@ -151,13 +178,24 @@ export interface RunMessage {
   run: Run;
 }
 
+/** The queue was reordered: refetch it. */
+export interface QueueMessage {
+  type: "queue";
+}
+
+/** One planner cycle's output for one target. */
 export interface PlannerMessage {
   type: "planner";
   run_id: number;
+  /** The target this plan is for; older backends did not send it. */
+  participant?: string;
   t: number;
   predicted_pet_s: number | null;
+  /** The game's current strategy ("rush", "yield"); null for the baseline. */
   strategy: string | null;
   plan: Point[] | null;
+  /** Wall time of the planner cycle that produced this, ms. */
+  cycle_ms?: number | null;
 }
 
-export type LiveMessage = StateMessage | FieldMessage | RunMessage | PlannerMessage;
+export type LiveMessage = StateMessage | FieldMessage | RunMessage | QueueMessage | PlannerMessage;

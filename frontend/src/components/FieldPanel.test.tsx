@@ -10,8 +10,12 @@ const participant = (id: string, age_s: number | null): Participant => ({
   online: true,
   age_s,
   rate_hz: 20,
+  latency_s: 0.01,
+  lost: 0,
   ready: true,
-  mode: "auto",
+  mode: "running",
+  watchdog: "ok",
+  fix: "rtk_fixed",
 });
 
 describe("FieldPanel", () => {
@@ -46,5 +50,56 @@ describe("FieldPanel", () => {
     render(<FieldPanel field={{ value: field, receivedAt: 100 }} now={100} />);
     expect(screen.getByTestId("age-v").dataset.fresh).toBe("none");
     expect(screen.getByTestId("participant-v").textContent).toContain("offline");
+  });
+});
+
+describe("FieldPanel link health", () => {
+  it("shows latency, fix quality and watchdog, flagging the bad ones", () => {
+    const field = makeField({
+      participants: [
+        { ...participant("a", 0.1), latency_s: 0.02, fix: "rtk_fixed", watchdog: "ok" },
+        { ...participant("b", 0.1), latency_s: 0.45, fix: "gps", watchdog: "tripped", lost: 3 },
+      ],
+    });
+    render(<FieldPanel field={{ value: field, receivedAt: 100 }} now={100} />);
+    expect(screen.getByTestId("latency-a").textContent).toBe("20 ms");
+    expect(screen.getByTestId("latency-a").className).toContain("ok");
+    expect(screen.getByTestId("latency-b").className).toContain("bad");
+    expect(screen.getByTestId("fix-b").className).toContain("bad");
+    expect(screen.getByTestId("watchdog-b").textContent).toBe("tripped");
+    expect(screen.getByTestId("watchdog-b").className).toContain("bad");
+    expect(screen.getByTestId("participant-b").textContent).toContain("3");
+  });
+
+  it("says why the field cannot arm and that an e-stop is latched", () => {
+    const field = makeField({
+      state: "idle",
+      reason: "t1: not at its start pose (3.2 m off)",
+      estop_latched: true,
+    });
+    render(<FieldPanel field={{ value: field, receivedAt: 100 }} now={100} />);
+    expect(screen.getByTestId("field-panel-reason").textContent).toBe(
+      "Cannot arm: t1: not at its start pose (3.2 m off)",
+    );
+    expect(screen.getByTestId("estop-latched")).toBeTruthy();
+  });
+});
+
+describe("FieldPanel services", () => {
+  it("shows the database and each service, with what is wrong", () => {
+    const field = makeField({
+      database_ok: false,
+      services: [
+        { id: "bridge", online: true, healthy: false, detail: "database writes failing", t: 1 },
+        { id: "worker", online: true, healthy: true, detail: null, t: 1 },
+      ],
+    });
+    render(<FieldPanel field={{ value: field, receivedAt: 100 }} now={100} />);
+    expect(screen.getByTestId("service-database").textContent).toBe("database UNREACHABLE");
+    expect(screen.getByTestId("service-bridge").textContent).toBe(
+      "bridge unhealthy: database writes failing",
+    );
+    expect(screen.getByTestId("service-bridge").className).toBe("bad");
+    expect(screen.getByTestId("service-worker").className).toBe("ok");
   });
 });

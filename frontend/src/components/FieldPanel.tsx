@@ -1,4 +1,4 @@
-import type { FieldStatus } from "../api/types";
+import type { FieldStatus, FixQuality, Participant } from "../api/types";
 import { DASH } from "../lib/format";
 import { classifyAge } from "../lib/staleness";
 import type { Received } from "../live/store";
@@ -16,18 +16,112 @@ interface Props {
  */
 export const FIELD_REPORT_PERIOD_S = 0.5;
 
+/** Sender-to-backend latency above these is shown amber / red (s). */
+const LATENCY_LATE_S = 0.1;
+const LATENCY_BAD_S = 0.3;
+
+const FIX_CLASS: Record<FixQuality, string> = {
+  rtk_fixed: "ok",
+  rtk_float: "late",
+  dgps: "late",
+  gps: "bad",
+  none: "bad",
+};
+
+function latencyClass(latency: number | null): string {
+  if (latency === null) return "muted";
+  const a = Math.abs(latency);
+  return a > LATENCY_BAD_S ? "bad" : a > LATENCY_LATE_S ? "late" : "ok";
+}
+
+function ParticipantRow({ p, since }: { p: Participant; since: number }) {
+  const age = p.age_s === null ? null : p.age_s + since;
+  const fresh = classifyAge(age);
+  return (
+    <tr data-testid={`participant-${p.id}`}>
+      <td>{p.id}</td>
+      <td>{p.role ?? DASH}</td>
+      <td className={p.online ? "ok" : "bad"}>{p.online ? "online" : "offline"}</td>
+      <td className={`age age-${fresh}`} data-testid={`age-${p.id}`} data-fresh={fresh}>
+        {age === null ? DASH : `${age.toFixed(1)} s`}
+        {fresh === "stale" ? " stale" : ""}
+      </td>
+      <td className="num">{p.rate_hz.toFixed(1)} Hz</td>
+      <td
+        className={`num ${latencyClass(p.latency_s)}`}
+        data-testid={`latency-${p.id}`}
+        title="sender timestamp to backend receipt, last message (includes clock offset)"
+      >
+        {p.latency_s === null ? DASH : `${(p.latency_s * 1000).toFixed(0)} ms`}
+      </td>
+      <td className={`num ${p.lost > 0 ? "late" : ""}`} title="messages missing by sequence number">
+        {p.lost}
+      </td>
+      <td className={p.fix ? FIX_CLASS[p.fix] : "muted"} data-testid={`fix-${p.id}`}>
+        {p.fix ?? DASH}
+      </td>
+      <td
+        className={p.watchdog === "tripped" ? "bad" : p.watchdog === "ok" ? "ok" : "muted"}
+        data-testid={`watchdog-${p.id}`}
+      >
+        {p.watchdog ?? DASH}
+      </td>
+      <td className={p.ready ? "ok" : "bad"}>{p.ready ? "ready" : "not ready"}</td>
+      <td>{p.mode ?? DASH}</td>
+    </tr>
+  );
+}
+
+/** The command centre's own processes (bridge, …) and the database, as the API sees them. */
+function Services({ status }: { status: FieldStatus }) {
+  return (
+    <p className="services" data-testid="services">
+      <span className={status.database_ok ? "ok" : "bad"} data-testid="service-database">
+        database {status.database_ok ? "ok" : "UNREACHABLE"}
+      </span>
+      {status.services.map((s) => {
+        const ok = s.online && s.healthy;
+        return (
+          <span
+            key={s.id}
+            className={ok ? "ok" : "bad"}
+            data-testid={`service-${s.id}`}
+            title={s.detail ?? undefined}
+          >
+            {s.id} {!s.online ? "offline" : s.healthy ? "ok" : "unhealthy"}
+            {!ok && s.detail ? `: ${s.detail}` : ""}
+          </span>
+        );
+      })}
+    </p>
+  );
+}
+
 /**
- * Participants as last reported. Once reports stop arriving, the ages keep growing locally,
- * so a silent field turns amber, then red, instead of looking frozen-fresh.
+ * Every participant's link health, as last reported. Once reports stop arriving, the ages keep
+ * growing locally, so a silent field turns amber, then red, instead of looking frozen-fresh.
  */
 export function FieldPanel({ field, now }: Props) {
   const since = field ? Math.max(0, now - field.receivedAt - FIELD_REPORT_PERIOD_S) : 0;
+  const status = field?.value;
   return (
     <section className="panel" aria-label="Field">
-      <h2>Field</h2>
-      {!field ? (
+      <h2>Field {status?.field_id ? <span className="muted">{status.field_id}</span> : null}</h2>
+      {status && <Services status={status} />}
+      {status?.estop_latched && (
+        <p className="error" data-testid="estop-latched">
+          Emergency stop latched: nothing arms until an instructor resets the field.
+        </p>
+      )}
+      {status?.reason && (
+        <p className="late" data-testid="field-panel-reason">
+          {status.state === "idle" ? "Cannot arm: " : ""}
+          {status.reason}
+        </p>
+      )}
+      {!status ? (
         <p className="muted">No field status yet.</p>
-      ) : field.value.participants.length === 0 ? (
+      ) : status.participants.length === 0 ? (
         <p className="muted">No participants.</p>
       ) : (
         <table className="dense">
@@ -38,29 +132,18 @@ export function FieldPanel({ field, now }: Props) {
               <th>online</th>
               <th>last msg</th>
               <th>rate</th>
+              <th>latency</th>
+              <th>lost</th>
+              <th>fix</th>
+              <th>watchdog</th>
               <th>ready</th>
               <th>mode</th>
             </tr>
           </thead>
           <tbody>
-            {field.value.participants.map((p) => {
-              const age = p.age_s === null ? null : p.age_s + since;
-              const fresh = classifyAge(age);
-              return (
-                <tr key={p.id} data-testid={`participant-${p.id}`}>
-                  <td>{p.id}</td>
-                  <td>{p.role}</td>
-                  <td className={p.online ? "ok" : "bad"}>{p.online ? "online" : "offline"}</td>
-                  <td className={`age age-${fresh}`} data-testid={`age-${p.id}`} data-fresh={fresh}>
-                    {age === null ? DASH : `${age.toFixed(1)} s`}
-                    {fresh === "stale" ? " stale" : ""}
-                  </td>
-                  <td className="num">{p.rate_hz.toFixed(1)} Hz</td>
-                  <td className={p.ready ? "ok" : "bad"}>{p.ready ? "ready" : "not ready"}</td>
-                  <td>{p.mode ?? DASH}</td>
-                </tr>
-              );
-            })}
+            {status.participants.map((p) => (
+              <ParticipantRow key={p.id} p={p} since={since} />
+            ))}
           </tbody>
         </table>
       )}

@@ -1,5 +1,7 @@
+import type { Capabilities } from "../api/client";
 import type { Session } from "../api/session";
-import type { FieldStatus } from "../api/types";
+import type { Dashboards, FieldStatus } from "../api/types";
+import { hrefOf, type Route } from "../lib/route";
 import type { LinkStatus } from "../lib/staleness";
 import type { Received } from "../live/store";
 import { EstopButton } from "./EstopButton";
@@ -12,13 +14,57 @@ interface Props {
   field: Received<FieldStatus> | null;
   link: LinkStatus | null;
   now: number;
+  route: Route;
+  capabilities: Capabilities;
+  dashboards: Dashboards | null;
   onLogout: () => void;
-  onEstop: () => Promise<unknown>;
+  onEstop: (() => Promise<unknown>) | null;
 }
 
-export function Header({ session, field, link, now, onLogout, onEstop }: Props) {
+const VIEWS: Array<{ route: Route; label: string }> = [
+  { route: { view: "live" }, label: "Live" },
+  { route: { view: "history" }, label: "History" },
+  { route: { view: "campaigns" }, label: "Campaigns" },
+  { route: { view: "audit" }, label: "Audit" },
+];
+
+function ViewerLinks({ capabilities, dashboards }: Pick<Props, "capabilities" | "dashboards">) {
+  if (!capabilities.dashboards) {
+    return (
+      <span className="viewer-links muted" data-testid="viewer-links" data-available="false">
+        viser / Rerun: not available yet
+      </span>
+    );
+  }
+  const link = (url: string | null | undefined, label: string) =>
+    url ? (
+      <a href={url} target="_blank" rel="noreferrer">
+        {label} ↗
+      </a>
+    ) : (
+      <span className="muted">{label}: not running</span>
+    );
+  return (
+    <span className="viewer-links" data-testid="viewer-links" data-available="true">
+      {link(dashboards?.viser_url, "viser")} {link(dashboards?.rerun_url, "Rerun")}
+    </span>
+  );
+}
+
+export function Header({
+  session,
+  field,
+  link,
+  now,
+  route,
+  capabilities,
+  dashboards,
+  onLogout,
+  onEstop,
+}: Props) {
   const old = field !== null && now - field.receivedAt > FIELD_OLD_AFTER_S;
   const state = field?.value.state ?? "unknown";
+  const current = route.view === "run" ? "history" : route.view;
   return (
     <header className="app-header">
       <h1>Troublemaker</h1>
@@ -43,6 +89,21 @@ export function Header({ session, field, link, now, onLogout, onEstop }: Props) 
           {link}
         </span>
       )}
+      {session && (
+        <nav className="views" aria-label="Views">
+          {VIEWS.map((v) => (
+            <a
+              key={v.route.view}
+              href={hrefOf(v.route)}
+              data-testid={`nav-${v.route.view}`}
+              aria-current={current === v.route.view ? "page" : undefined}
+            >
+              {v.label}
+            </a>
+          ))}
+        </nav>
+      )}
+      {session && <ViewerLinks capabilities={capabilities} dashboards={dashboards} />}
       <div className="spacer" />
       <div className="login-status" data-testid="login-status">
         {session ? (

@@ -1,111 +1,68 @@
-import { useEffect, useRef } from "react";
+import { useCallback } from "react";
 import type { ScenarioMap } from "../api/types";
-import { fitView } from "../lib/mapView";
 import { VEHICLE_STALE_AFTER_S } from "../lib/staleness";
-import {
-  drawBanner,
-  drawPlan,
-  drawStatic,
-  drawVehicle,
-  type ParticipantColours,
-  shapeFor,
-} from "../live/drawMap";
+import { type ParticipantColours, shapeFor } from "../live/drawMap";
+import type { PaintLagProbe } from "../live/paintLag";
 import { startRedrawLoop } from "../live/redrawLoop";
 import type { LiveStore } from "../live/store";
+import { MapCanvas, type MapScene } from "./MapCanvas";
 
 interface Props {
   store: LiveStore;
   map: ScenarioMap | null;
   colours: ParticipantColours;
+  probe?: PaintLagProbe;
 }
 
 /**
- * Top-down map: the static layer is rendered once per map/size into an offscreen canvas;
- * each redraw (see startRedrawLoop) blits it and draws the vehicles on top.
+ * The live map: every vehicle as last reported, each target's current plan from the
+ * planner, and the game's strategy next to the target it is for. A vehicle silent for more
+ * than a second is drawn hatched with its age; a plan older than that is not drawn at all
+ * (an old plan is not what the target is doing); when the link is not live, a banner says so.
  */
-export function LiveMap({ store, map, colours }: Props) {
-  const wrapRef = useRef<HTMLDivElement>(null);
-  const canvasRef = useRef<HTMLCanvasElement>(null);
-
-  useEffect(() => {
-    const wrap = wrapRef.current;
-    const canvas = canvasRef.current;
-    const ctx = canvas?.getContext("2d");
-    if (!wrap || !canvas || !ctx) return;
-
-    let cssW = 0;
-    let cssH = 0;
-    let dpr = 1;
-    let staticLayer: HTMLCanvasElement | null = null;
-
-    const resize = () => {
-      const rect = wrap.getBoundingClientRect();
-      cssW = Math.max(1, Math.floor(rect.width));
-      cssH = Math.max(1, Math.floor(rect.height));
-      dpr = window.devicePixelRatio || 1;
-      canvas.width = Math.round(cssW * dpr);
-      canvas.height = Math.round(cssH * dpr);
-      staticLayer = null;
-    };
-
-    const draw = () => {
-      const now = store.now();
-
-      const view = map ? fitView(map.bounds, cssW, cssH, 10) : null;
-      if (map && view && !staticLayer) {
-        staticLayer = document.createElement("canvas");
-        staticLayer.width = canvas.width;
-        staticLayer.height = canvas.height;
-        const sctx = staticLayer.getContext("2d");
-        if (sctx) {
-          sctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-          drawStatic(sctx, view, map, cssW, cssH, colours);
-        }
-      }
-      ctx.setTransform(1, 0, 0, 1, 0, 0);
-      ctx.clearRect(0, 0, canvas.width, canvas.height);
-      if (staticLayer) ctx.drawImage(staticLayer, 0, 0);
-      ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-      if (!view) {
-        drawBanner(ctx, cssW, "no map loaded");
-        return;
-      }
-
-      const planner = store.planner;
-      if (planner?.value.plan && now - planner.receivedAt <= VEHICLE_STALE_AFTER_S) {
-        drawPlan(ctx, view, planner.value.plan);
-      }
-      for (const track of store.vehicles.values()) {
-        const age = now - track.receivedAt;
-        drawVehicle(
-          ctx,
-          view,
-          track.latest,
-          shapeFor(map, track.id, track.role),
-          colours.of(track.id, track.role),
-          age > VEHICLE_STALE_AFTER_S ? age : null,
-        );
-      }
-      const link = store.link();
-      if (link !== "live") drawBanner(ctx, cssW, `link ${link}: positions are not live`);
-    };
-
-    resize();
-    const loop = startRedrawLoop(store, draw);
-    const ro = new ResizeObserver(() => {
-      resize();
-      loop.invalidate();
-    });
-    ro.observe(wrap);
-    return () => {
-      loop.stop();
-      ro.disconnect();
+export function LiveMap({ store, map, colours, probe }: Props) {
+  const scene = useCallback((): MapScene => {
+    const now = store.now();
+    const plans: MapScene["plans"] = [];
+    const notes = new Map<string, string>();
+    for (const track of store.planners.values()) {
+      if (now - track.latest.receivedAt > VEHICLE_STALE_AFTER_S) continue;
+      const p = track.latest.value;
+      const role = store.vehicles.get(track.id)?.role ?? "target";
+      if (p.plan) plans.push({ points: p.plan, colour: colours.of(track.id, role) });
+      if (p.strategy) notes.set(track.id, p.strategy);
+    }
+    const vehicles: MapScene["vehicles"] = [];
+    for (const track of store.vehicles.values()) {
+      const age = now - track.receivedAt;
+      vehicles.push({
+        pose: track.latest,
+        shape: shapeFor(map, track.id, track.role),
+        colour: colours.of(track.id, track.role),
+        staleForS: age > VEHICLE_STALE_AFTER_S ? age : null,
+        note: notes.get(track.id) ?? null,
+      });
+    }
+    const link = store.link();
+    return {
+      plans,
+      vehicles,
+      banner: link === "live" ? null : `link ${link}: positions are not live`,
     };
   }, [store, map, colours]);
 
+  const startLoop = useCallback((draw: () => void) => startRedrawLoop(store, draw), [store]);
+  const onPainted = useCallback(() => probe?.painted(), [probe]);
+
   return (
-    <div className="map-wrap" ref={wrapRef}>
-      <canvas ref={canvasRef} data-testid="map" aria-label="Live map" />
-    </div>
+    <MapCanvas
+      map={map}
+      colours={colours}
+      scene={scene}
+      startLoop={startLoop}
+      onPainted={onPainted}
+      testId="map"
+      label="Live map"
+    />
   );
 }

@@ -3,7 +3,7 @@ import { describe, expect, it, vi } from "vitest";
 import { ApiError } from "../api/client";
 import type { RunState } from "../api/types";
 import { makeRun } from "../test/fixtures";
-import { QueuePanel } from "./QueuePanel";
+import { moved, QueuePanel } from "./QueuePanel";
 
 const button = (id: string) => screen.getByTestId(id) as HTMLButtonElement;
 
@@ -70,5 +70,67 @@ describe("QueuePanel", () => {
     expect(button("cancel-2").disabled).toBe(true);
     finish();
     await waitFor(() => expect(button("cancel-2").disabled).toBe(false));
+  });
+});
+
+describe("QueuePanel reorder", () => {
+  const runs = [
+    makeRun({ id: 1, state: "armed", queue_position: 1 }),
+    makeRun({ id: 2, state: "queued", queue_position: 2 }),
+    makeRun({ id: 3, state: "queued", queue_position: 3 }),
+    makeRun({ id: 4, state: "queued", queue_position: 4 }),
+  ];
+
+  it("moves a queued run and sends every queued id in the new order", async () => {
+    const onReorder = vi.fn().mockResolvedValue(undefined);
+    render(<QueuePanel runs={runs} error={null} onAction={vi.fn()} onReorder={onReorder} />);
+    fireEvent.click(button("up-4"));
+    await waitFor(() => expect(onReorder).toHaveBeenCalledWith([2, 4, 3]));
+    fireEvent.click(button("down-2"));
+    await waitFor(() => expect(onReorder).toHaveBeenLastCalledWith([3, 2, 4]));
+  });
+
+  it("offers no reorder for armed runs and none past the ends", () => {
+    render(<QueuePanel runs={runs} error={null} onAction={vi.fn()} onReorder={vi.fn()} />);
+    expect(screen.queryByTestId("up-1")).toBeNull();
+    expect(button("up-2").disabled).toBe(true);
+    expect(button("down-4").disabled).toBe(true);
+    expect(button("down-3").disabled).toBe(false);
+  });
+
+  it("shows why a reorder was refused", async () => {
+    const onReorder = vi
+      .fn()
+      .mockRejectedValue(new ApiError(409, "the queue has changed: give every queued run once"));
+    render(<QueuePanel runs={runs} error={null} onAction={vi.fn()} onReorder={onReorder} />);
+    fireEvent.click(button("down-3"));
+    expect((await screen.findByTestId("queue-error")).textContent).toBe(
+      "Move run #3: the queue has changed: give every queued run once",
+    );
+  });
+
+  it("disables what the role does not allow, and says why", () => {
+    render(
+      <QueuePanel
+        runs={runs}
+        error={null}
+        onAction={vi.fn()}
+        onReorder={vi.fn()}
+        userRole="operator"
+      />,
+    );
+    expect(button("start-1").disabled).toBe(true);
+    expect(button("start-1").title).toBe("needs the instructor role (you are operator)");
+    expect(button("cancel-1").disabled).toBe(false);
+    expect(button("down-2").disabled).toBe(false);
+  });
+});
+
+describe("moved", () => {
+  it("swaps with the neighbour, or leaves the order alone at the ends", () => {
+    expect(moved([1, 2, 3], 0, 1)).toEqual([2, 1, 3]);
+    const ids = [1, 2, 3];
+    expect(moved(ids, 0, -1)).toBe(ids);
+    expect(moved(ids, 2, 1)).toBe(ids);
   });
 });

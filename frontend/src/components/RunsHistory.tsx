@@ -1,60 +1,71 @@
 import type { Run } from "../api/types";
-import { DASH, formatPet, formatSeconds, formatTimestamp } from "../lib/format";
+import { DASH, formatParams, formatPet, formatSeconds, formatTimestamp } from "../lib/format";
 
 interface Props {
   runs: Run[] | null;
   error: string | null;
+  title?: string;
 }
 
-export function RunsHistory({ runs, error }: Props) {
+/** Runs as a table, newest first as the backend sends them; each links to its detail. */
+export function RunsHistory({ runs, error, title = "Runs" }: Props) {
   return (
-    <section className="panel" aria-label="Runs">
-      <h2>Runs</h2>
+    <section className="panel" aria-label={title}>
+      <h2>
+        {title} <a href="#/history">all runs…</a>
+      </h2>
       {error && <p className="error">Runs not updated: {error}</p>}
-      {!runs ? (
-        <p className="muted">Loading runs…</p>
-      ) : runs.length === 0 ? (
-        <p className="muted">No runs yet.</p>
-      ) : (
-        <table className="dense">
-          <thead>
-            <tr>
-              <th>run</th>
-              <th>scenario</th>
-              <th>method</th>
-              <th>state</th>
-              <th>created</th>
-              <th>ended</th>
-              <th>result</th>
-              <th>first</th>
-              <th>min pred. PET</th>
-              <th>abort reason</th>
-            </tr>
-          </thead>
-          <tbody>
-            {runs.map((run) => (
-              <tr key={run.id} data-testid={`run-${run.id}`}>
-                <td className="num">{run.id}</td>
-                <td>{run.scenario_key}</td>
-                <td>{run.method}</td>
-                <td>
-                  <span className={`badge run-${run.state}`}>{run.state}</span>
-                </td>
-                <td className="time">{formatTimestamp(run.created_at)}</td>
-                <td className="time">{formatTimestamp(run.ended_at)}</td>
-                <td className="num" data-testid={`run-result-${run.id}`}>
-                  {formatPet(run.result)}
-                </td>
-                <td>{run.result?.first ?? DASH}</td>
-                <td className="num">{formatSeconds(run.result?.min_predicted_pet_s)}</td>
-                <td className={run.abort_reason ? "error" : undefined}>
-                  {run.abort_reason ?? DASH}
-                </td>
-              </tr>
-            ))}
-          </tbody>
-        </table>
-      )}
+      {!runs ? <p className="muted">Loading runs…</p> : <RunsTable runs={runs} />}
     </section>
+  );
+}
+
+export function RunsTable({ runs }: { runs: Run[] }) {
+  if (runs.length === 0) return <p className="muted">No runs.</p>;
+  return (
+    <table className="dense">
+      <thead>
+        <tr>
+          <th>run</th>
+          <th>scenario</th>
+          <th>method</th>
+          <th>concrete values</th>
+          <th>state</th>
+          <th>created</th>
+          <th>ended</th>
+          <th>result</th>
+          <th>first</th>
+          <th>min pred. PET</th>
+          <th>abort reason</th>
+        </tr>
+      </thead>
+      <tbody>
+        {runs.map((run) => (
+          <tr key={run.id} data-testid={`run-${run.id}`}>
+            <td className="num">
+              <a href={`#/runs/${run.id}`} data-testid={`open-run-${run.id}`}>
+                #{run.id}
+              </a>
+            </td>
+            <td>{run.scenario_key}</td>
+            <td>{run.method}</td>
+            <td className="params-cell" title={formatParams(run.params)}>
+              {formatParams(run.params)}
+            </td>
+            <td>
+              <span className={`badge run-${run.state}`}>{run.state}</span>
+            </td>
+            <td className="time">{formatTimestamp(run.created_at)}</td>
+            <td className="time">{formatTimestamp(run.ended_at)}</td>
+            <td className="num" data-testid={`run-result-${run.id}`}>
+              {formatPet(run.result)}
+            </td>
+            <td>{run.result?.first ?? DASH}</td>
+            <td className="num">{formatSeconds(run.result?.min_predicted_pet_s)}</td>
+            <td className={run.abort_reason ? "error" : undefined}>{run.abort_reason ?? DASH}</td>
+          </tr>
+        ))}
+      </tbody>
+    </table>
   );
 }

@@ -13,6 +13,7 @@ const scenario: Scenario = {
     { name: "target_speed_mps", label: "Target speed", unit: "m/s", min: 1, max: 5, default: 3 },
     { name: "vut_speed_mps", label: "VUT speed", unit: "m/s", min: 2, max: 10, default: null },
   ],
+  participants: [{ id: "vut", role: "vut" }],
 };
 
 describe("collectParams", () => {
@@ -84,5 +85,59 @@ describe("SchedulePanel", () => {
     );
     expect(screen.getByText("1–5 m/s")).toBeTruthy();
     expect(screen.getByText(scenario.description)).toBeTruthy();
+  });
+});
+
+describe("SchedulePanel, several runs", () => {
+  it("queues the same concrete scenario n times", async () => {
+    let id = 30;
+    const onSchedule = vi.fn(async () => makeRun({ id: id++ }));
+    render(
+      <SchedulePanel
+        scenarios={[scenario]}
+        selectedKey="left-turn"
+        onSelect={vi.fn()}
+        onSchedule={onSchedule}
+      />,
+    );
+    fireEvent.change(screen.getByTestId("run-count"), { target: { value: "3" } });
+    fireEvent.click(screen.getByTestId("schedule"));
+    expect(await screen.findByText("Scheduled runs #30, #31, #32")).toBeTruthy();
+    expect(onSchedule).toHaveBeenCalledTimes(3);
+  });
+
+  it("says which runs were scheduled before one was refused", async () => {
+    const onSchedule = vi
+      .fn()
+      .mockResolvedValueOnce(makeRun({ id: 5 }))
+      .mockRejectedValueOnce(new Error("queue is full"));
+    render(
+      <SchedulePanel
+        scenarios={[scenario]}
+        selectedKey="left-turn"
+        onSelect={vi.fn()}
+        onSchedule={onSchedule}
+      />,
+    );
+    fireEvent.change(screen.getByTestId("run-count"), { target: { value: "2" } });
+    fireEvent.click(screen.getByTestId("schedule"));
+    expect((await screen.findByRole("alert")).textContent).toBe(
+      "queue is full (scheduled before that: #5)",
+    );
+  });
+
+  it("is not offered to a viewer", () => {
+    render(
+      <SchedulePanel
+        scenarios={[scenario]}
+        selectedKey="left-turn"
+        onSelect={vi.fn()}
+        onSchedule={vi.fn()}
+        userRole="viewer"
+      />,
+    );
+    const button = screen.getByTestId("schedule") as HTMLButtonElement;
+    expect(button.disabled).toBe(true);
+    expect(button.title).toBe("needs the operator role (you are viewer)");
   });
 });

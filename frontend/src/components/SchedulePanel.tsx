@@ -1,13 +1,18 @@
 import { type FormEvent, useEffect, useState } from "react";
 import { errorText } from "../api/client";
 import type { CreateRunRequest, Run, Scenario, ScenarioParameter } from "../api/types";
+import { roleHint } from "../lib/roles";
 
 interface Props {
   scenarios: Scenario[] | null;
   selectedKey: string | null;
   onSelect: (key: string) => void;
   onSchedule: (req: CreateRunRequest) => Promise<Run>;
+  userRole?: string;
 }
+
+/** More identical runs than this at once is a campaign's job, not a form's. */
+export const MAX_RUNS_AT_ONCE = 20;
 
 /**
  * Parses the parameter inputs. Empty inputs are left out (the backend chooses); anything
@@ -31,10 +36,24 @@ export function collectParams(
   return { params };
 }
 
-export function SchedulePanel({ scenarios, selectedKey, onSelect, onSchedule }: Props) {
+/**
+ * Scheduling, in ISO 34501's words: a logical scenario gives each parameter a range; the run
+ * is a concrete scenario, one value per parameter (empty: the backend's default). The same
+ * concrete scenario can be queued several times; sampling values over the ranges is what
+ * campaigns will do (not available yet).
+ */
+export function SchedulePanel({
+  scenarios,
+  selectedKey,
+  onSelect,
+  onSchedule,
+  userRole = "admin",
+}: Props) {
   const scenario = scenarios?.find((s) => s.key === selectedKey) ?? null;
   const [method, setMethod] = useState("");
   const [values, setValues] = useState<Record<string, string>>({});
+  const [count, setCount] = useState("1");
+  const hint = roleHint(userRole, "operator");
   const [message, setMessage] = useState<{ ok: boolean; text: string } | null>(null);
   const [busy, setBusy] = useState(false);
 
@@ -51,16 +70,29 @@ export function SchedulePanel({ scenarios, selectedKey, onSelect, onSchedule }: 
       setMessage({ ok: false, text: collected.error });
       return;
     }
+    const n = Number(count);
+    if (!Number.isInteger(n) || n < 1 || n > MAX_RUNS_AT_ONCE) {
+      setMessage({ ok: false, text: `Runs: a whole number from 1 to ${MAX_RUNS_AT_ONCE}` });
+      return;
+    }
     setBusy(true);
+    const ids: number[] = [];
     try {
-      const run = await onSchedule({
-        scenario_key: scenario.key,
-        method,
-        params: collected.params,
+      for (let i = 0; i < n; i++) {
+        const run = await onSchedule({
+          scenario_key: scenario.key,
+          method,
+          params: collected.params,
+        });
+        ids.push(run.id);
+      }
+      setMessage({
+        ok: true,
+        text: ids.length === 1 ? `Scheduled run #${ids[0]}` : `Scheduled runs #${ids.join(", #")}`,
       });
-      setMessage({ ok: true, text: `Scheduled run #${run.id}` });
     } catch (err) {
-      setMessage({ ok: false, text: errorText(err) });
+      const done = ids.length > 0 ? ` (scheduled before that: #${ids.join(", #")})` : "";
+      setMessage({ ok: false, text: `${errorText(err)}${done}` });
     } finally {
       setBusy(false);
     }
@@ -68,7 +100,7 @@ export function SchedulePanel({ scenarios, selectedKey, onSelect, onSchedule }: 
 
   return (
     <section className="panel" aria-label="Scenarios">
-      <h2>Scenarios</h2>
+      <h2>Schedule</h2>
       {!scenarios ? (
         <p className="muted">Loading scenarios…</p>
       ) : scenarios.length === 0 ? (
@@ -76,7 +108,7 @@ export function SchedulePanel({ scenarios, selectedKey, onSelect, onSchedule }: 
       ) : (
         <form onSubmit={submit} noValidate className="schedule-form">
           <label>
-            Scenario
+            Logical scenario
             <select
               name="scenario"
               value={selectedKey ?? ""}
@@ -107,8 +139,8 @@ export function SchedulePanel({ scenarios, selectedKey, onSelect, onSchedule }: 
                   <thead>
                     <tr>
                       <th>parameter</th>
-                      <th>range</th>
-                      <th>value</th>
+                      <th title="the logical scenario's range">range</th>
+                      <th title="this run's value: the concrete scenario">concrete value</th>
                     </tr>
                   </thead>
                   <tbody>
@@ -140,9 +172,31 @@ export function SchedulePanel({ scenarios, selectedKey, onSelect, onSchedule }: 
                   </tbody>
                 </table>
               )}
-              <button type="submit" data-testid="schedule" disabled={busy || !method}>
+              <label>
+                Runs
+                <input
+                  name="count"
+                  data-testid="run-count"
+                  type="number"
+                  min={1}
+                  max={MAX_RUNS_AT_ONCE}
+                  step={1}
+                  value={count}
+                  onChange={(e) => setCount(e.target.value)}
+                />
+              </label>
+              <button
+                type="submit"
+                data-testid="schedule"
+                title={hint}
+                disabled={busy || !method || hint !== undefined}
+              >
                 Schedule
               </button>
+              <p className="muted" data-testid="campaigns-note">
+                Campaigns (ψ* or a sampling mode over the ranges, many runs, one report): not
+                available yet.
+              </p>
             </>
           )}
           {message && (

@@ -27,3 +27,10 @@ export function formatTimestamp(unixS: number | null): string {
   const time = `${pad2(d.getHours())}:${pad2(d.getMinutes())}:${pad2(d.getSeconds())}`;
   return `${date} ${time}`;
 }
+
+/** Concrete parameter values as "name=value, …", or a dash when the backend chose them all. */
+export function formatParams(params: Record<string, number> | null | undefined): string {
+  const entries = Object.entries(params ?? {});
+  if (entries.length === 0) return DASH;
+  return entries.map(([k, v]) => `${k}=${Number.isFinite(v) ? +v.toFixed(3) : v}`).join(", ");
+}

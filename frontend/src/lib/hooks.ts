@@ -20,7 +20,8 @@ export interface Polled<T> {
 
 /**
  * Fetches with `fetcher` at mount and then every `intervalMs` (never two requests at
- * once). `fetcher` must be stable (wrap it in useCallback); changing it restarts polling.
+ * once). `fetcher` must be stable (wrap it in useCallback); changing it fetches at once and
+ * restarts polling, and an answer still in flight from the previous fetcher is dropped.
  */
 export function usePolling<T>(fetcher: () => Promise<T>, intervalMs: number): Polled<T> {
   const [data, setData] = useState<T | null>(null);
@@ -28,6 +29,10 @@ export function usePolling<T>(fetcher: () => Promise<T>, intervalMs: number): Po
   const inFlight = useRef(false);
   const again = useRef(false);
   const alive = useRef(true);
+  // The loop below always calls the newest fetcher: a change of filters while a request is
+  // in flight is fetched right after it, not at the next poll.
+  const fetcherRef = useRef(fetcher);
+  fetcherRef.current = fetcher;
 
   const run = useCallback(async () => {
     if (inFlight.current) {
@@ -38,21 +43,28 @@ export function usePolling<T>(fetcher: () => Promise<T>, intervalMs: number): Po
     try {
       do {
         again.current = false;
+        const used = fetcherRef.current;
         try {
-          const value = await fetcher();
+          const value = await used();
           if (!alive.current) return;
-          setData(value);
-          setError(null);
+          // An answer to an older question (the filters changed meanwhile) is not shown.
+          if (used !== fetcherRef.current) again.current = true;
+          else {
+            setData(value);
+            setError(null);
+          }
         } catch (e) {
           if (!alive.current) return;
-          setError(errorText(e));
+          if (used !== fetcherRef.current) again.current = true;
+          else setError(errorText(e));
         }
       } while (again.current && alive.current);
     } finally {
       inFlight.current = false;
     }
-  }, [fetcher]);
+  }, []);
 
+  // biome-ignore lint/correctness/useExhaustiveDependencies: a new fetcher (new filters) fetches at once
   useEffect(() => {
     alive.current = true;
     void run();
@@ -61,7 +73,7 @@ export function usePolling<T>(fetcher: () => Promise<T>, intervalMs: number): Po
       alive.current = false;
       clearInterval(id);
     };
-  }, [run, intervalMs]);
+  }, [run, intervalMs, fetcher]);
 
   const refresh = useCallback(() => void run(), [run]);
   return { data, error, refresh };

@@ -1,29 +1,66 @@
 // @vitest-environment node
 import { describe, expect, it } from "vitest";
-import { fitView, toCanvas } from "./mapView";
+import {
+  DEFAULT_FRAME,
+  frameOfBounds,
+  MAX_HALF_M,
+  MIN_HALF_M,
+  panBy,
+  toCanvas,
+  toWorld,
+  viewOf,
+  wheelFactor,
+  zoomAt,
+} from "./mapView";
 
-describe("fitView", () => {
-  const bounds = { xmin: -90, xmax: 90, ymin: -90, ymax: 90 };
-
-  it("centres the map and points y up", () => {
-    const v = fitView(bounds, 400, 400, 20);
-    expect(v.scale).toBeCloseTo(2);
-    expect(toCanvas(v, 0, 0)).toEqual([200, 200]);
-    const [, yNorth] = toCanvas(v, 0, 90);
-    const [, ySouth] = toCanvas(v, 0, -90);
-    expect(yNorth).toBeCloseTo(20);
-    expect(ySouth).toBeCloseTo(380);
-    const [xEast] = toCanvas(v, 90, 0);
-    expect(xEast).toBeCloseTo(380);
+describe("frames: zoom and pan", () => {
+  it("frames the intersection box ±35 m by default, in the shorter canvas side", () => {
+    const v = viewOf(DEFAULT_FRAME, 700, 500);
+    expect(toCanvas(v, 0, 0)).toEqual([350, 250]);
+    expect(toCanvas(v, 0, 35)[1]).toBeCloseTo(0);
+    expect(toCanvas(v, 0, -35)[1]).toBeCloseTo(500);
   });
 
-  it("keeps the aspect ratio and fits the tighter dimension", () => {
-    const v = fitView({ xmin: 0, xmax: 100, ymin: 0, ymax: 50 }, 300, 300, 0);
-    expect(v.scale).toBeCloseTo(3);
-    expect(toCanvas(v, 0, 0)[0]).toBeCloseTo(0);
-    expect(toCanvas(v, 100, 50)[0]).toBeCloseTo(300);
-    // Height 150 px centred in 300 px.
-    expect(toCanvas(v, 0, 50)[1]).toBeCloseTo(75);
-    expect(toCanvas(v, 0, 0)[1]).toBeCloseTo(225);
+  it("keeps the point under the cursor fixed while zooming", () => {
+    const before = viewOf(DEFAULT_FRAME, 400, 400);
+    const at = toWorld(before, 300, 120);
+    const zoomed = zoomAt(DEFAULT_FRAME, 400, 400, 300, 120, 2);
+    expect(zoomed.halfM).toBeCloseTo(17.5);
+    const after = viewOf(zoomed, 400, 400);
+    const [px, py] = toCanvas(after, at[0], at[1]);
+    expect(px).toBeCloseTo(300);
+    expect(py).toBeCloseTo(120);
+  });
+
+  it("clamps the zoom", () => {
+    expect(zoomAt(DEFAULT_FRAME, 400, 400, 200, 200, 1000).halfM).toBe(MIN_HALF_M);
+    expect(zoomAt(DEFAULT_FRAME, 400, 400, 200, 200, 1e-4).halfM).toBe(MAX_HALF_M);
+  });
+
+  it("moves the map with the pointer when dragging", () => {
+    const f = panBy(DEFAULT_FRAME, 400, 400, 40, -20);
+    // 400 px for 70 m: 40 px right = the map moves 7 m east under the pointer.
+    expect(f.cx).toBeCloseTo(-7);
+    expect(f.cy).toBeCloseTo(-3.5);
+    const v = viewOf(f, 400, 400);
+    expect(toCanvas(v, 0, 0)).toEqual([240, 180]);
+  });
+
+  it("converts back and forth", () => {
+    const v = viewOf({ cx: 10, cy: -5, halfM: 20 }, 300, 200);
+    const [x, y] = toWorld(v, ...toCanvas(v, 3, 4));
+    expect(x).toBeCloseTo(3);
+    expect(y).toBeCloseTo(4);
+  });
+
+  it("frames whole bounds and zooms in on a wheel-up", () => {
+    expect(frameOfBounds({ xmin: -90, xmax: 90, ymin: -50, ymax: 50 })).toEqual({
+      cx: 0,
+      cy: 0,
+      halfM: 90,
+    });
+    expect(wheelFactor(-100, 0)).toBeGreaterThan(1);
+    expect(wheelFactor(100, 0)).toBeLessThan(1);
+    expect(wheelFactor(3, 1)).toBeCloseTo(wheelFactor(48, 0));
   });
 });

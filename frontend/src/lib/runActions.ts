@@ -1,6 +1,7 @@
+import type { RunAction } from "../api/client";
 import type { Run, RunState } from "../api/types";
 
-export type RunAction = "start" | "stop" | "cancel";
+export type { RunAction };
 
 const ALLOWED: Record<RunAction, readonly RunState[]> = {
   start: ["armed"],

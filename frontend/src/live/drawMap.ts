@@ -2,14 +2,25 @@
  * Canvas drawing of the top-down map. All functions draw in CSS pixels through a
  * {@link MapView}; the caller owns the context's device-pixel transform.
  */
-import type { Point, Role, ScenarioMap, StateMessage, VehicleShape } from "../api/types";
+import type { Point, Role, ScenarioMap, VehicleShape } from "../api/types";
 import { type MapView, toCanvas } from "../lib/mapView";
 
 export const ROLE_COLOURS: Record<Role, string> = {
   vut: "#1864ab",
   target: "#d9480f",
 };
-const TARGET_SHADES = ["#d9480f", "#a61e4d", "#862e9c", "#5c940d"];
+/** Warm and distinct from the VUT's blue first; enough for ten participants before repeating. */
+const TARGET_SHADES = [
+  "#d9480f",
+  "#a61e4d",
+  "#862e9c",
+  "#5c940d",
+  "#0b7285",
+  "#e67700",
+  "#5f3dc4",
+  "#c2255c",
+  "#364fc7",
+];
 const STALE_COLOUR = "#868e96";
 
 /**
@@ -20,7 +31,7 @@ export class ParticipantColours {
   private readonly assigned = new Map<string, string>();
   private targets = 0;
 
-  of(id: string, role: Role): string {
+  of(id: string, role: Role | null): string {
     let c = this.assigned.get(id);
     if (c === undefined) {
       c =
@@ -39,8 +50,8 @@ const FALLBACK_SHAPES: Record<Role, VehicleShape> = {
   target: { role: "target", length_m: 3.65, width_m: 1.55 },
 };
 
-export function shapeFor(map: ScenarioMap | null, id: string, role: Role): VehicleShape {
-  return map?.vehicles[id] ?? FALLBACK_SHAPES[role];
+export function shapeFor(map: ScenarioMap | null, id: string, role: Role | null): VehicleShape {
+  return map?.vehicles[id] ?? FALLBACK_SHAPES[role ?? "target"];
 }
 
 function tracePath(ctx: CanvasRenderingContext2D, view: MapView, pts: Point[], close: boolean) {
@@ -129,18 +140,30 @@ function hatchPattern(ctx: CanvasRenderingContext2D): CanvasPattern | string {
   return hatch ?? STALE_COLOUR;
 }
 
+/** Where a vehicle is, in the map frame (a live state message or a replayed sample). */
+export interface VehiclePose {
+  participant: string;
+  x: number;
+  y: number;
+  /** From east, counter-clockwise, rad. */
+  yaw_rad: number;
+  speed_mps: number;
+}
+
 /**
  * One vehicle as a rotated rectangle to scale, centred on (x, y), with a nose mark at the
  * front and its id. yaw is from east, counter-clockwise; the canvas y axis points down, so
- * the rotation is negated. A stale vehicle is drawn hatched grey with its age.
+ * the rotation is negated. A stale vehicle is drawn hatched grey with its age. `note` (e.g. the
+ * game's strategy for this target) is appended to the label.
  */
 export function drawVehicle(
   ctx: CanvasRenderingContext2D,
   view: MapView,
-  state: StateMessage,
+  state: VehiclePose,
   shape: VehicleShape,
   colour: string,
   staleForS: number | null,
+  note: string | null = null,
 ): void {
   const [px, py] = toCanvas(view, state.x, state.y);
   const l = shape.length_m * view.scale;
@@ -165,9 +188,10 @@ export function drawVehicle(
   ctx.fill();
   ctx.restore();
 
-  const label = stale
+  const base = stale
     ? `${state.participant} stale ${staleForS.toFixed(1)} s`
     : `${state.participant} ${state.speed_mps.toFixed(1)} m/s`;
+  const label = note ? `${base} · ${note}` : base;
   ctx.font = "12px system-ui, sans-serif";
   ctx.textAlign = "left";
   ctx.textBaseline = "bottom";
@@ -180,15 +204,35 @@ export function drawVehicle(
   ctx.fillText(label, lx, ly);
 }
 
-/** The planner's current plan for the target, as a dotted line. */
-export function drawPlan(ctx: CanvasRenderingContext2D, view: MapView, plan: Point[]): void {
+/**
+ * A target's planned trajectory as a dotted line in its colour, over a white casing so it
+ * stands out from the route drawn beneath, with a dot at its end.
+ */
+export function drawPlan(
+  ctx: CanvasRenderingContext2D,
+  view: MapView,
+  plan: Point[],
+  colour: string,
+): void {
   if (plan.length < 2) return;
-  ctx.strokeStyle = "#f08c00";
-  ctx.lineWidth = 2;
-  ctx.setLineDash([2, 3]);
+  ctx.lineCap = "round";
+  ctx.strokeStyle = "rgba(255,255,255,0.8)";
+  ctx.lineWidth = 5;
+  tracePath(ctx, view, plan, false);
+  ctx.stroke();
+  ctx.strokeStyle = colour;
+  ctx.lineWidth = 2.5;
+  ctx.setLineDash([1, 5]);
   tracePath(ctx, view, plan, false);
   ctx.stroke();
   ctx.setLineDash([]);
+  ctx.lineCap = "butt";
+  const last = plan[plan.length - 1] as Point;
+  const [ex, ey] = toCanvas(view, last[0], last[1]);
+  ctx.fillStyle = colour;
+  ctx.beginPath();
+  ctx.arc(ex, ey, 3.5, 0, 2 * Math.PI);
+  ctx.fill();
 }
 
 /** A banner across the top of the map, e.g. when positions are not live. */
@@ -200,4 +244,49 @@ export function drawBanner(ctx: CanvasRenderingContext2D, widthPx: number, text:
   ctx.textAlign = "center";
   ctx.textBaseline = "middle";
   ctx.fillText(text, widthPx / 2, 11);
+}
+
+/**
+ * A vehicle outside the view: an arrow at the edge of the map pointing towards it, with its id
+ * and how far beyond the edge it is, so zooming in never hides that someone is out there.
+ */
+export function drawOffscreen(
+  ctx: CanvasRenderingContext2D,
+  view: MapView,
+  pose: VehiclePose,
+  colour: string,
+  widthPx: number,
+  heightPx: number,
+): void {
+  const [px, py] = toCanvas(view, pose.x, pose.y);
+  const inset = 14;
+  const ex = Math.min(widthPx - inset, Math.max(inset, px));
+  const ey = Math.min(heightPx - inset, Math.max(inset, py));
+  const distM = Math.hypot(px - ex, py - ey) / view.scale;
+  const angle = Math.atan2(py - ey, px - ex);
+  ctx.save();
+  ctx.translate(ex, ey);
+  ctx.rotate(angle);
+  ctx.fillStyle = colour;
+  ctx.strokeStyle = "#fff";
+  ctx.lineWidth = 1.5;
+  ctx.beginPath();
+  ctx.moveTo(10, 0);
+  ctx.lineTo(-6, -7);
+  ctx.lineTo(-6, 7);
+  ctx.closePath();
+  ctx.fill();
+  ctx.stroke();
+  ctx.restore();
+  const label = `${pose.participant} ${distM.toFixed(0)} m`;
+  ctx.font = "bold 12px system-ui, sans-serif";
+  ctx.textBaseline = "middle";
+  ctx.textAlign = ex > widthPx / 2 ? "right" : "left";
+  const lx = ex + (ex > widthPx / 2 ? -14 : 14);
+  const ly = ey + (ey > heightPx / 2 ? -12 : 12);
+  ctx.lineWidth = 3;
+  ctx.strokeStyle = "rgba(255,255,255,0.9)";
+  ctx.strokeText(label, lx, ly);
+  ctx.fillStyle = colour;
+  ctx.fillText(label, lx, ly);
 }

@@ -8,51 +8,85 @@ export interface RedrawLoop {
 
 /** The data arrive at 20 Hz; drawing more often than that only costs CPU. */
 const MIN_INTERVAL_MS = 50;
-const TICK_SLACK_MS = 10;
 /**
- * Redraw this often without new data (checked at 20 Hz, so 250–300 ms), so that ageing and
- * the scrolling time axis show on their own.
+ * A frame lands on the display's 16.7 ms grid after it is asked for: waiting the full 50 ms and
+ * then for the frame would drift to ~15 Hz, so the wait is shortened by this.
  */
+const FRAME_SLACK_MS = 10;
+/** Redraw this often without new data, so that ageing and the scrolling time axis show. */
 const IDLE_INTERVAL_MS = 250;
 
 /**
- * Calls `draw` inside an animation frame whenever the store has changed, at most every
- * 50 ms, and otherwise every 250–300 ms. A 20 Hz timer decides; frames are requested only
- * when something will be drawn, so an idle page does not keep the 60 Hz frame pipeline busy.
+ * Calls `draw` inside an animation frame when the store changes: in the next frame if the last
+ * draw is 40 ms or more ago (so a 20 Hz stream is painted about one frame after it arrives),
+ * otherwise once that much time has passed; and every 250 ms without changes. Frames are
+ * requested only when something will be drawn, so an idle page does not keep the 60 Hz frame
+ * pipeline busy.
  */
 export function startRedrawLoop(store: LiveStore, draw: () => void): RedrawLoop {
-  let drawnVersion = -1;
   let drawnAt = Number.NEGATIVE_INFINITY;
   let frame = 0;
+  let wake: ReturnType<typeof setTimeout> | null = null;
+  let stopped = false;
 
-  const check = () => {
-    if (frame !== 0) return;
-    const now = performance.now();
-    const since = now - drawnAt;
-    // Timed from the tick that asked for the frame, with slack for timer jitter: timing
-    // from the frame itself would skip every other tick and halve the rate.
-    const changed = store.version !== drawnVersion;
-    if ((changed && since >= MIN_INTERVAL_MS - TICK_SLACK_MS) || since >= IDLE_INTERVAL_MS) {
-      drawnAt = now;
-      frame = requestAnimationFrame(() => {
-        frame = 0;
-        drawnVersion = store.version;
-        draw();
-      });
+  const schedule = () => {
+    if (stopped || frame !== 0 || wake !== null) return;
+    const wait = MIN_INTERVAL_MS - FRAME_SLACK_MS - (performance.now() - drawnAt);
+    if (wait > 0) {
+      wake = setTimeout(() => {
+        wake = null;
+        schedule();
+      }, wait);
+      return;
     }
+    frame = requestAnimationFrame(() => {
+      frame = 0;
+      drawnAt = performance.now();
+      draw();
+    });
   };
 
-  check();
-  const timer = setInterval(check, MIN_INTERVAL_MS);
+  const unsubscribe = store.onChange(schedule);
+  const idle = setInterval(() => {
+    if (performance.now() - drawnAt >= IDLE_INTERVAL_MS) schedule();
+  }, IDLE_INTERVAL_MS / 5);
+  schedule();
   return {
     invalidate: () => {
-      drawnVersion = -1;
       drawnAt = Number.NEGATIVE_INFINITY;
-      check();
+      if (wake !== null) clearTimeout(wake);
+      wake = null;
+      schedule();
     },
     stop: () => {
-      clearInterval(timer);
+      stopped = true;
+      unsubscribe();
+      clearInterval(idle);
+      if (wake !== null) clearTimeout(wake);
       if (frame !== 0) cancelAnimationFrame(frame);
+    },
+  };
+}
+
+/**
+ * A loop that draws once at start and then only when invalidated (coalesced into one
+ * animation frame): for pictures that change on user input, like the replay at a scrubbed time.
+ */
+export function onDemandLoop(draw: () => void): RedrawLoop {
+  let frame = 0;
+  const request = () => {
+    if (frame !== 0) return;
+    frame = requestAnimationFrame(() => {
+      frame = 0;
+      draw();
+    });
+  };
+  request();
+  return {
+    invalidate: request,
+    stop: () => {
+      if (frame !== 0) cancelAnimationFrame(frame);
+      frame = 0;
     },
   };
 }

@@ -1,5 +1,6 @@
 // @vitest-environment node
 import { describe, expect, it, vi } from "vitest";
+import type { PlannerMessage } from "../api/types";
 import { makeField, makeRun, makeState } from "../test/fixtures";
 import { LiveStore } from "./store";
 
@@ -89,5 +90,68 @@ describe("LiveStore", () => {
     store.reset();
     expect(store.vehicles.size).toBe(0);
     expect(store.field).toBeNull();
+  });
+});
+
+describe("LiveStore planner output", () => {
+  const frame = (over: Partial<PlannerMessage> = {}): PlannerMessage => ({
+    type: "planner",
+    run_id: 4,
+    participant: "t1",
+    t: 100,
+    predicted_pet_s: 2.5,
+    strategy: "rush",
+    plan: [
+      [0, 0],
+      [1, 1],
+    ],
+    cycle_ms: 12,
+    ...over,
+  });
+
+  it("keeps predicted PET and cycle time per target", () => {
+    const store = new LiveStore(() => 1);
+    store.ingest(frame());
+    store.ingest(frame({ t: 100.1, predicted_pet_s: 2.2, cycle_ms: 15 }));
+    store.ingest(frame({ participant: "t2", t: 100.1, predicted_pet_s: null }));
+    expect(store.planners.get("t1")?.pet.toArrays()).toEqual([
+      [100, 100.1],
+      [2.5, 2.2],
+    ]);
+    expect(store.planners.get("t1")?.cycleMs.toArrays()[1]).toEqual([12, 15]);
+    expect(store.planners.get("t2")?.pet.toArrays()[1]).toEqual([null]);
+    expect(store.planner?.value.participant).toBe("t2");
+  });
+
+  it("starts afresh when a new run's planner speaks", () => {
+    const store = new LiveStore(() => 1);
+    store.ingest(frame());
+    store.ingest(frame({ run_id: 5, t: 200 }));
+    expect(store.plannerRunId).toBe(5);
+    expect(store.planners.get("t1")?.pet.length).toBe(1);
+  });
+
+  it("files frames without a participant under one track", () => {
+    const store = new LiveStore(() => 1);
+    store.ingest(frame({ participant: undefined }));
+    expect([...store.planners.keys()]).toEqual(["plan"]);
+  });
+
+  it("tells queue listeners about a reorder", () => {
+    const store = new LiveStore(() => 1);
+    const l = vi.fn();
+    const off = store.onQueue(l);
+    store.ingest({ type: "queue" });
+    off();
+    store.ingest({ type: "queue" });
+    expect(l).toHaveBeenCalledTimes(1);
+  });
+});
+
+describe("LiveStore, participants no scenario names", () => {
+  it("keeps them with no role, to be drawn as generic targets", () => {
+    const store = new LiveStore(() => 1);
+    store.ingest(makeState({ participant: "t7", role: null }));
+    expect(store.vehicles.get("t7")?.role).toBeNull();
   });
 });

@@ -22,9 +22,14 @@ const SPEED_CAPACITY = SPEED_WINDOW_S * 40;
 /** A hole in a participant's stream longer than this is drawn as a break in its line. */
 const SPEED_GAP_S = 0.5;
 
+/** Seconds of planner output (predicted PET, cycle time) kept and plotted. */
+export const PLANNER_WINDOW_S = 30;
+/** The planner runs at 10 Hz per target; room for twice that. */
+const PLANNER_CAPACITY = PLANNER_WINDOW_S * 20;
+
 export interface VehicleTrack {
   id: string;
-  role: Role;
+  role: Role | null;
   latest: StateMessage;
   /** Local unix seconds when `latest` arrived. */
   receivedAt: number;
@@ -37,22 +42,38 @@ export interface Received<T> {
   receivedAt: number;
 }
 
+/** The planner's output for one target of the current run. */
+export interface PlannerTrack {
+  /** The target, or "plan" for a backend that does not name it. */
+  id: string;
+  latest: Received<PlannerMessage>;
+  /** predicted_pet_s against backend time t; null where the planner had no prediction. */
+  pet: RingBuffer;
+  /** cycle_ms against backend time t. */
+  cycleMs: RingBuffer;
+}
+
 type RunListener = (run: Run) => void;
+type QueueListener = () => void;
 
 export class LiveStore {
   readonly vehicles = new Map<string, VehicleTrack>();
+  /** Planner output per target, for the run in `plannerRunId` only. */
+  readonly planners = new Map<string, PlannerTrack>();
+  plannerRunId: number | null = null;
   field: Received<FieldStatus> | null = null;
+  /** The newest planner frame of any target. */
   planner: Received<PlannerMessage> | null = null;
   socket: SocketState = "closed";
   openedAt: number | null = null;
   lastMessageAt: number | null = null;
   /** Estimate of (backend clock − local clock), seconds, from state messages. */
   clockOffsetS: number | null = null;
-  /** Bumped on every change; renderers redraw when it moves. */
-  version = 0;
 
   private readonly clock: () => number;
+  private readonly changeListeners = new Set<() => void>();
   private readonly runListeners = new Set<RunListener>();
+  private readonly queueListeners = new Set<QueueListener>();
 
   constructor(clock: () => number = () => Date.now() / 1000) {
     this.clock = clock;
@@ -75,13 +96,23 @@ export class LiveStore {
     if (state === this.socket) return;
     this.socket = state;
     if (state === "open") this.openedAt = this.clock();
-    this.version += 1;
+    this.changed();
   }
 
   /** Field status from HTTP (initial load, fallback polling) or from the stream. */
   setField(status: FieldStatus): void {
     this.field = { value: status, receivedAt: this.clock() };
-    this.version += 1;
+    this.changed();
+  }
+
+  /** Called after every change, synchronously: the renderers schedule a redraw. */
+  onChange(listener: () => void): () => void {
+    this.changeListeners.add(listener);
+    return () => this.changeListeners.delete(listener);
+  }
+
+  private changed(): void {
+    for (const l of this.changeListeners) l();
   }
 
   onRun(listener: RunListener): () => void {
@@ -89,10 +120,15 @@ export class LiveStore {
     return () => this.runListeners.delete(listener);
   }
 
+  /** Called when the backend says the queue was reordered. */
+  onQueue(listener: QueueListener): () => void {
+    this.queueListeners.add(listener);
+    return () => this.queueListeners.delete(listener);
+  }
+
   ingest(msg: LiveMessage): void {
     const now = this.clock();
     this.lastMessageAt = now;
-    this.version += 1;
     switch (msg.type) {
       case "state":
         this.ingestState(msg, now);
@@ -103,12 +139,16 @@ export class LiveStore {
         break;
       }
       case "planner":
-        this.planner = { value: msg, receivedAt: now };
+        this.ingestPlanner(msg, now);
         break;
       case "run":
         for (const l of this.runListeners) l(msg.run);
         break;
+      case "queue":
+        for (const l of this.queueListeners) l();
+        break;
     }
+    this.changed();
   }
 
   /** Forget everything (on logout). */
@@ -116,10 +156,42 @@ export class LiveStore {
     this.vehicles.clear();
     this.field = null;
     this.planner = null;
+    this.planners.clear();
+    this.plannerRunId = null;
     this.lastMessageAt = null;
     this.openedAt = null;
     this.clockOffsetS = null;
-    this.version += 1;
+    this.changed();
+  }
+
+  private ingestPlanner(msg: PlannerMessage, now: number): void {
+    const received = { value: msg, receivedAt: now };
+    this.planner = received;
+    // A new run's charts start empty: mixing two runs' predictions would mislead.
+    if (msg.run_id !== this.plannerRunId) {
+      this.planners.clear();
+      this.plannerRunId = msg.run_id;
+    }
+    const id = msg.participant ?? "plan";
+    let track = this.planners.get(id);
+    if (!track) {
+      track = {
+        id,
+        latest: received,
+        pet: new RingBuffer(PLANNER_CAPACITY),
+        cycleMs: new RingBuffer(PLANNER_CAPACITY),
+      };
+      this.planners.set(id, track);
+    }
+    const lastT = track.pet.lastT;
+    if (lastT !== null && msg.t <= lastT) return;
+    if (lastT !== null && msg.t - lastT > SPEED_GAP_S) {
+      track.pet.push(lastT + 1e-3, null);
+      track.cycleMs.push(lastT + 1e-3, null);
+    }
+    track.pet.push(msg.t, msg.predicted_pet_s);
+    track.cycleMs.push(msg.t, msg.cycle_ms ?? null);
+    track.latest = received;
   }
 
   private ingestState(msg: StateMessage, now: number): void {

@@ -1,4 +1,4 @@
-import type { FieldStatus, Run, StateMessage } from "../api/types";
+import type { FieldStatus, Run, RunDetail, StateMessage } from "../api/types";
 
 export function makeRun(overrides: Partial<Run> = {}): Run {
   return {
@@ -8,6 +8,7 @@ export function makeRun(overrides: Partial<Run> = {}): Run {
     params: {},
     state: "queued",
     queue_position: 1,
+    created_by: "admin",
     created_at: 1_700_000_000,
     armed_at: null,
     started_at: null,
@@ -18,12 +19,20 @@ export function makeRun(overrides: Partial<Run> = {}): Run {
   };
 }
 
+export function makeRunDetail(overrides: Partial<RunDetail> = {}): RunDetail {
+  return { ...makeRun(), events: [], metrics: [], ...overrides };
+}
+
 export function makeField(overrides: Partial<FieldStatus> = {}): FieldStatus {
   return {
+    field_id: "f1",
     state: "idle",
     reason: null,
     active_run_id: null,
+    estop_latched: false,
+    database_ok: true,
     participants: [],
+    services: [],
     ...overrides,
   };
 }

@@ -1,0 +1,84 @@
+import { fireEvent, render, screen, waitFor } from "@testing-library/react";
+import { describe, expect, it, vi } from "vitest";
+import { type ApiClient, ApiError, NO_CAPABILITIES } from "../api/client";
+import { Downloads } from "./Downloads";
+
+const button = (id: string) => screen.getByTestId(id) as HTMLButtonElement;
+
+describe("Downloads", () => {
+  it("fetches the telemetry with the client and hands it to the browser", async () => {
+    const file = { blob: new Blob(["a,b\n"]), filename: "run-3-telemetry.csv" };
+    const api = { downloadTelemetry: vi.fn().mockResolvedValue(file) };
+    const save = vi.fn();
+    render(
+      <Downloads
+        api={api as unknown as ApiClient}
+        runId={3}
+        capabilities={NO_CAPABILITIES}
+        started
+        save={save}
+      />,
+    );
+    fireEvent.click(button("download-csv"));
+    await waitFor(() => expect(save).toHaveBeenCalledWith(file));
+    expect(api.downloadTelemetry).toHaveBeenCalledWith(3, "csv");
+    expect(screen.getByTestId("download-status").textContent).toBe(
+      "CSV: saved run-3-telemetry.csv (4 B)",
+    );
+  });
+
+  it("shows the backend's refusal", async () => {
+    const api = {
+      downloadTelemetry: vi.fn().mockRejectedValue(new ApiError(404, "run 3 not found")),
+    };
+    render(
+      <Downloads
+        api={api as unknown as ApiClient}
+        runId={3}
+        capabilities={NO_CAPABILITIES}
+        started
+        save={vi.fn()}
+      />,
+    );
+    fireEvent.click(button("download-parquet"));
+    expect((await screen.findByRole("alert")).textContent).toBe("Parquet: run 3 not found");
+  });
+
+  it("marks what the backend does not serve yet, and enables it once it does", () => {
+    const { rerender } = render(
+      <Downloads
+        api={{} as ApiClient}
+        runId={3}
+        capabilities={NO_CAPABILITIES}
+        started
+        save={vi.fn()}
+      />,
+    );
+    expect(button("download-rrd").disabled).toBe(true);
+    expect(button("download-rrd").textContent).toContain("not available yet");
+    expect(button("download-xosc").disabled).toBe(true);
+    rerender(
+      <Downloads
+        api={{} as ApiClient}
+        runId={3}
+        capabilities={{ ...NO_CAPABILITIES, recording: true }}
+        started
+        save={vi.fn()}
+      />,
+    );
+    expect(button("download-rrd").disabled).toBe(false);
+  });
+
+  it("has nothing to offer before the run started", () => {
+    render(
+      <Downloads
+        api={{} as ApiClient}
+        runId={3}
+        capabilities={NO_CAPABILITIES}
+        started={false}
+        save={vi.fn()}
+      />,
+    );
+    expect(button("download-csv").disabled).toBe(true);
+  });
+});

@@ -1,0 +1,98 @@
+import { useState } from "react";
+import {
+  type ApiClient,
+  type Capabilities,
+  type Download,
+  errorText,
+  saveDownload,
+} from "../api/client";
+
+interface Props {
+  api: ApiClient;
+  runId: number;
+  capabilities: Capabilities;
+  /** Whether the run has started (before that there is nothing to download). */
+  started: boolean;
+  /** Hands the file to the browser; replaceable in tests. */
+  save?: (d: Download) => void;
+}
+
+function size(bytes: number): string {
+  return bytes < 1024 ? `${bytes} B` : `${(bytes / 1024).toFixed(1)} kB`;
+}
+
+/**
+ * The run's files. The API needs the bearer token, so each is fetched and handed to the
+ * browser as a blob rather than linked. Files the backend does not serve yet are listed as
+ * such, so nobody goes looking for them.
+ */
+export function Downloads({ api, runId, capabilities, started, save = saveDownload }: Props) {
+  const [status, setStatus] = useState<{ ok: boolean; text: string } | null>(null);
+  const [busy, setBusy] = useState(false);
+
+  async function get(label: string, fetchFile: () => Promise<Download>) {
+    setBusy(true);
+    setStatus({ ok: true, text: `${label}: downloading…` });
+    try {
+      const file = await fetchFile();
+      save(file);
+      setStatus({ ok: true, text: `${label}: saved ${file.filename} (${size(file.blob.size)})` });
+    } catch (e) {
+      setStatus({ ok: false, text: `${label}: ${errorText(e)}` });
+    } finally {
+      setBusy(false);
+    }
+  }
+
+  const notYet = (label: string, testId: string) => (
+    <button type="button" disabled data-testid={testId} title="not available yet">
+      {label} (not available yet)
+    </button>
+  );
+
+  return (
+    <section className="panel" aria-label="Downloads">
+      <h2>Downloads</h2>
+      <div className="downloads">
+        <button
+          type="button"
+          data-testid="download-csv"
+          disabled={busy || !started}
+          onClick={() => get("CSV", () => api.downloadTelemetry(runId, "csv"))}
+        >
+          Telemetry CSV
+        </button>
+        <button
+          type="button"
+          data-testid="download-parquet"
+          disabled={busy || !started}
+          onClick={() => get("Parquet", () => api.downloadTelemetry(runId, "parquet"))}
+        >
+          Telemetry Parquet
+        </button>
+        {capabilities.recording ? (
+          <button
+            type="button"
+            data-testid="download-rrd"
+            disabled={busy || !started}
+            onClick={() => get("Rerun recording", () => api.downloadRecording(runId))}
+          >
+            Rerun recording
+          </button>
+        ) : (
+          notYet("Rerun recording", "download-rrd")
+        )}
+        {notYet("OpenSCENARIO", "download-xosc")}
+      </div>
+      {status && (
+        <p
+          className={status.ok ? "ok" : "error"}
+          role={status.ok ? "status" : "alert"}
+          data-testid="download-status"
+        >
+          {status.text}
+        </p>
+      )}
+    </section>
+  );
+}

@@ -1,0 +1,65 @@
+import { render, screen } from "@testing-library/react";
+import { describe, expect, it } from "vitest";
+import type { PlannerMessage } from "../api/types";
+import { LiveStore } from "../live/store";
+import { PlannerReadout } from "./PlannerReadout";
+
+function storeWith(frames: Partial<PlannerMessage>[], now = 1000) {
+  const store = new LiveStore(() => now);
+  frames.forEach((f, i) => {
+    store.ingest({
+      type: "planner",
+      run_id: 2,
+      participant: "t1",
+      t: 100 + i * 0.1,
+      predicted_pet_s: 1,
+      strategy: "rush",
+      plan: null,
+      cycle_ms: 20,
+      ...f,
+    });
+  });
+  return store;
+}
+
+describe("PlannerReadout", () => {
+  it("turns the predicted PET into a risk, severe above 0.85", () => {
+    render(<PlannerReadout store={storeWith([{ predicted_pet_s: 1.2 }])} now={1000} />);
+    const gauge = screen.getByTestId("risk-gauge");
+    // r(1.2) = 1 − 1.44/36 = 0.96
+    expect(gauge.dataset.risk).toBe("0.960");
+    expect(gauge.dataset.level).toBe("severe");
+    expect(gauge.textContent).toContain("SEVERE");
+    expect(screen.getByTestId("predicted-pet").textContent).toBe("1.20 s");
+    expect(screen.getByTestId("strategy").textContent).toBe("t1: rush");
+  });
+
+  it("is not severe for a comfortable PET, and empty without a prediction", () => {
+    const { unmount } = render(
+      <PlannerReadout store={storeWith([{ predicted_pet_s: -5 }])} now={1000} />,
+    );
+    expect(screen.getByTestId("risk-gauge").dataset.level).toBe("low");
+    unmount();
+    render(<PlannerReadout store={storeWith([{ predicted_pet_s: null }])} now={1000} />);
+    expect(screen.getByTestId("risk-gauge").dataset.risk).toBe("");
+    expect(screen.getByTestId("predicted-pet").textContent).toBe("—");
+  });
+
+  it("summarises the planner's cycle times against the 100 ms budget", () => {
+    const store = storeWith([{ cycle_ms: 10 }, { cycle_ms: 30 }, { cycle_ms: 140 }]);
+    render(<PlannerReadout store={store} now={1000} />);
+    const timing = screen.getByTestId("planner-timing");
+    expect(timing.textContent).toContain("cycle 140 ms");
+    expect(timing.textContent).toContain("max 140 / 100 ms");
+    expect(timing.textContent).toContain("1 over budget");
+    expect(timing.className).toBe("late");
+  });
+
+  it("greys out with its age when the planner goes quiet", () => {
+    const store = storeWith([{}], 1000);
+    render(<PlannerReadout store={store} now={1003} />);
+    expect(screen.getByTestId("planner").className).toContain("stale");
+    expect(screen.getByTestId("planner").textContent).toContain("stale 3.0 s");
+    expect(screen.getByTestId("risk-gauge").dataset.level).toBe("none");
+  });
+});

@@ -1,0 +1,76 @@
+import { render, screen } from "@testing-library/react";
+import { describe, expect, it } from "vitest";
+import { makeRunDetail } from "../test/fixtures";
+import { RunDetailPanel } from "./RunDetailPanel";
+
+describe("RunDetailPanel", () => {
+  it("shows the result, the metrics and the events", () => {
+    render(
+      <RunDetailPanel
+        run={makeRunDetail({
+          id: 4,
+          state: "completed",
+          started_at: 1_700_000_010,
+          ended_at: 1_700_000_030,
+          params: { target_speed_mps: 3 },
+          result: {
+            min_pet_s: 2.155,
+            signed_pet_s: -2.155,
+            first: "t1",
+            min_predicted_pet_s: -2.086,
+            valid: true,
+            invalid_reason: null,
+            trigger_t_s: 1_700_000_018.4,
+            end_reason: "every participant has left the conflict area",
+            samples: { vut: 389, t1: 388 },
+          },
+          metrics: [{ name: "min_pet_s", value: 2.155, expected: null, units: "s" }],
+          events: [
+            { at: 1_700_000_000, from_state: null, to_state: "queued", actor: "op", reason: null },
+            {
+              at: 1_700_000_030,
+              from_state: "running",
+              to_state: "completed",
+              actor: "worker",
+              reason: "every participant has left the conflict area",
+            },
+          ],
+        })}
+      />,
+    );
+    expect(screen.getByTestId("run-state").textContent).toBe("completed");
+    expect(screen.getByTestId("result-min-pet").textContent).toBe("2.155 s");
+    expect(screen.getByTestId("result-valid").textContent).toBe("yes");
+    expect(screen.getByText("+8.4 s")).toBeTruthy();
+    expect(screen.getByText("vut: 389, t1: 388")).toBeTruthy();
+    expect(screen.getByTestId("metric-min_pet_s").textContent).toContain("2.155");
+    expect(screen.getByTestId("event-completed").textContent).toContain(
+      "by worker: every participant has left the conflict area",
+    );
+    expect(screen.getByText("target_speed_mps=3")).toBeTruthy();
+  });
+
+  it("says why a run is invalid, and when there is no result", () => {
+    const { unmount } = render(
+      <RunDetailPanel
+        run={makeRunDetail({
+          result: {
+            min_pet_s: null,
+            signed_pet_s: null,
+            first: null,
+            min_predicted_pet_s: null,
+            valid: false,
+            invalid_reason: "a vehicle never passed through the conflict area",
+          },
+        })}
+      />,
+    );
+    expect(screen.getByTestId("result-valid").textContent).toBe(
+      "no: a vehicle never passed through the conflict area",
+    );
+    unmount();
+    render(<RunDetailPanel run={makeRunDetail()} />);
+    expect(screen.getByText("No result (yet).")).toBeTruthy();
+    expect(screen.getByText("No metrics recorded.")).toBeTruthy();
+  });
+});

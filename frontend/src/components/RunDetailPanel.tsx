@@ -1,0 +1,154 @@
+import type { RunDetail, RunResult } from "../api/types";
+import { DASH, formatParams, formatSeconds, formatTimestamp } from "../lib/format";
+
+interface Props {
+  run: RunDetail;
+}
+
+/** Seconds after `t0`, "+12.3 s", or a dash. */
+function since(t: number | null | undefined, t0: number | null): string {
+  if (t === null || t === undefined || t0 === null) return DASH;
+  return `+${(t - t0).toFixed(1)} s`;
+}
+
+function ResultTable({ result, startedAt }: { result: RunResult; startedAt: number | null }) {
+  const samples = result.samples
+    ? Object.entries(result.samples)
+        .map(([pid, n]) => `${pid}: ${n}`)
+        .join(", ")
+    : DASH;
+  const rows: Array<[string, string, string?]> = [
+    ["measured PET (min |ψ|)", formatSeconds(result.min_pet_s, 3), "min-pet"],
+    ["signed PET ψ (> 0: VUT first)", formatSeconds(result.signed_pet_s, 3)],
+    ["first through the conflict area", result.first ?? DASH],
+    ["min predicted PET", formatSeconds(result.min_predicted_pet_s, 3)],
+    [
+      "valid",
+      result.valid === undefined || result.valid === null
+        ? DASH
+        : result.valid
+          ? "yes"
+          : `no: ${result.invalid_reason ?? "no reason given"}`,
+      "valid",
+    ],
+    ["trigger fired", since(result.trigger_t_s, startedAt)],
+    ["end reason", result.end_reason ?? DASH],
+    ["samples used", samples],
+  ];
+  return (
+    <table className="dense kv">
+      <tbody>
+        {rows.map(([k, v, id]) => (
+          <tr key={k}>
+            <th>{k}</th>
+            <td data-testid={id ? `result-${id}` : undefined}>{v}</td>
+          </tr>
+        ))}
+      </tbody>
+    </table>
+  );
+}
+
+/** One run: what was asked, what happened (events), what was measured (result, metrics). */
+export function RunDetailPanel({ run }: Props) {
+  const t0 = run.created_at;
+  return (
+    <div className="run-detail">
+      <section className="panel" aria-label="Run">
+        <h2>
+          Run #{run.id}{" "}
+          <span className={`badge run-${run.state}`} data-testid="run-state">
+            {run.state}
+          </span>
+        </h2>
+        <table className="dense kv">
+          <tbody>
+            <tr>
+              <th>logical scenario</th>
+              <td>{run.scenario_key}</td>
+            </tr>
+            <tr>
+              <th>method</th>
+              <td>{run.method}</td>
+            </tr>
+            <tr>
+              <th>concrete values</th>
+              <td>{formatParams(run.params)}</td>
+            </tr>
+            <tr>
+              <th>scheduled</th>
+              <td>
+                {formatTimestamp(run.created_at)} by {run.created_by ?? DASH}
+              </td>
+            </tr>
+            <tr>
+              <th>started / ended</th>
+              <td>
+                {formatTimestamp(run.started_at)} / {formatTimestamp(run.ended_at)}
+                {run.started_at !== null && run.ended_at !== null
+                  ? ` (${(run.ended_at - run.started_at).toFixed(1)} s)`
+                  : ""}
+              </td>
+            </tr>
+            {run.abort_reason && (
+              <tr>
+                <th>abort reason</th>
+                <td className="error">{run.abort_reason}</td>
+              </tr>
+            )}
+          </tbody>
+        </table>
+      </section>
+      <section className="panel" aria-label="Result">
+        <h2>Result</h2>
+        {run.result ? (
+          <ResultTable result={run.result} startedAt={run.started_at} />
+        ) : (
+          <p className="muted">No result (yet).</p>
+        )}
+      </section>
+      <section className="panel" aria-label="Metrics">
+        <h2>Metrics</h2>
+        {run.metrics.length === 0 ? (
+          <p className="muted">No metrics recorded.</p>
+        ) : (
+          <table className="dense" data-testid="metrics">
+            <thead>
+              <tr>
+                <th>criterion</th>
+                <th>value</th>
+                <th>expected</th>
+                <th>units</th>
+              </tr>
+            </thead>
+            <tbody>
+              {run.metrics.map((m) => (
+                <tr key={m.name} data-testid={`metric-${m.name}`}>
+                  <td>{m.name}</td>
+                  <td className="num">{m.value ?? DASH}</td>
+                  <td className="num">{m.expected ?? DASH}</td>
+                  <td>{m.units ?? DASH}</td>
+                </tr>
+              ))}
+            </tbody>
+          </table>
+        )}
+      </section>
+      <section className="panel" aria-label="Events">
+        <h2>Events</h2>
+        <ol className="timeline" data-testid="events">
+          {run.events.map((e) => (
+            <li key={`${e.at}-${e.to_state}`} data-testid={`event-${e.to_state}`}>
+              <span className="time">{formatTimestamp(e.at)}</span>{" "}
+              <span className="muted">{since(e.at, t0)}</span>{" "}
+              <span className={`badge run-${e.to_state}`}>{e.to_state}</span>{" "}
+              {e.from_state ? <span className="muted">from {e.from_state}</span> : null} by{" "}
+              {e.actor}
+              {e.reason ? `: ${e.reason}` : ""}
+            </li>
+          ))}
+        </ol>
+      </section>
+    </div>
+  );
+}

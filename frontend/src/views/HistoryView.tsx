@@ -1,0 +1,141 @@
+import { useCallback, useState } from "react";
+import type { ApiClient } from "../api/client";
+import type { RunFilters, RunState } from "../api/types";
+import { RunsTable } from "../components/RunsHistory";
+import { usePolling } from "../lib/hooks";
+
+interface Props {
+  api: ApiClient;
+}
+
+const PAGE_SIZES = [25, 50, 100, 200] as const;
+const STATES: RunState[] = ["queued", "armed", "running", "completed", "aborted", "cancelled"];
+const POLL_MS = 10_000;
+const SCENARIOS_POLL_MS = 60_000;
+
+/** Every run of every field, filtered by state, method and scenario, a page at a time. */
+export function HistoryView({ api }: Props) {
+  const [state, setState] = useState<RunState | "">("");
+  const [method, setMethod] = useState("");
+  const [scenario, setScenario] = useState("");
+  const [limit, setLimit] = useState<number>(50);
+  const [offset, setOffset] = useState(0);
+
+  const scenarios = usePolling(
+    useCallback(() => api.scenarios(), [api]),
+    SCENARIOS_POLL_MS,
+  );
+  const methods = [...new Set((scenarios.data ?? []).flatMap((s) => s.methods))];
+
+  const runs = usePolling(
+    useCallback(() => {
+      const filters: RunFilters = { limit, offset };
+      if (state) filters.state = state;
+      if (method) filters.method = method;
+      if (scenario) filters.scenario_key = scenario;
+      return api.runs(filters);
+    }, [api, state, method, scenario, limit, offset]),
+    POLL_MS,
+  );
+
+  const filter =
+    <T,>(set: (v: T) => void) =>
+    (v: T) => {
+      set(v);
+      setOffset(0);
+    };
+  const page = runs.data ?? [];
+
+  return (
+    <main className="page">
+      <section className="panel" aria-label="History">
+        <h2>History</h2>
+        <form className="filters" onSubmit={(e) => e.preventDefault()}>
+          <label>
+            State
+            <select
+              data-testid="filter-state"
+              value={state}
+              onChange={(e) => filter(setState)(e.target.value as RunState | "")}
+            >
+              <option value="">any</option>
+              {STATES.map((s) => (
+                <option key={s} value={s}>
+                  {s}
+                </option>
+              ))}
+            </select>
+          </label>
+          <label>
+            Method
+            <select
+              data-testid="filter-method"
+              value={method}
+              onChange={(e) => filter(setMethod)(e.target.value)}
+            >
+              <option value="">any</option>
+              {methods.map((m) => (
+                <option key={m} value={m}>
+                  {m}
+                </option>
+              ))}
+            </select>
+          </label>
+          <label>
+            Scenario
+            <select
+              data-testid="filter-scenario"
+              value={scenario}
+              onChange={(e) => filter(setScenario)(e.target.value)}
+            >
+              <option value="">any</option>
+              {(scenarios.data ?? []).map((s) => (
+                <option key={s.key} value={s.key}>
+                  {s.name}
+                </option>
+              ))}
+            </select>
+          </label>
+          <label title="Campaigns are not available yet">
+            Campaign
+            <select disabled value="">
+              <option value="">not available yet</option>
+            </select>
+          </label>
+          <label>
+            Per page
+            <select value={limit} onChange={(e) => filter(setLimit)(Number(e.target.value))}>
+              {PAGE_SIZES.map((n) => (
+                <option key={n} value={n}>
+                  {n}
+                </option>
+              ))}
+            </select>
+          </label>
+        </form>
+        {runs.error && <p className="error">Runs not updated: {runs.error}</p>}
+        {!runs.data ? <p className="muted">Loading runs…</p> : <RunsTable runs={page} />}
+        <div className="pager">
+          <button
+            type="button"
+            disabled={offset === 0}
+            onClick={() => setOffset(Math.max(0, offset - limit))}
+          >
+            ← newer
+          </button>
+          <span className="muted" data-testid="history-range">
+            {page.length === 0 ? "none" : `runs ${offset + 1}–${offset + page.length}`}
+          </span>
+          <button
+            type="button"
+            data-testid="history-older"
+            disabled={page.length < limit}
+            onClick={() => setOffset(offset + limit)}
+          >
+            older →
+          </button>
+        </div>
+      </section>
+    </main>
+  );
+}

@@ -1,0 +1,150 @@
+import { useCallback, useEffect, useMemo, useState } from "react";
+import type { ApiClient } from "../api/client";
+import type { CreateRunRequest } from "../api/types";
+import { FieldPanel } from "../components/FieldPanel";
+import { LiveControls } from "../components/LiveControls";
+import { LiveMap } from "../components/LiveMap";
+import { PetChart } from "../components/PetChart";
+import { PlannerReadout } from "../components/PlannerReadout";
+import { QueuePanel } from "../components/QueuePanel";
+import { RunsHistory } from "../components/RunsHistory";
+import { SchedulePanel } from "../components/SchedulePanel";
+import { SpeedChart } from "../components/SpeedChart";
+import { usePolling } from "../lib/hooks";
+import type { RunAction } from "../lib/runActions";
+import { useScenarioMap } from "../lib/useScenarioMap";
+import { ParticipantColours } from "../live/drawMap";
+import type { PaintLagProbe } from "../live/paintLag";
+import type { LiveStore } from "../live/store";
+
+interface Props {
+  api: ApiClient;
+  store: LiveStore;
+  probe?: PaintLagProbe;
+  userRole: string;
+  /** Local unix seconds, advanced by the app's ticker. */
+  now: number;
+}
+
+const QUEUE_POLL_MS = 1000;
+const RUNS_POLL_MS = 5000;
+const SCENARIOS_POLL_MS = 60_000;
+const RECENT_RUNS = 20;
+
+/**
+ * Where operators spend the track day: the field's health, the queue, scheduling, and the
+ * live run (map, charts, planner, controls), with the latest runs below.
+ */
+export function LiveView({ api, store, probe, userRole, now }: Props) {
+  const scenarios = usePolling(
+    useCallback(() => api.scenarios(), [api]),
+    SCENARIOS_POLL_MS,
+  );
+  const queue = usePolling(
+    useCallback(() => api.queue(), [api]),
+    QUEUE_POLL_MS,
+  );
+  const runs = usePolling(
+    useCallback(() => api.runs({ limit: RECENT_RUNS }), [api]),
+    RUNS_POLL_MS,
+  );
+  const refreshQueue = queue.refresh;
+  const refreshRuns = runs.refresh;
+  useEffect(
+    () =>
+      store.onRun(() => {
+        refreshQueue();
+        refreshRuns();
+      }),
+    [store, refreshQueue, refreshRuns],
+  );
+  useEffect(() => store.onQueue(refreshQueue), [store, refreshQueue]);
+
+  const [selectedKey, setSelectedKey] = useState<string | null>(null);
+  const firstKey = scenarios.data?.[0]?.key ?? null;
+  useEffect(() => {
+    if (selectedKey === null && firstKey !== null) setSelectedKey(firstKey);
+  }, [selectedKey, firstKey]);
+
+  const field = store.field?.value ?? null;
+  const activeRunId = field?.active_run_id ?? null;
+  const activeRun = queue.data?.find((r) => r.id === activeRunId) ?? null;
+  const mapKey = activeRun?.scenario_key ?? selectedKey;
+  const { map, error: mapError } = useScenarioMap(api, mapKey);
+  const colours = useMemo(() => new ParticipantColours(), []);
+
+  const refresh = useCallback(() => {
+    refreshQueue();
+    refreshRuns();
+  }, [refreshQueue, refreshRuns]);
+  const schedule = useCallback(
+    async (req: CreateRunRequest) => {
+      const run = await api.createRun(req);
+      refresh();
+      return run;
+    },
+    [api, refresh],
+  );
+  const act = useCallback(
+    async (id: number, action: RunAction) => {
+      await api.runAction(id, action);
+      refresh();
+    },
+    [api, refresh],
+  );
+  const reorder = useCallback(
+    async (ids: number[]) => {
+      try {
+        await api.reorderQueue(ids);
+      } finally {
+        refreshQueue();
+      }
+    },
+    [api, refreshQueue],
+  );
+
+  return (
+    <main className="dashboard">
+      <div className="col-left">
+        <FieldPanel field={store.field} now={now} />
+        <QueuePanel
+          runs={queue.data}
+          error={queue.error}
+          onAction={act}
+          onReorder={reorder}
+          userRole={userRole}
+        />
+        <SchedulePanel
+          scenarios={scenarios.data}
+          selectedKey={selectedKey}
+          onSelect={setSelectedKey}
+          onSchedule={schedule}
+          userRole={userRole}
+        />
+      </div>
+      <section className="panel col-live" aria-label="Live run">
+        <h2>
+          Live {activeRunId !== null ? `— run #${activeRunId}` : "— no active run"}
+          {mapKey ? <span className="muted"> ({mapKey})</span> : null}
+        </h2>
+        <LiveControls
+          run={activeRun}
+          field={field}
+          userRole={userRole}
+          onAction={act}
+          onReset={() => api.resetField()}
+        />
+        <PlannerReadout store={store} now={now} />
+        {mapError && <p className="error">Map not loaded: {mapError}</p>}
+        <LiveMap store={store} map={map} colours={colours} probe={probe} />
+        <div className="charts">
+          <SpeedChart store={store} colours={colours} />
+          <PetChart store={store} colours={colours} />
+        </div>
+      </section>
+      <div className="col-bottom">
+        <RunsHistory runs={runs.data} error={runs.error} title="Latest runs" />
+      </div>
+    </main>
+  );
+}

@@ -1,0 +1,95 @@
+import { useCallback, useEffect, useMemo, useState } from "react";
+import { type ApiClient, type Capabilities, errorText } from "../api/client";
+import type { RunTelemetry } from "../api/types";
+import { Downloads } from "../components/Downloads";
+import { Replay } from "../components/Replay";
+import { RunDetailPanel } from "../components/RunDetailPanel";
+import { usePolling } from "../lib/hooks";
+import { useScenarioMap } from "../lib/useScenarioMap";
+import { ParticipantColours } from "../live/drawMap";
+
+interface Props {
+  api: ApiClient;
+  runId: number;
+  capabilities: Capabilities;
+}
+
+/** A run that is not over yet is re-read this often, so its page follows it to the end. */
+const ACTIVE_POLL_MS = 2000;
+const ENDED = new Set(["completed", "aborted", "cancelled"]);
+
+/** One run: its detail, its files, and its replay over the persisted telemetry. */
+export function RunView({ api, runId, capabilities }: Props) {
+  const detail = usePolling(
+    useCallback(() => api.run(runId), [api, runId]),
+    ACTIVE_POLL_MS,
+  );
+  const run = detail.data?.id === runId ? detail.data : null;
+  const ended = run ? ENDED.has(run.state) : false;
+  const started = run?.started_at !== null && run?.started_at !== undefined;
+
+  const [telemetry, setTelemetry] = useState<RunTelemetry | null>(null);
+  const [telemetryError, setTelemetryError] = useState<string | null>(null);
+  // Loaded once the run has ended (the record is complete), or as it stands for a running run.
+  const telemetryKey = run && started ? `${runId}-${ended ? "ended" : "partial"}` : null;
+  useEffect(() => {
+    if (telemetryKey === null) return;
+    let alive = true;
+    setTelemetryError(null);
+    api.telemetry(runId).then(
+      (t) => alive && setTelemetry(t),
+      (e) => alive && setTelemetryError(errorText(e)),
+    );
+    return () => {
+      alive = false;
+    };
+  }, [api, runId, telemetryKey]);
+
+  const { map } = useScenarioMap(api, run?.scenario_key ?? null);
+  const colours = useMemo(() => new ParticipantColours(), []);
+
+  return (
+    <main className="page run-page" data-testid={`run-page-${runId}`}>
+      <p>
+        <a href="#/history">← history</a>
+      </p>
+      {detail.error && (
+        <p className="error">
+          Run #{runId}: {detail.error}
+        </p>
+      )}
+      {!run ? (
+        <p className="muted">Loading run #{runId}…</p>
+      ) : (
+        <div className="run-grid">
+          <div className="run-col">
+            <RunDetailPanel run={run} />
+            <Downloads api={api} runId={runId} capabilities={capabilities} started={started} />
+          </div>
+          <section className="panel run-replay" aria-label="Replay">
+            <h2>Replay</h2>
+            {!started ? (
+              <p className="muted">The run has not started: nothing to replay.</p>
+            ) : telemetryError ? (
+              <p className="error">Telemetry not loaded: {telemetryError}</p>
+            ) : !telemetry || telemetry.run_id !== runId ? (
+              <p className="muted">Loading telemetry…</p>
+            ) : (
+              <>
+                {!ended && (
+                  <p className="late">
+                    The run is still going: this is the record so far; it reloads when the run ends.
+                  </p>
+                )}
+                <Replay telemetry={telemetry} map={map} colours={colours} />
+              </>
+            )}
+            <p className="muted">
+              The planner's output (plans, predicted PET, strategy) is not recorded for replay.
+            </p>
+          </section>
+        </div>
+      )}
+    </main>
+  );
+}

@@ -1,0 +1,54 @@
+"""Campaigns in lockstep: sampling, the closed loop, the metrics and the report, end to end."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from backend.campaigns.runner import CampaignSpec, run_campaign
+from reports.campaign import write_campaign_report
+
+SUMMARY_KEYS = {
+    "valid_runs",
+    "mean_min_pet_error_s",
+    "vut_max_jerk_mps3",
+    "velocity_hausdorff",
+    "severe_conflict_rate",
+    "collisions",
+}
+
+
+def test_proposal_campaign_has_weights_metrics_and_a_report(tmp_path: Path) -> None:
+    campaign = run_campaign(CampaignSpec(method="baseline", sampling="proposal", runs=3, seed=3))
+    assert SUMMARY_KEYS <= set(campaign["summary"])
+    assert campaign["summary"]["valid_runs"] == 3
+    for run in campaign["runs"]:
+        assert run["weight"] is not None and run["weight"] > 0
+        assert run["signed_pet_s"] is not None
+        assert run["metrics"]["pet_error"]["abs_error_s"] >= 0
+        assert len(run["t_s"]) == len(run["targets"]["t1"]["speed_mps"])
+    assert "p_severe_under_p" in campaign["summary"]
+    json.dumps(campaign)  # the campaign file is plain JSON
+    report = write_campaign_report(campaign, tmp_path)
+    assert report.exists() and "<img" in report.read_text()
+
+
+def test_fixed_campaign_requests_the_same_pet_every_run() -> None:
+    campaign = run_campaign(CampaignSpec(method="baseline", sampling="fixed", pet_s=-2.0, runs=2))
+    assert {r["psi_target_s"] for r in campaign["runs"]} == {-2.0}
+    assert all(r["weight"] is None for r in campaign["runs"])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"sampling": "fixed"}, "--pet is required"),
+        ({"sampling": "proposal", "pet_s": 1.0}, "--pet is required"),
+        ({"sampling": "proposal", "runs": 0}, "at least one run"),
+    ],
+)
+def test_impossible_campaigns_are_refused(kwargs: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        CampaignSpec(method="baseline", **{"runs": 2, **kwargs})
