@@ -65,11 +65,12 @@ def create_app(settings: Settings) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         await asyncio.to_thread(_bootstrap_database, settings)
         hub = LiveHub(settings.field_id, roles=roles_of_all_scenarios(list(catalog.scenarios())))
+        mqtt_user, mqtt_password = settings.mqtt_account("cloud-api")
         link = MqttLink(
             settings.effective_mqtt_url,
             client_id="tm-api",
-            username=settings.mqtt_username,
-            password=settings.mqtt_password,
+            username=mqtt_user,
+            password=mqtt_password,
         )
         hub.attach(link)
         await asyncio.to_thread(link.connect)

@@ -266,8 +266,12 @@ def run(
     place_on_reset: bool = True,
     impairment: Impairment | None = None,
     seed: int = 0,
+    credentials: Mapping[str, tuple[str | None, str | None]] | None = None,
 ) -> None:
     """Simulate every participant of ``scenario_key`` over MQTT in real time until ``stop``.
+
+    ``credentials``: each participant's MQTT (username, password), as a real chassis or VBOX
+    has its own account on an authenticated broker.
 
     ``vut``: the VUT's driver model, ``cautious | nominal | assertive | PATH.py:Class |
     module:Class``.  ``impairment``: latency and loss on every participant's link.
@@ -282,10 +286,13 @@ def run(
     scheduler = ThreadScheduler() if impairment is not None and impairment.active else None
     try:
         for spec in scenario.participants:
+            username, password = (credentials or {}).get(spec.id, (None, None))
             raw[spec.id] = MqttLink(
                 mqtt_url,
                 client_id=f"sim-{field_id}-{spec.id}",
                 will=offline_will(field_id, spec.id),
+                username=username,
+                password=password,
             ).connect()
         links: dict[str, Link] = dict(raw)
         if scheduler is not None and impairment is not None:

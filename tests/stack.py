@@ -61,22 +61,25 @@ class Stack:
 def running_stack(
     *,
     database_url: str,
-    mqtt_url: str,
+    mqtt_url: str | None,
     field_id: str,
     workdir: Path,
     extra_env: dict[str, str] | None = None,
 ) -> Iterator[Stack]:
+    """``mqtt_url=None``: `up` starts its embedded, authenticated broker on a free port."""
     port = free_port()
-    env = {
-        **os.environ,
-        "DATABASE_URL": database_url,
-        "MQTT_URL": mqtt_url,
-        "TM_API_PORT": str(port),
-        "TM_FIELD_ID": field_id,
-        "TM_DATA_DIR": str(workdir / "data"),
-        "TM_FRONTEND_DIST": str(ROOT / "frontend" / "dist"),
-        **(extra_env or {}),
-    }
+    env = {k: v for k, v in os.environ.items() if k != "MQTT_URL"}
+    env.update(
+        {
+            "DATABASE_URL": database_url,
+            "TM_API_PORT": str(port),
+            "TM_FIELD_ID": field_id,
+            "TM_DATA_DIR": str(workdir / "data"),
+            "TM_FRONTEND_DIST": str(ROOT / "frontend" / "dist"),
+            **({"MQTT_URL": mqtt_url} if mqtt_url else {"TM_EMBEDDED_MQTT_PORT": str(free_port())}),
+            **(extra_env or {}),
+        }
+    )
     log = workdir / "stack.log"
     with log.open("wb") as out:
         process = subprocess.Popen(

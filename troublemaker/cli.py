@@ -111,12 +111,13 @@ def bridge() -> None:
     settings = resolved_settings()
     stop = _stop_event()
     recorder = Recorder(settings.database_url, settings.field_id)  # type: ignore[arg-type]
+    mqtt_user, mqtt_password = settings.mqtt_account("cloud-bridge")
     link = MqttLink(
         settings.effective_mqtt_url,
         client_id="tm-bridge",
         will=health.offline_will(settings.field_id, "bridge"),
-        username=settings.mqtt_username,
-        password=settings.mqtt_password,
+        username=mqtt_user,
+        password=mqtt_password,
     )
     recorder.attach(link)
     link.connect()
@@ -167,6 +168,7 @@ def sim_command(
     """The simulated test field: every participant of the scenario, over MQTT, in real time."""
     from sim import field
     from sim.transport import Impairment
+    from solver import catalog
 
     _logging("sim")
     settings = get_settings()
@@ -174,7 +176,9 @@ def sim_command(
     impairment = Impairment(
         mean_latency_s=latency_ms / 1000.0, jitter_s=jitter_ms / 1000.0, loss=loss
     )
+    scenario_participants = [p.id for p in catalog.get(scenario).participants]
     field.run(
+        credentials={pid: settings.mqtt_account(pid) for pid in scenario_participants},
         mqtt_url=settings.effective_mqtt_url,
         field_id=settings.field_id,
         scenario_key=scenario,
@@ -270,6 +274,33 @@ def campaign(
         from reports.campaign import write_campaign_report
 
         typer.echo(f"report: {write_campaign_report(result, report)}")
+
+
+@app.command("mqtt-credentials")
+def mqtt_credentials(
+    out: Annotated[Path, typer.Option(help="Directory for the files (kept out of git).")],
+    participants: Annotated[str, typer.Option(help="Comma-separated ids, e.g. vut,t1,t2")],
+    field_id: Annotated[str, typer.Option("--field", help="Test field id.")] = "field1",
+    host: str = "127.0.0.1",
+    port: int = 1883,
+) -> None:
+    """Accounts for every participant and cloud service, with a Mosquitto config, password file
+    and ACL (a participant may publish only its own state and read only its own commands)."""
+    from mqtt_bridge import access
+
+    out.mkdir(parents=True, exist_ok=True)
+    accounts = access.generate_accounts([p.strip() for p in participants.split(",") if p.strip()])
+    for name, text in access.mosquitto_files(
+        accounts, field_id, host=host, port=port, directory=out.resolve()
+    ).items():
+        (out / name).write_text(text)
+        (out / name).chmod(0o600)
+    access.write_credentials(accounts, out / "credentials.json")
+    typer.echo(
+        f"wrote {out}/mosquitto.conf, passwd, acl and credentials.json (secrets: 0600); "
+        f"run `mosquitto -c {out}/mosquitto.conf` and give each process "
+        f"TM_MQTT_CREDENTIALS={out}/credentials.json"
+    )
 
 
 @app.command()

@@ -33,6 +33,10 @@ class Settings(BaseSettings):
     )
     mqtt_username: str | None = None
     mqtt_password: str | None = None
+    # Accounts of the authenticated broker (written by `up`, or `troublemaker mqtt-credentials`);
+    # each process takes its own from here unless TM_MQTT_USERNAME/PASSWORD are given.
+    mqtt_credentials: Path | None = None
+    embedded_mqtt_port: int = EMBEDDED_MQTT_PORT
     field_id: str = "field1"
     api_host: str = "127.0.0.1"
     api_port: int = 8000
@@ -62,7 +66,20 @@ class Settings(BaseSettings):
     @property
     def effective_mqtt_url(self) -> str:
         """The broker to use: ``MQTT_URL`` or the embedded broker's loopback address."""
-        return self.mqtt_url or f"mqtt://127.0.0.1:{EMBEDDED_MQTT_PORT}"
+        return self.mqtt_url or f"mqtt://127.0.0.1:{self.embedded_mqtt_port}"
+
+    def mqtt_account(self, username: str) -> tuple[str | None, str | None]:
+        """(username, password) for this process's MQTT connection as ``username``."""
+        if self.mqtt_username:
+            return self.mqtt_username, self.mqtt_password
+        if self.mqtt_credentials is None:
+            return None, None
+        import json
+
+        accounts = json.loads(self.mqtt_credentials.read_text())
+        if username not in accounts:
+            raise ValueError(f"{self.mqtt_credentials} has no MQTT account {username!r}")
+        return username, accounts[username]["password"]
 
 
 @lru_cache

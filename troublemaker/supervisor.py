@@ -18,9 +18,10 @@ import time
 import urllib.request
 from collections import deque
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from troublemaker.services import EmbeddedBroker, port_open
-from troublemaker.settings import EMBEDDED_MQTT_PORT, get_settings
+from troublemaker.settings import get_settings
 
 log = logging.getLogger(__name__)
 
@@ -82,6 +83,33 @@ def _terminate(children: list[Child]) -> None:
             child.process.wait()  # type: ignore[union-attr]
 
 
+def _embedded_broker_accounts(data_dir: Path, field_id: str) -> Path:
+    """Accounts for every participant of every built-in scenario and each cloud service, made
+    once per data folder and field (secrets stay in the data folder, mode 0600)."""
+    from mqtt_bridge import access
+    from solver import catalog
+
+    path = data_dir / "mqtt" / f"credentials-{field_id}.json"
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
+        ids = sorted({p.id for s in catalog.scenarios().values() for p in s.participants})
+        access.write_credentials(access.generate_accounts(ids), path)
+    return path
+
+
+def _embedded_broker_config(data_dir: Path, field_id: str, port: int, credentials: Path) -> dict:
+    from mqtt_bridge import access
+
+    accounts = access.read_credentials(credentials)
+    return access.amqtt_config(
+        accounts,
+        field_id,
+        host="127.0.0.1",
+        port=port,
+        password_file=data_dir / "mqtt" / f"amqtt-passwd-{field_id}",
+    )
+
+
 def run_stack(*, sim: bool, vut: str) -> int:
     from db import migrate
     from troublemaker.cli import resolved_settings
@@ -93,15 +121,22 @@ def run_stack(*, sim: bool, vut: str) -> int:
     broker: EmbeddedBroker | None = None
     env = dict(os.environ, DATABASE_URL=settings.database_url)
     if settings.mqtt_url is None:
-        if port_open("127.0.0.1", EMBEDDED_MQTT_PORT):
+        port = settings.embedded_mqtt_port
+        if port_open("127.0.0.1", port):
             log.error(
-                "port %d is taken: is another `troublemaker up` running? Or set MQTT_URL.",
-                EMBEDDED_MQTT_PORT,
+                "port %d is taken: is another `troublemaker up` running? Set "
+                "TM_EMBEDDED_MQTT_PORT, or MQTT_URL for a broker of your own.",
+                port,
             )
             return 1
-        broker = EmbeddedBroker(EMBEDDED_MQTT_PORT).start()
+        credentials = _embedded_broker_accounts(settings.data_dir, settings.field_id)
+        broker = EmbeddedBroker(
+            port,
+            config=_embedded_broker_config(settings.data_dir, settings.field_id, port, credentials),
+        ).start()
         env["MQTT_URL"] = broker.url
-        log.info("embedded MQTT broker on %s", broker.url)
+        env["TM_MQTT_CREDENTIALS"] = str(credentials)
+        log.info("embedded MQTT broker on %s (authenticated, per-participant ACL)", broker.url)
     else:
         log.info("using MQTT broker %s", settings.mqtt_url)
     log.info("applying migrations")

@@ -28,11 +28,12 @@ def execute(run_id: int, settings: Settings) -> None:
         scenario_key, method, params = run.scenario_key, run.method, dict(run.params)
     concrete = catalog.get(scenario_key).concrete(params)
     loop = RunLoop(concrete, method=method, t_start_s=time.time())
+    mqtt_user, mqtt_password = settings.mqtt_account("cloud-worker")
     link = MqttLink(
         settings.effective_mqtt_url,
         client_id=f"tm-worker-run{run_id}",
-        username=settings.mqtt_username,
-        password=settings.mqtt_password,
+        username=mqtt_user,
+        password=mqtt_password,
     )
     timing = {"ms": 0.0}
     cloud = CloudLoop(

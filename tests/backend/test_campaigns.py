@@ -22,7 +22,7 @@ SUMMARY_KEYS = {
 
 def test_proposal_campaign_has_weights_metrics_and_a_report(tmp_path: Path) -> None:
     campaign = run_campaign(CampaignSpec(method="baseline", sampling="proposal", runs=3, seed=3))
-    assert SUMMARY_KEYS <= set(campaign["summary"])
+    assert set(campaign["summary"]) >= SUMMARY_KEYS
     assert campaign["summary"]["valid_runs"] == 3
     for run in campaign["runs"]:
         assert run["weight"] is not None and run["weight"] > 0

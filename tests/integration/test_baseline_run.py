@@ -87,3 +87,38 @@ def test_baseline_run_completes_and_is_recorded(
         t = samples[participant]
         assert len(t) / duration >= 19.0, (participant, len(t), duration)
         assert np.max(np.diff(t)) <= 0.100, (participant, float(np.max(np.diff(t))))
+
+
+def test_out_of_the_box_stack_uses_an_authenticated_broker(
+    database_url: str, field_id: str, tmp_path: Path
+) -> None:
+    """What `make run` starts: the embedded broker with accounts and the ACL; a run completes."""
+    import re
+
+    from mqtt_bridge.client import LinkError, MqttLink
+
+    with running_stack(
+        database_url=database_url, mqtt_url=None, field_id=field_id, workdir=tmp_path
+    ) as stack:
+        url = re.search(r"embedded MQTT broker on (mqtt://\S+)", stack.log.read_text())
+        assert url, stack.tail()
+        with pytest.raises(LinkError):
+            MqttLink(url.group(1), client_id="anonymous-intruder").connect(timeout_s=2)
+        credentials = list((tmp_path / "data" / "mqtt").glob("credentials-*.json"))
+        assert credentials and oct(credentials[0].stat().st_mode & 0o777) == "0o600"
+        run = stack.post(
+            "/api/runs", {"scenario_key": "left-turn", "method": "baseline", "params": {}}
+        )
+        stack.wait_for(
+            "the run to arm", lambda: stack.get(f"/api/runs/{run['id']}")["state"] == "armed"
+        )
+        stack.post(f"/api/runs/{run['id']}/start")
+        done = stack.wait_for(
+            "the run to end",
+            lambda: (
+                (r := stack.get(f"/api/runs/{run['id']}"))["state"] in ("completed", "aborted")
+                and r
+            ),
+            timeout_s=90,
+        )
+        assert done["state"] == "completed", (done["abort_reason"], stack.tail())
