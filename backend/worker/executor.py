@@ -49,7 +49,7 @@ def execute(run_id: int, settings: Settings) -> None:
     outcome = Outcome("aborted", "worker failed")
     try:
         cloud.start(cruise_speed_mps=params.get("vut_cruise_speed_mps"))
-        outcome = _drive(cloud, timing, run_id)
+        outcome = drive_realtime(cloud, timing, run_id)
     except Exception as exc:
         log.exception("run %s failed", run_id)
         outcome = Outcome("aborted", f"worker error: {exc}")
@@ -60,7 +60,8 @@ def execute(run_id: int, settings: Settings) -> None:
         link.close()
 
 
-def _drive(cloud: CloudLoop, timing: dict[str, float], run_id: int) -> Outcome:
+def drive_realtime(cloud: CloudLoop, timing: dict[str, float], run_id: int) -> Outcome:
+    """Cycle ``cloud`` at 10 Hz on the wall clock until the run is over."""
     next_tick = time.monotonic()
     while True:
         started = time.perf_counter()

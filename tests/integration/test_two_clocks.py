@@ -1,0 +1,60 @@
+"""One scenario, both clocks: lockstep (simulated clock, in-memory bus) and real time (wall
+clock, a real broker, the field in its own thread) give the same minimum PET within 0.2 s."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+
+from backend.campaigns.lockstep import run_lockstep
+from backend.worker.cloudloop import CloudLoop
+from backend.worker.executor import drive_realtime
+from mqtt_bridge.client import MqttLink
+from sim import field as sim_field
+from solver import catalog
+from solver.closedloop import RunLoop
+
+pytestmark = [pytest.mark.broker, pytest.mark.slow]
+
+
+def _realtime_pet(mqtt_url: str, field_id: str) -> dict:
+    concrete = catalog.get("left-turn").concrete({})
+    stop = threading.Event()
+    field = threading.Thread(
+        target=sim_field.run,
+        kwargs={
+            "mqtt_url": mqtt_url,
+            "field_id": field_id,
+            "scenario_key": "left-turn",
+            "vut": "nominal",
+            "stop": stop,
+        },
+        daemon=True,
+    )
+    field.start()
+    link = MqttLink(mqtt_url, client_id="two-clocks-worker")
+    loop = RunLoop(concrete, method="baseline", t_start_s=time.time())
+    cloud = CloudLoop(loop=loop, link=link, field_id=field_id, run_id=1, clock=time.time)
+    cloud.attach()
+    link.connect()
+    try:
+        time.sleep(3.0)  # the field is up and every participant publishes
+        loop.t_start_s = time.time()
+        cloud.start(cruise_speed_mps=concrete.params["vut_cruise_speed_mps"])
+        outcome = drive_realtime(cloud, {"ms": 0.0}, 1)
+        cloud.finish(outcome)
+        assert outcome.state == "completed", outcome
+        return loop.result()
+    finally:
+        link.close()
+        stop.set()
+        field.join(timeout=15)
+
+
+def test_lockstep_and_real_time_agree_on_the_pet(mqtt_url: str, field_id: str) -> None:
+    lockstep = run_lockstep(catalog.get("left-turn").concrete({}), method="baseline").result
+    realtime = _realtime_pet(mqtt_url, field_id)
+    assert lockstep["signed_pet_s"] is not None and realtime["signed_pet_s"] is not None
+    assert abs(lockstep["signed_pet_s"] - realtime["signed_pet_s"]) <= 0.2, (lockstep, realtime)
