@@ -53,6 +53,40 @@ class Stack:
             time.sleep(0.2)
         raise AssertionError(f"timed out waiting for {what} (last: {last})\n{self.tail()}")
 
+    def schedule(self, method: str = "baseline", params: dict[str, float] | None = None) -> int:
+        run = self.post(
+            "/api/runs", {"scenario_key": "left-turn", "method": method, "params": params or {}}
+        )
+        return int(run["id"])
+
+    def wait_armed(self, run_id: int, timeout_s: float = 60.0) -> None:
+        try:
+            self.wait_for(
+                "the run to arm",
+                lambda: self.get(f"/api/runs/{run_id}")["state"] == "armed",
+                timeout_s,
+            )
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}\nfield: {self.get('/api/field')}") from None
+
+    def start_when_armed(
+        self, method: str = "baseline", params: dict[str, float] | None = None
+    ) -> int:
+        """Schedule a run, wait until the field arms it, start it; its id."""
+        run_id = self.schedule(method, params)
+        self.wait_armed(run_id)
+        self.post(f"/api/runs/{run_id}/start")
+        return run_id
+
+    def wait_run_end(self, run_id: int, timeout_s: float = 90.0) -> dict[str, Any]:
+        """The run once it has completed or aborted."""
+
+        def ended() -> dict[str, Any] | None:
+            run = self.get(f"/api/runs/{run_id}")
+            return run if run["state"] in ("completed", "aborted") else None
+
+        return self.wait_for(f"run {run_id} to end", ended, timeout_s)
+
     def tail(self, lines: int = 60) -> str:
         return "\n".join(self.log.read_text(errors="replace").splitlines()[-lines:])
 

@@ -47,14 +47,7 @@ def test_baseline_run_completes_and_is_recorded(
 
         started = stack.post(f"/api/runs/{run['id']}/start")
         assert started["state"] == "running"
-        done = stack.wait_for(
-            "the run to end",
-            lambda: (
-                (r := stack.get(f"/api/runs/{run['id']}"))["state"] in ("completed", "aborted")
-                and r
-            ),
-            timeout_s=90,
-        )
+        done = stack.wait_run_end(run["id"])
         assert done["state"] == "completed", (done["abort_reason"], stack.tail())
         result = done["result"]
         assert result["min_pet_s"] is not None, result
@@ -106,19 +99,5 @@ def test_out_of_the_box_stack_uses_an_authenticated_broker(
             MqttLink(url.group(1), client_id="anonymous-intruder").connect(timeout_s=2)
         credentials = list((tmp_path / "data" / "mqtt").glob("credentials-*.json"))
         assert credentials and oct(credentials[0].stat().st_mode & 0o777) == "0o600"
-        run = stack.post(
-            "/api/runs", {"scenario_key": "left-turn", "method": "baseline", "params": {}}
-        )
-        stack.wait_for(
-            "the run to arm", lambda: stack.get(f"/api/runs/{run['id']}")["state"] == "armed"
-        )
-        stack.post(f"/api/runs/{run['id']}/start")
-        done = stack.wait_for(
-            "the run to end",
-            lambda: (
-                (r := stack.get(f"/api/runs/{run['id']}"))["state"] in ("completed", "aborted")
-                and r
-            ),
-            timeout_s=90,
-        )
+        done = stack.wait_run_end(stack.start_when_armed())
         assert done["state"] == "completed", (done["abort_reason"], stack.tail())

@@ -22,22 +22,13 @@ def _child(stack: Stack, command: str) -> psutil.Process:
     raise AssertionError(f"no {command} process under `troublemaker up`")
 
 
-def _start_run(stack: Stack) -> int:
-    run = stack.post("/api/runs", {"scenario_key": "left-turn", "method": "baseline", "params": {}})
-    stack.wait_for(
-        "the run to arm", lambda: stack.get(f"/api/runs/{run['id']}")["state"] == "armed"
-    )
-    stack.post(f"/api/runs/{run['id']}/start")
-    return int(run["id"])
-
-
 def test_worker_killed_mid_run(
     database_url: str, mqtt_url: str, field_id: str, tmp_path: Path
 ) -> None:
     with running_stack(
         database_url=database_url, mqtt_url=mqtt_url, field_id=field_id, workdir=tmp_path
     ) as stack:
-        run_id = _start_run(stack)
+        run_id = stack.start_when_armed()
         stack.wait_for(
             "the worker to drive",
             lambda: (
@@ -66,14 +57,8 @@ def test_worker_killed_mid_run(
         assert watchdog_seen
 
         # `up` restarts the worker, the queue is not stuck: the next run completes.
-        second = _start_run(stack)
-        done = stack.wait_for(
-            "the next run to end",
-            lambda: (
-                (r := stack.get(f"/api/runs/{second}"))["state"] in ("completed", "aborted") and r
-            ),
-            timeout_s=90,
-        )
+        second = stack.start_when_armed()
+        done = stack.wait_run_end(second)
         assert done["state"] == "completed", done["abort_reason"]
         assert "restarting it" in stack.log.read_text()
 
@@ -176,7 +161,7 @@ def test_broker_restarts_mid_run(database_url: str, field_id: str, tmp_path: Pat
         with running_stack(
             database_url=database_url, mqtt_url=broker.url, field_id=field_id, workdir=tmp_path
         ) as stack:
-            run_id = _start_run(stack)
+            run_id = stack.start_when_armed()
             stack.wait_for(
                 "the run to drive",
                 lambda: any(
@@ -187,20 +172,13 @@ def test_broker_restarts_mid_run(database_url: str, field_id: str, tmp_path: Pat
             broker.stop()
             time.sleep(3.0)
             broker.start()
-            run = stack.wait_for(
-                "the run to end",
-                lambda: (
-                    (r := stack.get(f"/api/runs/{run_id}"))["state"] in ("completed", "aborted")
-                    and r
-                ),
-                timeout_s=30,
-            )
+            run = stack.wait_run_end(run_id, timeout_s=30)
             assert run["state"] == "aborted"
             assert (
                 "no state for" in run["abort_reason"] or "no solver worker" in run["abort_reason"]
             )
             # Everyone is back: the field resets and a new run arms.
-            _start_run(stack)
+            stack.start_when_armed()
             assert stack.process.poll() is None
         bridge_summary = re.findall(
             r"bridge stopped: received (\d+), persisted (\d+), dropped "

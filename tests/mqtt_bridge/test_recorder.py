@@ -9,6 +9,7 @@ from mqtt_bridge.client import MqttLink
 from mqtt_bridge.protocol import AckMsg, ControlMsg, StateMsg, encode
 from mqtt_bridge.recorder import Recorder
 from mqtt_bridge.topics import Topic, participant_topic
+from tests.mqtt_bridge.helpers import wait_until
 
 
 def _state(pid: str, seq: int) -> StateMsg:
@@ -88,12 +89,6 @@ def test_records_every_state_from_the_broker(
     assert sub.rejected == 1
 
 
-def _wait(predicate, timeout_s: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate() and time.monotonic() < deadline:
-        time.sleep(0.02)
-
-
 LINK_STATS_DDL = """
 create table link_stats (
     id bigserial primary key,
@@ -151,7 +146,7 @@ def test_fast_path_records_states_commands_and_link_statistics(
         ack = AckMsg(participant="t1", seq=0, t=time.time(), cmd_id="c-9", ok=True)
         pub.publish(participant_topic(field_id, "t1", "ack"), ack, qos=1)
         pub.publish_raw(state_topic, b"{broken", qos=1)
-        _wait(lambda: recorder.stats.received + recorder.stats.rejected >= len(sent) + 3)
+        wait_until(lambda: recorder.stats.received + recorder.stats.rejected >= len(sent) + 3)
         assert recorder.flush() == len(sent) + 2
     finally:
         recorder.close()
