@@ -21,6 +21,7 @@ bench: setup frontend
 	mkdir -p bench
 	$(BIN)/troublemaker bench planner --json bench/planner.json
 	$(BIN)/troublemaker bench estop --json bench/estop.json
+	$(BIN)/troublemaker bench bridge --participants 1000 --seconds 60 --json bench/bridge.json
 	$(BIN)/python -m benchmarks.live_view --json bench/live_view.json
 	$(BIN)/troublemaker bench table2 --json bench/table2.json
 

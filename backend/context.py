@@ -22,6 +22,7 @@ class AppContext:
     commander: Commander
     supervisor: FieldSupervisor
     queue: procrastinate.App
+    viser_url: str | None = None
 
 
 async def get_context(request: Request) -> AppContext:

@@ -48,6 +48,33 @@ class ScenarioRow(Base):
     updated_at: Mapped[float] = mapped_column(Double)
 
 
+class Campaign(Base):
+    """Many concrete scenarios drawn from one logical scenario (docs/exposure.md), queued as runs.
+
+    ``draws`` holds each run's sample as drawn (``SampledScenario.to_dict()``: ψ*, weight,
+    densities, start distance, clipping), in campaign order; the runs carry ``campaign_id``.
+    """
+
+    __tablename__ = "campaigns"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    field_id: Mapped[str] = mapped_column(String(32))
+    scenario_key: Mapped[str] = mapped_column(ForeignKey("scenarios.key"))
+    method: Mapped[str] = mapped_column(String(32))
+    sampling: Mapped[str] = mapped_column(String(16))
+    n_runs: Mapped[int] = mapped_column(Integer)
+    seed: Mapped[int] = mapped_column(BigInteger)
+    pet_s: Mapped[float | None] = mapped_column(Double)
+    """ψ* of every run in fixed mode (s)."""
+    proposal_mean_s: Mapped[float | None] = mapped_column(Double)
+    proposal_std_s: Mapped[float | None] = mapped_column(Double)
+    data_source: Mapped[str] = mapped_column(String(200))
+    data_provenance: Mapped[str] = mapped_column(String(16))
+    draws: Mapped[list[dict[str, Any]]] = mapped_column(JSONB)
+    created_by: Mapped[str | None] = mapped_column(String(64))
+    created_at: Mapped[float] = mapped_column(Double, index=True)
+
+
 class Run(Base):
     __tablename__ = "runs"
 
@@ -65,6 +92,13 @@ class Run(Base):
     ended_at: Mapped[float | None] = mapped_column(Double)
     result: Mapped[dict[str, Any] | None]
     abort_reason: Mapped[str | None] = mapped_column(Text)
+    campaign_id: Mapped[int | None] = mapped_column(
+        ForeignKey("campaigns.id", ondelete="SET NULL"), index=True
+    )
+    psi_target_s: Mapped[float | None] = mapped_column(Double)
+    """ψ*: the signed PET the run was asked for (s; > 0: the VUT first), campaigns only."""
+    weight: Mapped[float | None] = mapped_column(Double)
+    """p(ψ*)/q(ψ*) of the run's draw (1 naturalistic, None fixed), campaigns only."""
 
     events: Mapped[list[RunEvent]] = relationship(
         back_populates="run", order_by="RunEvent.id", cascade="all, delete-orphan"
@@ -92,7 +126,9 @@ class TelemetrySample(Base):
 
     __tablename__ = "telemetry"
     __table_args__ = (
-        Index("ix_telemetry_field_participant_t", "field_id", "participant", "t_sent"),
+        # (field, time) rather than (field, participant, time): a run's telemetry is a time
+        # range of its field, and the narrower index doubles COPY throughput (benchmarks/bridge).
+        Index("ix_telemetry_field_t", "field_id", "t_sent"),
     )
 
     id: Mapped[int] = mapped_column(BigInteger, primary_key=True)
@@ -156,3 +192,26 @@ class AuditEntry(Base):
     status: Mapped[int] = mapped_column(Integer)
     client: Mapped[str | None] = mapped_column(String(64))
     duration_ms: Mapped[float] = mapped_column(Double)
+
+
+class LinkStat(Base):
+    """Per-link statistics the bridge measures every second (counters since it started)."""
+
+    __tablename__ = "link_stats"
+    __table_args__ = (Index("ix_link_stats_field_participant_t", "field_id", "participant", "t"),)
+
+    id: Mapped[int] = mapped_column(BigInteger, primary_key=True)
+    field_id: Mapped[str] = mapped_column(String(32))
+    participant: Mapped[str] = mapped_column(String(32))
+    t: Mapped[float] = mapped_column(Double)
+    rate_hz: Mapped[float] = mapped_column(Double)
+    latency_ms_p50: Mapped[float | None] = mapped_column(Double)
+    latency_ms_p99: Mapped[float | None] = mapped_column(Double)
+    states: Mapped[int] = mapped_column(BigInteger)
+    lost: Mapped[int] = mapped_column(BigInteger)
+    duplicates: Mapped[int] = mapped_column(BigInteger)
+    restarts: Mapped[int] = mapped_column(BigInteger)
+    commands: Mapped[int] = mapped_column(BigInteger)
+    unacked: Mapped[int] = mapped_column(BigInteger)
+    rtt_ms_p50: Mapped[float | None] = mapped_column(Double)
+    rtt_ms_max: Mapped[float | None] = mapped_column(Double)

@@ -3,25 +3,47 @@
 The real-time worker (over MQTT) and the lockstep simulator feed the same object, so a
 scenario behaves identically on both clocks.  Each ``step(t)`` returns the trajectories to send
 to the targets and what the planner decided; ``done`` says when the interaction is over.
+
+Methods: ``baseline`` (the paper's predefined trigger, solver.baseline) and ``troublemaker``
+(the Stackelberg game, solver.game, then motion planning and the safe-output gate,
+solver.motion).  The computation time of a troublemaker cycle is measured with a performance
+counter and only reported (``result()["planner"]``); no decision depends on it.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from solver.baseline import BaselineTrigger
+from solver.game import (
+    ConflictGeometry,
+    FrenetState,
+    GameConfig,
+    GamePlan,
+    GameSolveError,
+    StackelbergPlanner,
+)
+from solver.game.reference import RouteSpeed
+from solver.motion import MotionPlanner, SafeOutput, Trajectory, TrajectoryLimits
 from solver.pet import Passage, passage, pet, predicted_passage, time_to_point
-from solver.scenario import ConcreteScenario
+from solver.scenario import ConcreteScenario, ParticipantSpec
 from solver.trajectory import PathTrajectory, speed_profile
 
+METHODS = ("baseline", "troublemaker")
 HORIZON_S = 3.0
 TRAJECTORY_DT_S = 0.1
 TARGET_ACCEL_MPS2 = 1.5
 TARGET_DECEL_MPS2 = 3.0
 # After both vehicles have left the conflict area, keep recording this long.
 SETTLE_S = 1.5
+DEFAULT_TARGET_PET_S = -1.5
+"""ψ* when a scenario has no ``target_pet_s`` parameter (s; < 0: the target passes first)."""
+DEFAULT_VUT_CRUISE_MPS = 8.0
+TARGET_L_MAX_M = 0.5
+"""Largest lateral offset a target plan may use (m), within its lane."""
 
 
 @dataclass
@@ -45,12 +67,71 @@ class StepOutput:
     strategy: str | None
     done: bool
     done_reason: str | None
+    predicted_signed_pet_s: float | None = None
+    """ψ predicted by the game (s; > 0: the VUT first); None for the baseline."""
+    fallback: bool = False
+    """True when a target was sent its previous trajectory shifted (solver or motion failure)."""
+
+
+@dataclass
+class _PlannerLog:
+    """What the troublemaker loop did, for ``result()``."""
+
+    cycles: int = 0
+    failed_solves: int = 0
+    solve_ms: list[float] = field(default_factory=list)
+    cycle_ms: list[float] = field(default_factory=list)
+    strategies: list[str] = field(default_factory=list)
+    interaction_start_s: float | None = None
+    delta_fired_s: float | None = None
+    last_failure: str | None = None
+
+
+class _TargetGame:
+    """The game, motion planner and safe output for one target against the VUT."""
+
+    def __init__(self, loop: RunLoop, target: ParticipantSpec, config: GameConfig) -> None:
+        scenario = loop.scenario
+        self.target = target
+        self.planner = StackelbergPlanner(config)
+        occ_vut = scenario.occupancy(scenario.vut.id, target.id)
+        occ_target = scenario.occupancy(target.id)
+        lane_half = scenario.map.lane_width_m / 2.0 - target.size.width_m / 2.0
+        l_max = max(0.0, min(TARGET_L_MAX_M, lane_half))
+        self.geometry = ConflictGeometry(
+            follower_in_m=occ_vut.s_in_m,
+            follower_out_m=occ_vut.s_out_m,
+            leader_in_m=occ_target.s_in_m,
+            leader_out_m=occ_target.s_out_m,
+            leader_l_max_m=l_max,
+        )
+        lim = config.leader
+        self.limits = TrajectoryLimits(
+            a_min_mps2=lim.a_min_mps2,
+            a_max_mps2=lim.a_max_mps2,
+            v_max_mps=lim.v_max_mps,
+            l_max_m=l_max,
+        )
+        self.output = SafeOutput(MotionPlanner(self.limits, output_dt_s=TRAJECTORY_DT_S))
+        path = scenario.path(scenario.vut.id)
+        self.route = RouteSpeed.build(
+            path.s, path.curvature, cruise_mps=loop.vut_cruise_mps, config=config
+        )
+        self.last: Trajectory | None = None
+        self.last_plan: GamePlan | None = None
 
 
 class RunLoop:
-    def __init__(self, concrete: ConcreteScenario, *, method: str, t_start_s: float) -> None:
-        if method != "baseline":
-            raise ValueError(f"method {method!r} is not implemented in the closed loop yet")
+    def __init__(
+        self,
+        concrete: ConcreteScenario,
+        *,
+        method: str,
+        t_start_s: float,
+        game_config: GameConfig | None = None,
+    ) -> None:
+        if method not in METHODS:
+            raise ValueError(f"method {method!r} is not one of {', '.join(METHODS)}")
         self.concrete = concrete
         self.scenario = concrete.scenario
         self.method = method
@@ -66,6 +147,13 @@ class RunLoop:
             for t in self.scenario.targets
         }
         self.predicted_pets: list[tuple[float, float]] = []
+        self.target_pet_s = float(params.get("target_pet_s", DEFAULT_TARGET_PET_S))
+        self.vut_cruise_mps = float(params.get("vut_cruise_speed_mps", DEFAULT_VUT_CRUISE_MPS))
+        self._games: dict[str, _TargetGame] = {}
+        self._log = _PlannerLog()
+        if method == "troublemaker":
+            config = game_config or GameConfig()
+            self._games = {t.id: _TargetGame(self, t, config) for t in self.scenario.targets}
 
     # -- input -----------------------------------------------------------------------------
     def observe(
@@ -88,6 +176,8 @@ class RunLoop:
         )
 
     def step(self, t_s: float) -> StepOutput:
+        if self.method == "troublemaker":
+            return self._step_troublemaker(t_s)
         vut = self.scenario.vut
         vut_latest = self.tracks[vut.id].latest
         trajectories: dict[str, PathTrajectory] = {}
@@ -116,6 +206,112 @@ class RunLoop:
             self.predicted_pets.append((t_s, predicted))
         done, reason = self._finished(t_s)
         return StepOutput(trajectories, predicted, "baseline", done, reason)
+
+    def _frenet(self, participant: str, t_s: float) -> FrenetState | None:
+        """The latest observed state, moved on to t_s at its speed (s, s_dot, l; l_dot = 0)."""
+        track = self.tracks[participant]
+        if not track.t:
+            return None
+        speed = max(track.speed[-1], 0.0)
+        ahead = float(np.clip(t_s - track.t[-1], 0.0, 0.5))
+        return FrenetState(track.s[-1] + speed * ahead, speed, track.l[-1], 0.0)
+
+    def _step_troublemaker(self, t_s: float) -> StepOutput:
+        vut = self._frenet(self.scenario.vut.id, t_s)
+        trajectories: dict[str, PathTrajectory] = {}
+        strategy: str | None = None
+        psi: float | None = None
+        fallback = False
+        log = self._log
+        for target_id, game in self._games.items():
+            leader = self._frenet(target_id, t_s)
+            if leader is None or vut is None:
+                continue
+            started = time.perf_counter()
+            self._mark_interaction(t_s, vut, game)
+            elapsed = 0.0 if log.interaction_start_s is None else t_s - log.interaction_start_s
+            plan: GamePlan | None = None
+            reason: str | None = None
+            try:
+                plan = game.planner.plan(
+                    leader=leader,
+                    follower=FrenetState(vut.s_m, vut.s_dot_mps),
+                    geometry=game.geometry,
+                    psi_target_s=self.target_pet_s,
+                    t_s=t_s,
+                    interaction_elapsed_s=elapsed,
+                    follower_v_ref_mps=self.vut_cruise_mps,
+                    follower_route=game.route,
+                )
+            except GameSolveError as err:
+                log.failed_solves += 1
+                log.last_failure = reason = str(err)
+            solved = time.perf_counter()
+            a0 = self._planned_accel(game.last, t_s)
+            result = game.output.accept(
+                plan,
+                game.geometry,
+                t_s,
+                reason,
+                a0_mps2=a0,
+                s_now_m=leader.s_m,
+                v_now_mps=leader.s_dot_mps,
+            )
+            done_ms = time.perf_counter()
+            log.cycles += 1
+            log.solve_ms.append(1e3 * (solved - started))
+            log.cycle_ms.append(1e3 * (done_ms - started))
+            traj = game.last = result.trajectory
+            fallback = fallback or result.fallback
+            trajectories[target_id] = PathTrajectory(
+                t0_s=float(traj.t[0]),
+                dt_s=float(traj.t[1] - traj.t[0]),
+                s_m=np.asarray(traj.s),
+                speed_mps=np.asarray(traj.v),
+                accel_mps2=np.asarray(traj.a),
+            )
+            if plan is not None:
+                game.last_plan = plan
+                if plan.terminated and log.delta_fired_s is None:
+                    log.delta_fired_s = t_s
+            shown = plan or game.last_plan
+            if shown is not None and strategy is None:
+                strategy, psi = shown.strategy, shown.psi_s
+                log.strategies.append(strategy)
+        predicted = None if psi is None else abs(psi)
+        if predicted is not None:
+            self.predicted_pets.append((t_s, predicted))
+        done, reason_done = self._finished(t_s)
+        return StepOutput(
+            trajectories,
+            predicted,
+            strategy,
+            done,
+            reason_done,
+            predicted_signed_pet_s=psi,
+            fallback=fallback,
+        )
+
+    def _mark_interaction(self, t_s: float, vut: FrenetState, game: _TargetGame) -> None:
+        """The interaction (Algorithm 1's game duration, checked against δ) starts when the VUT,
+        at its cruise speed or faster, would reach the conflict area within the game's
+        horizon."""
+        log = self._log
+        if log.interaction_start_s is not None:
+            return
+        cfg = game.planner.config
+        speed = max(vut.s_dot_mps, self.vut_cruise_mps)
+        distance = game.geometry.follower_in_m - vut.s_m
+        if distance <= speed * cfg.horizon * cfg.dt_s:
+            log.interaction_start_s = t_s
+
+    @staticmethod
+    def _planned_accel(traj: Trajectory | None, t_s: float) -> float:
+        """The acceleration the previous trajectory commands at t_s (0 without one), so that a
+        new plan continues the one the target is executing."""
+        if traj is None or t_s > traj.t[-1]:
+            return 0.0
+        return float(np.interp(t_s, traj.t, traj.a))
 
     def _predicted_pet(self, target_id: str, t_s: float) -> float | None:
         out = []
@@ -150,13 +346,53 @@ class RunLoop:
         measured = pet(self.passage_of(self.scenario.vut.id, target), self.passage_of(target))
         predicted = [p for _, p in self.predicted_pets]
         valid = measured is not None
-        return {
+        out: dict[str, object] = {
             "min_pet_s": None if measured is None else round(measured.pet_s, 3),
             "signed_pet_s": None if measured is None else round(measured.signed_pet_s, 3),
             "first": None if measured is None else measured.first,
             "min_predicted_pet_s": round(min(predicted), 3) if predicted else None,
             "valid": valid,
-            "invalid_reason": None if valid else "a vehicle never passed through the conflict area",
-            "trigger_t_s": self.triggers[target].triggered_at_s,
+            "invalid_reason": None if valid else "a vehicle never passed the conflict area",
+            "trigger_t_s": self.triggers[target].triggered_at_s
+            if self.method == "baseline"
+            else None,
             "samples": {pid: len(track.t) for pid, track in self.tracks.items()},
+        }
+        if self.method == "troublemaker":
+            out |= self._troublemaker_result(measured.signed_pet_s if measured else None)
+        return out
+
+    def _troublemaker_result(self, signed_pet_s: float | None) -> dict[str, object]:
+        log = self._log
+
+        def ms(values: list[float]) -> dict[str, float | None]:
+            if not values:
+                return {"median": None, "p99": None, "max": None}
+            a = np.asarray(values)
+            return {
+                "median": round(float(np.median(a)), 3),
+                "p99": round(float(np.percentile(a, 99)), 3),
+                "max": round(float(np.max(a)), 3),
+            }
+
+        fallbacks = sum(g.output.fallbacks for g in self._games.values())
+        strategies = {s: log.strategies.count(s) for s in sorted(set(log.strategies))}
+        return {
+            "target_pet_s": self.target_pet_s,
+            "pet_error_s": None
+            if signed_pet_s is None
+            else round(abs(signed_pet_s - self.target_pet_s), 3),
+            "planner": {
+                "cycles": log.cycles,
+                "failed_solves": log.failed_solves,
+                "fallbacks": fallbacks,
+                "solve_ms": ms(log.solve_ms),
+                "cycle_ms": ms(log.cycle_ms),
+                "strategies": strategies,
+                "final_strategy": log.strategies[-1] if log.strategies else None,
+                "last_failure": log.last_failure,
+            },
+            "interaction_start_s": log.interaction_start_s,
+            "rationality_check_fired": log.delta_fired_s is not None,
+            "rationality_check_t_s": log.delta_fired_s,
         }

@@ -105,7 +105,7 @@ def bridge() -> None:
     """The MQTT bridge: persists every message of the field to Postgres."""
     from mqtt_bridge import health
     from mqtt_bridge.client import MqttLink
-    from mqtt_bridge.recorder import Recorder
+    from mqtt_bridge.recorder import Recorder, run_bridge
 
     _logging("bridge")
     settings = resolved_settings()
@@ -119,8 +119,7 @@ def bridge() -> None:
         username=mqtt_user,
         password=mqtt_password,
     )
-    recorder.attach(link)
-    link.connect()
+    link.connect()  # publishes the heartbeat; receiving is the fast subscriber's job
 
     failures = {"count": 0, "at": 0.0}
 
@@ -136,9 +135,14 @@ def bridge() -> None:
         return True, f"{stats.persisted} messages recorded, {stats.dropped} dropped"
 
     health.heartbeat(link, settings.field_id, "bridge", describe, stop)
-    logging.getLogger(__name__).info("recording field %s", settings.field_id)
     try:
-        recorder.run(stop)
+        run_bridge(
+            recorder,
+            mqtt_url=settings.effective_mqtt_url,
+            stop=stop,
+            username=mqtt_user,
+            password=mqtt_password,
+        )
     finally:
         stats = recorder.stats
         logging.getLogger(__name__).info(
@@ -333,6 +337,30 @@ def bench_planner(
     result = run_planner_bench(conditions=conditions, horizon=horizon, dt_s=0.2, seed=0)
     json_file.write_text(json.dumps(result, indent=2))
     typer.echo(json.dumps(result.get("cycle_ms", {})))
+
+
+@bench_app.command("bridge")
+def bench_bridge(
+    json_file: Annotated[Path, typer.Option("--json", help="Write the results here.")],
+    participants: int = 1000,
+    seconds: float = 60.0,
+) -> None:
+    """N participants at 20 Hz through a real Mosquitto and the bridge into Postgres."""
+    from benchmarks.bridge import run_bridge_bench
+
+    settings = get_settings()
+    result = run_bridge_bench(
+        participants=participants,
+        seconds=seconds,
+        mqtt_url=settings.mqtt_url,
+        database_url=settings.database_url,
+    )
+    json_file.write_text(json.dumps(result, indent=2))
+    typer.echo(
+        json.dumps(
+            {k: result.get(k) for k in ("participants", "lost", "db_lag_ms", "stream_lag_ms")}
+        )
+    )
 
 
 @bench_app.command("estop")

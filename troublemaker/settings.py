@@ -52,6 +52,8 @@ class Settings(BaseSettings):
     # How participants return to their start poses: "place" teleports (simulated field only),
     # "drive" has each one drive back along a safe path.
     reset_mode: Literal["place", "drive"] = "place"
+    # The live 3D scene (viser), on loopback; 0 turns it off.
+    viser_port: int = 8081
     frontend_dist: Path = Field(default=Path("frontend/dist"))
 
     @model_validator(mode="after")

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -15,17 +15,27 @@ import numpy as np
 
 from backend.campaigns.lockstep import LockstepRun, run_lockstep
 from solver import catalog
-from solver.exposure.estimate import severe_probability
-from solver.exposure.io import load_pet_csv
+from solver.exposure.estimate import EstimateError, severe_probability
+from solver.exposure.io import PetObservations, load_pet_csv
 from solver.exposure.kde import NaturalisticDensity
 from solver.exposure.proposal import NormalProposal
 from solver.exposure.sampling import SampledScenario, draw_concrete
 from solver.metrics import CampaignMetrics, RunRecord, TargetTrack, campaign_metrics
+from solver.pet import passage
+from solver.scenario import Scenario
 
 Sampling = Literal["fixed", "naturalistic", "proposal"]
 DATA = Path(__file__).resolve().parents[2] / "data" / "naturalistic" / "left_turn_pet.csv"
 TARGET_PET_PARAMETER = "target_pet_s"
 Progress = Callable[[int, int, dict[str, Any]], None]
+Samples = Mapping[str, Mapping[str, Sequence[float]]]
+"""Per participant: ``t`` (unix or simulated s), ``x``, ``y`` (m), ``yaw_rad``, ``speed_mps``, as
+the field published them (lockstep capture or persisted telemetry)."""
+MIN_SAMPLES = 2
+
+
+class MissingTelemetry(ValueError):
+    """A run whose record lacks a participant (or has too few samples) to be measured."""
 
 
 @dataclass(frozen=True)
@@ -48,19 +58,106 @@ class CampaignSpec:
             raise ValueError("--pet is required with --sampling fixed, and only there")
 
 
-def _record(
-    run_id: str, sample: SampledScenario, run: LockstepRun, scenario_key: str
+def draw_samples(
+    *,
+    scenario_key: str,
+    sampling: Sampling,
+    runs: int,
+    seed: int,
+    pet_s: float | None,
+    proposal_mean_s: float,
+    proposal_std_s: float,
+    data_path: Path = DATA,
+) -> tuple[PetObservations, list[SampledScenario]]:
+    """The naturalistic data and the campaign's concrete scenarios (ψ*, weight, start), drawn
+    with the KDE of ``data_path`` and the normal proposal N(mean, std²).  Same arguments, same
+    draws.  Raises ValueError subclasses (ScenarioError, SamplingError, ProposalError,
+    PetDataError) naming what is wrong."""
+    scenario = catalog.get(scenario_key)
+    observations = load_pet_csv(data_path)
+    density = NaturalisticDensity.fit(observations.signed_pet_s)
+    proposal = NormalProposal(proposal_mean_s, proposal_std_s)
+    samples = draw_concrete(
+        density=density,
+        proposal=proposal,
+        mode=sampling,
+        n=runs,
+        seed=seed,
+        psi_fixed=pet_s,
+        scenario=scenario,
+    )
+    return observations, samples
+
+
+def run_params(scenario: Scenario, method: str, sample: SampledScenario) -> dict[str, float]:
+    """The run's concrete parameters: the sample's, plus ψ* as ``target_pet_s`` (clipped to its
+    range) for methods that aim at a PET, where the scenario takes one."""
+    params = dict(sample.params)
+    takes_psi = TARGET_PET_PARAMETER in {p.name for p in scenario.parameters}
+    if takes_psi and method != "baseline":
+        params[TARGET_PET_PARAMETER] = float(
+            np.clip(sample.psi_target_s, *_range(scenario, TARGET_PET_PARAMETER))
+        )
+    return params
+
+
+def exposure_record(
+    observations: PetObservations, *, source: str, proposal: NormalProposal | None
+) -> dict[str, Any]:
+    """The ``exposure`` part of a campaign file (docs/metrics.md)."""
+    out: dict[str, Any] = {
+        "naturalistic": {
+            "source": source,
+            "provenance": observations.provenance,
+            "signed_pet_s": observations.signed_pet_s.round(3).tolist(),
+        }
+    }
+    if proposal is not None:
+        out["proposal"] = proposal.describe()
+    return out
+
+
+def _vut_entered_conflict(scenario: Scenario, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> bool:
+    s, _ = scenario.path(scenario.vut.id).to_frenet(x, y)
+    return passage(t, s, scenario.occupancy(scenario.vut.id)).t_in_s is not None
+
+
+def measure_run(
+    run_id: str,
+    *,
+    scenario_key: str,
+    samples: Samples,
+    result: Mapping[str, Any],
+    psi_target_s: float | None,
+    weight: float | None,
+    sample: Mapping[str, Any] | None,
 ) -> tuple[RunRecord, dict[str, Any]]:
+    """One run's record for ``solver.metrics`` and its entry in the campaign file.
+
+    Every participant's samples are put on the VUT's clock (the record's ``t_s`` starts at 0).
+    ``result`` is the run's outcome (solver/closedloop.py ``RunLoop.result``), with the live
+    predicted PET as ``predicted_pets`` [(t, s)] where known; where it does not say whether the
+    VUT entered the conflict area, that is read from the VUT's poses.
+    MissingTelemetry when a participant has fewer than two samples.
+    """
     scenario = catalog.get(scenario_key)
     vut = scenario.vut
-    vs = run.samples[vut.id]
+    for p in scenario.participants:
+        if len(samples.get(p.id, {}).get("t", ())) < MIN_SAMPLES:
+            raise MissingTelemetry(f"run {run_id}: no telemetry of {p.id}")
+    vs = samples[vut.id]
     t = np.asarray(vs["t"], dtype=float)
     keep = np.r_[True, np.diff(t) > 0]
     t = t[keep]
 
     def on_vut_clock(pid: str, key: str) -> np.ndarray:
-        s = run.samples[pid]
-        return np.interp(t, np.asarray(s["t"]), np.asarray(s[key]))
+        s = samples[pid]
+        values = np.asarray(s[key], dtype=float)
+        if key != "yaw_rad":
+            return np.interp(t, np.asarray(s["t"]), values)
+        # Across ±π a plain interpolation would swing the heading through 0.
+        yaw = np.interp(t, np.asarray(s["t"]), np.unwrap(values))
+        return np.where(np.abs(yaw) <= np.pi, yaw, (yaw + np.pi) % (2 * np.pi) - np.pi)
 
     def pose(pid: str) -> np.ndarray:
         return np.column_stack([on_vut_clock(pid, k) for k in ("x", "y", "yaw_rad")])
@@ -71,25 +168,30 @@ def _record(
         )
         for spec in scenario.targets
     }
-    result = run.result
+    vut_pose = pose(vut.id)
+    entered = result.get("vut_entered_conflict")
+    if entered is None:  # a measured PET says the VUT passed through the area
+        entered = result.get("signed_pet_s") is not None or _vut_entered_conflict(
+            scenario, t, vut_pose[:, 0], vut_pose[:, 1]
+        )
     record = RunRecord(
         run_id=run_id,
         t_s=t - t[0],
         vut_speed_mps=np.asarray(vs["speed_mps"], dtype=float)[keep],
-        vut_pose=pose(vut.id),
+        vut_pose=vut_pose,
         vut_size=vut.size,
         targets=targets,
-        signed_pet_s=result.get("signed_pet_s"),  # type: ignore[arg-type]
-        vut_entered_conflict=bool(result["vut_entered_conflict"]),
+        signed_pet_s=result.get("signed_pet_s"),
+        vut_entered_conflict=bool(entered),
         delta_reached=bool(result.get("delta_reached", False)),
-        psi_target_s=sample.psi_target_s,
-        weight=sample.weight,
+        psi_target_s=psi_target_s,
+        weight=weight,
     )
     t0 = float(t[0])
     entry = {
         "run_id": run_id,
-        "psi_target_s": sample.psi_target_s,
-        "weight": sample.weight,
+        "psi_target_s": psi_target_s,
+        "weight": weight,
         "signed_pet_s": record.signed_pet_s,
         "vut_entered_conflict": record.vut_entered_conflict,
         "delta_reached": record.delta_reached,
@@ -109,18 +211,38 @@ def _record(
             }
             for tid, tr in targets.items()
         },
-        "predicted_pet": {
-            "t_s": [round(tp - t0, 3) for tp, _ in result.get("predicted_pets", [])],
-            "pet_s": [round(p, 3) for _, p in result.get("predicted_pets", [])],
-        },
-        "sample": sample.to_dict(),
-        "outcome": {"state": run.outcome.state, "reason": run.outcome.reason},
+        "sample": None if sample is None else dict(sample),
         "result": {k: v for k, v in result.items() if k != "predicted_pets"},
     }
+    predicted = result.get("predicted_pets") or []
+    if predicted:  # optional in the campaign file: a run without planner output has none
+        entry["predicted_pet"] = {
+            "t_s": [round(tp - t0, 3) for tp, _ in predicted],
+            "pet_s": [round(p, 3) for _, p in predicted],
+        }
     return record, entry
 
 
-def _summary(metrics: CampaignMetrics, entries: list[dict[str, Any]]) -> dict[str, Any]:
+def _record(
+    run_id: str, sample: SampledScenario, run: LockstepRun, scenario_key: str
+) -> tuple[RunRecord, dict[str, Any]]:
+    record, entry = measure_run(
+        run_id,
+        scenario_key=scenario_key,
+        samples=run.samples,
+        result=run.result,
+        psi_target_s=sample.psi_target_s,
+        weight=sample.weight,
+        sample=sample.to_dict(),
+    )
+    entry["outcome"] = {"state": run.outcome.state, "reason": run.outcome.reason}
+    return record, entry
+
+
+def campaign_summary(metrics: CampaignMetrics) -> dict[str, Any]:
+    """Table II's numbers of a campaign (what the CLI prints and ``bench table2`` reads), plus
+    P(severe) under p when every valid run has a weight and there are at least two."""
+
     def value(mean: Any) -> float | None:
         return None if mean is None else mean.mean
 
@@ -142,10 +264,15 @@ def _summary(metrics: CampaignMetrics, entries: list[dict[str, Any]]) -> dict[st
         else [metrics.severe.ci_low, metrics.severe.ci_high],
         "collisions": metrics.collisions,
     }
-    weights = [e["weight"] for e, r in zip(entries, metrics.runs, strict=True) if r.valid]
+    weights = [r.weight for r in valid]
     if valid and all(w is not None for w in weights):
         psi = np.array([r.signed_pet_s for r in valid], dtype=float)
-        summary["p_severe_under_p"] = severe_probability(psi, np.array(weights)).to_dict()
+        try:
+            estimate = severe_probability(psi, np.array(weights, dtype=float))
+        except EstimateError:  # fewer than two runs: no interval, so no estimate
+            pass
+        else:
+            summary["p_severe_under_p"] = estimate.to_dict()
     return summary
 
 
@@ -156,28 +283,20 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
             f"method {spec.method!r} is not available for {spec.scenario}: "
             f"{', '.join(scenario.methods)}"
         )
-    observations = load_pet_csv(spec.data_path)
-    density = NaturalisticDensity.fit(observations.signed_pet_s)
-    proposal = NormalProposal(spec.proposal_mean_s, spec.proposal_std_s)
-    samples = draw_concrete(
-        density=density,
-        proposal=proposal,
-        mode=spec.sampling,
-        n=spec.runs,
+    observations, samples = draw_samples(
+        scenario_key=spec.scenario,
+        sampling=spec.sampling,
+        runs=spec.runs,
         seed=spec.seed,
-        psi_fixed=spec.pet_s,
-        scenario=scenario,
+        pet_s=spec.pet_s,
+        proposal_mean_s=spec.proposal_mean_s,
+        proposal_std_s=spec.proposal_std_s,
+        data_path=spec.data_path,
     )
-    takes_psi = TARGET_PET_PARAMETER in {p.name for p in scenario.parameters}
     records, entries = [], []
     started = time.perf_counter()
     for i, sample in enumerate(samples):
-        params = dict(sample.params)
-        if takes_psi and spec.method != "baseline":
-            params[TARGET_PET_PARAMETER] = float(
-                np.clip(sample.psi_target_s, *_range(scenario, TARGET_PET_PARAMETER))
-            )
-        concrete = scenario.concrete(params)
+        concrete = scenario.concrete(run_params(scenario, spec.method, sample))
         run = run_lockstep(concrete, method=spec.method, vut=spec.vut, seed=spec.seed + i)
         record, entry = _record(f"r{i + 1:03d}", sample, run, spec.scenario)
         records.append(record)
@@ -197,21 +316,14 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
         "clock": "lockstep",
         "synthetic_runs": False,
         "risk": {"m_s": 6.0, "n_s": 6.0},
-        "exposure": {
-            "naturalistic": {
-                "source": str(spec.data_path.name),
-                "provenance": observations.provenance,
-                "signed_pet_s": observations.signed_pet_s.round(3).tolist(),
-            },
-            "proposal": {
-                "kind": "normal",
-                "mean_s": spec.proposal_mean_s,
-                "std_s": spec.proposal_std_s,
-            },
-        },
+        "exposure": exposure_record(
+            observations,
+            source=spec.data_path.name,
+            proposal=NormalProposal(spec.proposal_mean_s, spec.proposal_std_s),
+        ),
         "wall_time_s": round(time.perf_counter() - started, 2),
         "runs": entries,
-        "summary": _summary(metrics, entries),
+        "summary": campaign_summary(metrics),
     }
 
 

@@ -34,6 +34,7 @@ RESET_RETRY_S = 15.0
 # A running run whose worker has said nothing for this long is aborted (worker died or none).
 WORKER_SILENCE_S = 3.0
 WORKER_CLAIM_S = 10.0
+RESTOP_S = 2.0
 
 
 @dataclass
@@ -66,6 +67,7 @@ class FieldSupervisor:
         self.database_ok = True
         self._reset_target: dict[str, Pose] | None = None
         self._reset_sent_at = 0.0
+        self._restop_sent_at = 0.0
         self._stopping = asyncio.Event()
 
     # -- the loop --------------------------------------------------------------------------
@@ -152,7 +154,10 @@ class FieldSupervisor:
             if placement:
                 moving = self._moving(poses)
                 if moving:
-                    # A participant is refused a reset while it is still braking.
+                    # A participant is refused a reset while it is still braking.  One still
+                    # "running" with no run running missed its stop (e.g. the broker was away
+                    # when it was sent): tell it again.
+                    self._restop_orphans(poses, now)
                     self._set("resetting", f"waiting for {moving} to come to rest")
                     return
                 self._order_reset(poses, now)
@@ -187,6 +192,21 @@ class FieldSupervisor:
             self.stop_participants(list(self.start_poses(run)), run.id)
             runs.transition(session, run.id, "aborted", actor="supervisor", reason=reason)
             log.warning("run %s: %s", run.id, reason)
+
+    def _restop_orphans(self, poses: dict[str, Pose], now: float) -> None:
+        if now - self._restop_sent_at < RESTOP_S:
+            return
+        orphans = [
+            pid
+            for pid in poses
+            if (link := self.hub.link(pid)) is not None
+            and link.status is not None
+            and link.status.mode == "running"
+        ]
+        if orphans:
+            log.warning("no run is running but %s still is: stopping it", ", ".join(orphans))
+            self.stop_participants(orphans, None)
+            self._restop_sent_at = now
 
     def _moving(self, poses: dict[str, Pose]) -> str | None:
         for pid in poses:

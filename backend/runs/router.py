@@ -3,11 +3,13 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Path, Query, Response
+from fastapi.responses import FileResponse
 
 from backend.context import ContextDep
 from backend.deps import CallerDep, InstructorDep, OperatorDep, SessionDep, SettingsDep
 from backend.queue import EXECUTE_RUN, RUN_QUEUE
 from backend.runs import service
+from backend.runs.recording import recording_of
 from backend.runs.schemas import QueueOrder, RunCreate, RunDetail, RunEventOut, RunOut, StopRequest
 from backend.runs.states import RunState
 from backend.runs.telemetry import RunTelemetry, as_csv, as_parquet, export_table, telemetry_of
@@ -49,13 +51,20 @@ def list_runs(
     session: SessionDep,
     caller: CallerDep,
     limit: int = Query(50, ge=1, le=500),
-    offset: int = Query(0, ge=0),
+    offset: int = Query(0, ge=0, le=1_000_000),
     state: RunState | None = None,
     method: Key | None = None,
     scenario_key: Key | None = None,
+    campaign_id: int | None = Query(None, ge=1, le=2**31 - 1),
 ) -> list[RunOut]:
     runs = service.list_runs(
-        session, limit=limit, offset=offset, state=state, method=method, scenario_key=scenario_key
+        session,
+        limit=limit,
+        offset=offset,
+        state=state,
+        method=method,
+        scenario_key=scenario_key,
+        campaign_id=campaign_id,
     )
     return [_out(r) for r in runs]
 
@@ -96,6 +105,16 @@ def download_telemetry(
         media_type=media,
         headers={"Content-Disposition": f'attachment; filename="run-{run_id}-telemetry.{fmt}"'},
     )
+
+
+@router.get("/runs/{run_id}/recording.rrd", response_class=FileResponse)
+def download_recording(
+    run_id: RunId, session: SessionDep, settings: SettingsDep, caller: CallerDep
+) -> FileResponse:
+    """The run's Rerun recording (built once from the persisted telemetry and planner output)."""
+    run = service.get_run(session, run_id)
+    path = recording_of(session, run, directory=settings.data_dir / "recordings")
+    return FileResponse(path, media_type="application/octet-stream", filename=f"run-{run_id}.rrd")
 
 
 @router.post("/queue/order")

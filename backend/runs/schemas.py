@@ -35,6 +35,11 @@ class RunOut(BaseModel):
     ended_at: float | None
     result: dict[str, Any] | None
     abort_reason: str | None
+    campaign_id: int | None
+    psi_target_s: float | None
+    """ψ* of a campaign's run (s; > 0: the VUT first)."""
+    weight: float | None
+    """p(ψ*)/q(ψ*) of a campaign's run; None outside campaigns and in fixed mode."""
 
 
 class RunDetail(RunOut):

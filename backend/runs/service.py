@@ -23,7 +23,16 @@ def create_run(
     method: str,
     params: dict[str, float],
     actor: str,
+    campaign_id: int | None = None,
+    psi_target_s: float | None = None,
+    weight: float | None = None,
+    reason: str = "scheduled",
 ) -> Run:
+    """Queue a run at the end of the field's queue, with its ``queued`` RunEvent.
+
+    ``campaign_id``, ``psi_target_s`` (ψ*, s) and ``weight`` (p/q) are a campaign's run's;
+    ``reason`` goes on the event.  Invalid for an unknown method or bad parameters.
+    """
     scenario = get_scenario(scenario_key)
     if method not in scenario.methods:
         raise Invalid(
@@ -46,6 +55,9 @@ def create_run(
         queue_position=(last or 0) + 1,
         created_by=actor,
         created_at=time.time(),
+        campaign_id=campaign_id,
+        psi_target_s=psi_target_s,
+        weight=weight,
     )
     session.add(run)
     session.flush()
@@ -56,7 +68,7 @@ def create_run(
             from_state=None,
             to_state="queued",
             actor=actor,
-            reason="scheduled",
+            reason=reason,
         )
     )
     return run
@@ -80,6 +92,7 @@ def list_runs(
     state: str | None = None,
     method: str | None = None,
     scenario_key: str | None = None,
+    campaign_id: int | None = None,
 ) -> list[Run]:
     query = select(Run).order_by(Run.id.desc()).limit(limit).offset(offset)
     if state is not None:
@@ -88,6 +101,8 @@ def list_runs(
         query = query.where(Run.method == method)
     if scenario_key is not None:
         query = query.where(Run.scenario_key == scenario_key)
+    if campaign_id is not None:
+        query = query.where(Run.campaign_id == campaign_id)
     return list(session.scalars(query))
 
 

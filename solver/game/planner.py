@@ -1,21 +1,36 @@
-"""The Stackelberg planner: both strategies' KKT NLPs each cycle, the better one taken.
+"""The Stackelberg planner: both strategies each cycle, the better one taken (paper Eq. 13-17).
 
-State kept between calls (all cleared by ``reset()``): the warm start of each strategy, the
-strategy chosen last, and the times at which each vehicle crossed the conflict area's edges
-(the signed PET needs the first vehicle's exit after it has happened).  Nothing else: no clock is
-read (solve times come from CasADi's own statistics), no I/O.
+Per strategy σ the bilevel problem is solved exactly as a search over one number.  The follower's
+QP depends on the leader's plan only through the time T at which the target crosses its
+strategy's threshold (solver.game.follower), and the leader's hazard depends on nothing but the
+two crossing times, so
+
+    min_u J_L(u, y*(u))  =  min_T  C(T) + w_h·((T - t_F(T) - ψ_σ)/ψ_scale)²
+
+with C(T) the leader's cheapest plan crossing at T (solver.game.leader, a convex QP) and t_F(T)
+the crossing time of the follower's optimal response to the gate that T implies (its QP, solved
+exactly; its KKT conditions are checked and reported).  Where the response does not depend on T
+(the *free* range, found in closed form) the search is a safeguarded Newton iteration using the
+QP's exact dC/dT; in the *gated* range it samples and refines by golden section.  docs/method.md
+§4 argues the reduction.
+
+State kept between calls (all cleared by ``reset()``): the previous crossing time of each strategy
+(a warm start for the search), the strategy chosen last, and the times at which each vehicle
+crossed the conflict area's edges.  No clock enters a decision; ``solve_ms`` is measured with a
+performance counter and only reported.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from solver.game.follower import FollowerQP
+from solver.game.follower import FollowerQP, FollowerResponse, FollowerSituation, gate_time
 from solver.game.lateral import LateralPlan, LateralQP
-from solver.game.nlp import P_LAYOUT, StrategyNlp, build_strategy_nlp, pack_params, rollout
+from solver.game.leader import LeaderPlan, LeaderQP
+from solver.game.reference import FollowerReference, RouteSpeed
 from solver.game.types import (
     STRATEGIES,
     ConflictGeometry,
@@ -26,16 +41,14 @@ from solver.game.types import (
     Strategy,
     StrategyStats,
 )
-from solver.risk import FloatArray, hazard_cost, risk_value
-
-_ACCEPTED_STATUS = {"Solve_Succeeded", "Solved_To_Acceptable_Level", "0"}
+from solver.risk import hazard_cost, risk_value
 
 
 class GameSolveError(RuntimeError):
-    """Neither strategy's NLP produced a usable solution this cycle."""
+    """Neither strategy produced a usable solution this cycle."""
 
     def __init__(self, t_s: float, stats: tuple[StrategyStats, ...]) -> None:
-        detail = ", ".join(f"{s.strategy}: {s.status} after {s.solve_ms:.1f} ms" for s in stats)
+        detail = ", ".join(f"{s.strategy}: {s.status}" for s in stats)
         super().__init__(f"game at t = {t_s:.2f} s: no strategy solved ({detail})")
         self.t_s = t_s
         self.stats = stats
@@ -43,12 +56,11 @@ class GameSolveError(RuntimeError):
 
 @dataclass(frozen=True)
 class StrategySolution:
-    """One strategy's solution, kept for warm-starting the next cycle."""
+    """One strategy's solution."""
 
     stats: StrategyStats
-    w: FloatArray
-    lam_g: FloatArray
-    t_s: float
+    leader: LeaderPlan
+    follower: FollowerResponse
 
 
 @dataclass
@@ -84,24 +96,221 @@ class _CrossingLog:
         self.last = (t_s, s_l, s_f)
 
 
+@dataclass(frozen=True)
+class _Eval:
+    """The game's value at one leader crossing time T (s from now)."""
+
+    T: float
+    leader: LeaderPlan
+    follower: FollowerResponse
+    t_follower: float
+    psi: float
+    value: float
+    """C(T) + hazard against this strategy's goal (inf when a plan is unusable)."""
+
+
+class _Strategy:
+    """One strategy's search in one cycle (holds the cycle's inputs; evaluations are counted)."""
+
+    def __init__(
+        self,
+        planner: StackelbergPlanner,
+        strategy: Strategy,
+        *,
+        leader: FrenetState,
+        situation: FollowerSituation,
+        free: FollowerResponse,
+        geometry: ConflictGeometry,
+        psi_goal: float,
+        hazard_weight: float,
+        tau_leader: float | None,
+        tau_follower: float | None,
+    ) -> None:
+        self.p, self.strategy, self.rush = planner, strategy, strategy == "rush"
+        self.leader_state, self.sit, self.free = leader, situation, free
+        self.ref = situation.reference
+        self.geometry, self.psi_goal, self.kappa = geometry, psi_goal, hazard_weight
+        self.tau_leader, self.tau_follower = tau_leader, tau_follower
+        self.theta_l = geometry.leader_out_m if self.rush else geometry.leader_in_m
+        self.theta_f = geometry.follower_in_m if self.rush else geometry.follower_out_m
+        self.evaluations = 0
+
+    # -- one point ------------------------------------------------------------------------
+    def evaluate(self, T: float, leader_plan: LeaderPlan | None = None) -> _Eval:
+        p = self.p
+        if leader_plan is None:
+            leader_plan = p._leader.crossing(
+                s_m=self.leader_state.s_m,
+                v_mps=self.leader_state.s_dot_mps,
+                theta_m=self.theta_l,
+                T_s=T,
+                enter_by=self._enter_by(T),
+            )
+        if self.tau_follower is not None:
+            response, t_f = self.free, self.tau_follower
+        else:
+            gate = gate_time(self.strategy, T, p.config)
+            response = p._follower.respond(
+                self.strategy, self.sit, gate_s=gate, geometry=self.geometry, free=self.free
+            )
+            t_f = p._follower.crossing_time(
+                response,
+                self.theta_f,
+                reference=self.ref,
+                release_s=gate if self.rush else None,
+            )
+        self.evaluations += 1
+        psi = T - t_f
+        ok = leader_plan.success and response.success and np.isfinite(psi)
+        value = leader_plan.cost + self.kappa * (psi - self.psi_goal) ** 2 if ok else np.inf
+        return _Eval(T, leader_plan, response, t_f, psi, value)
+
+    def _enter_by(self, T: float) -> tuple[float, float] | None:
+        """Rush: not in the area before T - (L_out - L_in)/v_pass (no lingering in it)."""
+        g = self.geometry
+        if not self.rush or self.leader_state.s_m >= g.leader_in_m:
+            return None
+        T_in = T - (g.leader_out_m - g.leader_in_m) / self.p.config.leader_pass_speed_mps
+        return (g.leader_in_m, T_in) if T_in > 0.0 else None
+
+    # -- the ranges ------------------------------------------------------------------------
+    def free_boundary(self) -> float:
+        """The crossing time T at which the follower's gate starts to bind its free response
+        (rush: it binds for later T; yield: for earlier T)."""
+        fq, tau = self.p._follower, self.p.config.follower_pet_s
+        limit = fq.gate_limit(self.strategy, self.free, self.geometry, self.sit)
+        if self.rush:
+            # Beyond the horizon the model does not enter before the gate either.
+            own = fq.crossing_time(self.free, self.theta_f, reference=self.ref)
+            return min(limit, own) - tau
+        return limit + tau
+
+    def newton(self, lo: float, hi: float, starts: list[float]) -> _Eval:
+        """Minimise C(T) + κ(T - t_F - ψ_σ)² on [lo, hi], where t_F does not depend on T."""
+        so = self.p.config.solver
+        best = min(
+            (self.evaluate(float(np.clip(T, lo, hi))) for T in starts), key=lambda e: e.value
+        )
+        if not np.isfinite(best.value):
+            return best
+        t_f = best.t_follower
+        kappa = max(self.kappa, 1e-6)
+
+        def slope(e: _Eval) -> float:
+            return e.leader.dcost_dT + 2.0 * self.kappa * (e.T - t_f - self.psi_goal)
+
+        cur, d_cur = best, slope(best)
+        curvature = 2.0 * kappa
+        for _ in range(so.max_newton):
+            T_new = float(np.clip(cur.T - d_cur / curvature, lo, hi))
+            if abs(T_new - cur.T) < so.crossing_tol_s:
+                break
+            new = self.evaluate(T_new)
+            for _ in range(4):
+                if new.value <= cur.value + 1e-12:
+                    break
+                T_new = 0.5 * (cur.T + T_new)
+                new = self.evaluate(T_new)
+            if new.value > cur.value + 1e-12:
+                break
+            d_new = slope(new)
+            if abs(new.T - cur.T) > 1e-9:
+                curvature = max((d_new - d_cur) / (new.T - cur.T), kappa)
+            cur, d_cur = new, d_new
+        return cur
+
+    def gated(self, lo: float, hi: float, starts: list[float]) -> _Eval:
+        """Minimise over the gated range [lo, hi].
+
+        There the follower is held by its gate, so its crossing follows T and ψ hardly changes
+        (about ∓τ); the search is the same Newton iteration with the hazard's slope taken as
+        zero and every step checked on the true value, started from the boundary with the free
+        range, the cheapest crossing time and the warm start.
+        """
+        so = self.p.config.solver
+        edge = lo + so.gated_edge_s if self.rush else hi - so.gated_edge_s
+        points = [float(np.clip(T, lo, hi)) for T in [edge, *starts]]
+        cur = min((self.evaluate(T) for T in points), key=lambda e: e.value)
+        if not np.isfinite(cur.value):
+            return cur
+        curvature = 1.0
+        d_cur = cur.leader.dcost_dT
+        for _ in range(so.max_newton):
+            T_new = float(np.clip(cur.T - d_cur / curvature, lo, hi))
+            if abs(T_new - cur.T) < so.crossing_tol_s:
+                break
+            new = self.evaluate(T_new)
+            for _ in range(3):
+                if new.value <= cur.value + 1e-12:
+                    break
+                T_new = 0.5 * (cur.T + T_new)
+                new = self.evaluate(T_new)
+            if new.value > cur.value + 1e-12:
+                break
+            d_new = new.leader.dcost_dT
+            if abs(new.T - cur.T) > 1e-9:
+                curvature = max((d_new - d_cur) / (new.T - cur.T), 1e-2)
+            cur, d_cur = new, d_new
+        return cur
+
+    # -- the whole search -------------------------------------------------------------------
+    def solve(self, terminated: bool, warm_T: float | None) -> tuple[_Eval, str]:
+        p, ls = self.p, self.leader_state
+        if self.tau_leader is not None:
+            free_plan = p._leader.free(s_m=ls.s_m, v_mps=ls.s_dot_mps)
+            return self.evaluate(self.tau_leader, free_plan), "fixed"
+        if terminated:
+            free_plan = p._leader.free(s_m=ls.s_m, v_mps=ls.s_dot_mps)
+            T = p._leader.crossing_time(free_plan, self.theta_l)
+            T = min(T, p.config.solver.max_crossing_s)
+            return self.evaluate(T, free_plan), "compliant"
+        so = p.config.solver
+        t_lo, t_hi = p._leader.window(s_m=ls.s_m, v_mps=ls.s_dot_mps, theta_m=self.theta_l)
+        t_lo = min(t_lo + so.window_margin_s, t_hi)
+        if self.tau_follower is not None:
+            t_f = self.tau_follower
+            starts = [t_f + self.psi_goal] + ([warm_T] if warm_T is not None else [])
+            return self.newton(t_lo, t_hi, starts), "free"
+        boundary = self.free_boundary()
+        if self.rush:
+            free_range, gated_range = (t_lo, min(t_hi, boundary)), (max(t_lo, boundary), t_hi)
+        else:
+            free_range, gated_range = (max(t_lo, boundary), t_hi), (t_lo, min(t_hi, boundary))
+        t_f_free = p._follower.crossing_time(self.free, self.theta_f, reference=self.ref)
+        candidates: list[tuple[_Eval, str]] = []
+        if free_range[0] <= free_range[1]:
+            starts = [t_f_free + self.psi_goal]
+            if warm_T is not None and free_range[0] <= warm_T <= free_range[1]:
+                starts.append(warm_T)
+            candidates.append((self.newton(*free_range, starts), "free"))
+        met = candidates and abs(candidates[0][0].psi - self.psi_goal) <= so.psi_tol_s
+        if gated_range[0] < gated_range[1] and not met:
+            free_plan = p._leader.free(s_m=ls.s_m, v_mps=ls.s_dot_mps)
+            starts = [p._leader.crossing_time(free_plan, self.theta_l)]
+            if warm_T is not None:
+                starts.append(warm_T)
+            candidates.append((self.gated(*gated_range, starts), "gated"))
+        if not candidates:  # the reachable window is a single point
+            candidates.append((self.evaluate(t_lo), "edge"))
+        return min(candidates, key=lambda c: c[0].value)
+
+
 class StackelbergPlanner:
     """Leader = the object target, follower = the planner's model of the VUT (paper Eq. 13-17).
 
-    Build once (the NLPs are compiled here, ~1 s); call ``plan`` every cycle.
+    Build once (its QPs are set up here); call ``plan`` every cycle.
     """
 
     def __init__(self, config: GameConfig | None = None) -> None:
         self.config = config or GameConfig()
-        self._nlps: dict[Strategy, StrategyNlp] = {
-            s: build_strategy_nlp(self.config, s) for s in STRATEGIES
-        }
-        self._follower_qp = {s: FollowerQP(self.config, s) for s in STRATEGIES}
+        self._follower = FollowerQP(self.config)
+        self._leader = LeaderQP(self.config)
         self._lateral = LateralQP(self.config)
         self.reset()
 
     def reset(self) -> None:
         """Forget warm starts, the previous strategy and the crossing log (start of a run)."""
-        self._warm: dict[Strategy, StrategySolution] = {}
+        self._warm: dict[Strategy, float] = {}
         self._previous: Strategy | None = None
         self._log = _CrossingLog()
 
@@ -109,6 +318,11 @@ class StackelbergPlanner:
     def crossing_times(self) -> dict[str, float]:
         """Recorded crossing times of the area's edges: keys L_in, L_out, F_in, F_out."""
         return dict(self._log.times)
+
+    @property
+    def follower(self) -> FollowerQP:
+        """The VUT model (its QP), e.g. to simulate a VUT that is exactly the model."""
+        return self._follower
 
     def plan(
         self,
@@ -120,12 +334,17 @@ class StackelbergPlanner:
         t_s: float,
         interaction_elapsed_s: float,
         follower_v_ref_mps: float | None = None,
+        follower_route: RouteSpeed | None = None,
+        follower_accel_mps2: float = 0.0,
     ) -> GamePlan:
         """One cycle of the game.
 
         ``t_s`` is the time of the states (any clock, s), ``interaction_elapsed_s`` the time since
         the interaction began (the δ check), ``psi_target_s`` the run's requested signed PET ψ*.
-        ``follower_v_ref_mps`` overrides the VUT model's cruise speed.
+        ``follower_v_ref_mps`` overrides the VUT model's cruise speed; with ``follower_route``
+        its reference is the route's speed profile (solver.game.reference), else that speed.
+        ``follower_accel_mps2`` is the VUT's current acceleration (its model continues it for
+        its reaction time).
         Raises ``GameSolveError`` when neither strategy solves (the caller falls back).
         """
         if not np.isfinite(psi_target_s) or not np.isfinite(t_s):
@@ -137,16 +356,31 @@ class StackelbergPlanner:
         v_ref_f = (
             self.config.follower.v_ref_mps if follower_v_ref_mps is None else follower_v_ref_mps
         )
+        reference = FollowerReference.build(
+            s0_m=follower.s_m,
+            v0_mps=follower.s_dot_mps,
+            cruise_mps=v_ref_f,
+            config=self.config,
+            route=follower_route,
+        )
+        situation = self._follower.situation(
+            s_m=follower.s_m,
+            v_mps=follower.s_dot_mps,
+            accel_mps2=follower_accel_mps2,
+            reference=reference,
+        )
+        free = self._follower.free(situation)
         results: dict[Strategy, StrategySolution] = {}
         for strategy in self._applicable():
             results[strategy] = self._solve(
-                strategy, leader, follower, geometry, psi_target_s, t_s, terminated, v_ref_f
+                strategy, leader, situation, free, geometry, psi_target_s, t_s, terminated
             )
         stats = tuple(results[s].stats for s in STRATEGIES if s in results)
         ok = [s for s in results if results[s].stats.success]
         if not ok:
             self._previous = None
             raise GameSolveError(t_s, stats)
+        ok = [s for s in ok if results[s].stats.consistent] or ok
         best = min(ok, key=lambda s: results[s].stats.selection_cost)
         prev = self._previous
         if prev in ok and prev != best:
@@ -176,191 +410,68 @@ class StackelbergPlanner:
             return ("rush",)
         return STRATEGIES
 
-    def _params(
-        self,
-        strategy: Strategy,
-        leader: FrenetState,
-        follower: FrenetState,
-        geometry: ConflictGeometry,
-        psi_target_s: float,
-        t_s: float,
-        terminated: bool,
-        v_ref_f: float,
-    ) -> FloatArray:
-        times = self._log.times
-        key_l, key_f = ("L_out", "F_in") if strategy == "rush" else ("L_in", "F_out")
-        psi_min = self.config.psi_min_s
-        psi_goal = min(psi_target_s, -psi_min) if strategy == "rush" else max(psi_target_s, psi_min)
-        return pack_params(
-            xL0=leader.as_array(),
-            xF0=np.array([follower.s_m, follower.s_dot_mps]),
-            F_in=geometry.follower_in_m,
-            F_out=geometry.follower_out_m,
-            L_in=geometry.leader_in_m,
-            L_out=geometry.leader_out_m,
-            l_max=geometry.leader_l_max_m,
-            psi_target=psi_goal,
-            hazard_on=0.0 if terminated else 1.0,
-            vref_F=v_ref_f,
-            passed_L=float(key_l in times),
-            tau_L=times.get(key_l, t_s) - t_s,
-            passed_F=float(key_f in times),
-            tau_F=times.get(key_f, t_s) - t_s,
-        )
-
     def _solve(
         self,
         strategy: Strategy,
         leader: FrenetState,
-        follower: FrenetState,
+        situation: FollowerSituation,
+        free: FollowerResponse,
         geometry: ConflictGeometry,
         psi_target_s: float,
         t_s: float,
         terminated: bool,
-        v_ref_f: float,
     ) -> StrategySolution:
-        nlp = self._nlps[strategy]
-        p = self._params(
-            strategy, leader, follower, geometry, psi_target_s, t_s, terminated, v_ref_f
+        started = time.perf_counter()
+        cfg, wts = self.config, self.config.weights
+        times = self._log.times
+        key_l, key_f = ("L_out", "F_in") if strategy == "rush" else ("L_in", "F_out")
+        psi_min = cfg.psi_min_s
+        psi_goal = min(psi_target_s, -psi_min) if strategy == "rush" else max(psi_target_s, psi_min)
+        search = _Strategy(
+            self,
+            strategy,
+            leader=leader,
+            situation=situation,
+            free=free,
+            geometry=geometry,
+            psi_goal=psi_goal,
+            hazard_weight=0.0 if terminated else wts.w_hazard / wts.psi_scale_s**2,
+            tau_leader=times[key_l] - t_s if key_l in times else None,
+            tau_follower=times[key_f] - t_s if key_f in times else None,
         )
-        shifted = self._warm_guess(strategy, leader, follower, t_s)
-        so = self.config.solver
-        attempts: list[tuple[Any, float, FloatArray, FloatArray | None]] = []
-        if shifted is not None:
-            prev = self._warm[strategy]
-            steps = round((t_s - prev.t_s) / self.config.dt_s)
-            a_shifted = nlp.w_layout.get(shifted, "aL")[:-1]
-            attempts.append(
-                (nlp.solver_warm, so.max_wall_s, a_shifted, nlp.g_layout.shift(prev.lam_g, steps))
-            )
-            # A failed warm start is retried from the same plan by the robust cold solver.
-            attempts.append((nlp.solver_cold, so.max_wall_cold_s, a_shifted, None))
-        else:
-            attempts.append(
-                (nlp.solver_cold, so.max_wall_cold_s, np.zeros(self.config.horizon), None)
-            )
-        solve_ms, iters, statuses = 0.0, 0, []
-        for solver, budget_s, a_leader, lam0 in attempts:
-            w0 = self._guess(strategy, a_leader, leader, follower, geometry, v_ref_f, p)
-            sol = solver(
-                x0=w0,
-                p=p,
-                lbx=nlp.lbx,
-                ubx=nlp.ubx,
-                lbg=nlp.lbg,
-                ubg=nlp.ubg,
-                lam_g0=np.zeros(nlp.g_layout.size) if lam0 is None else lam0,
-            )
-            st = solver.stats()
-            attempt_ms = 1e3 * float(st.get("t_wall_total", np.nan))
-            solve_ms += attempt_ms
-            iters += int(st.get("iter_count", 0))
-            status = str(st.get("return_status", st.get("success")))
-            if attempt_ms > 1e3 * budget_s:
-                status = f"timeout ({status})"
-            statuses.append(status)
-            converged = bool(st.get("success", False)) and not status.startswith("timeout")
-            if converged:
-                break
-        status = " -> ".join(statuses)
-        w = np.asarray(sol["x"]).ravel()
-        diag = nlp.diagnostics(w, p)
-        stat_res = np.asarray(diag[0], dtype=float).ravel()
-        g_pairs = np.asarray(diag[1], dtype=float).ravel()
-        mu_pairs = np.asarray(diag[2], dtype=float).ravel()
-        cost, psi = float(diag[3]), float(diag[4])
-        selection = cost
-        if not terminated:
-            wts = self.config.weights
-            psi_goal = float(p[P_LAYOUT["psi_target"][0]])
+        warm = self._warm.get(strategy)
+        best, how = search.solve(terminated, None if warm is None else warm - t_s)
+        success = bool(np.isfinite(best.value))
+        kkt = self._follower.kkt(best.follower, situation)
+        selection = best.value
+        # ψ* is credited only to a prediction in the strategy's own passing order: a rush plan
+        # predicting ψ > 0 (or yield, ψ < 0) is one whose follower cannot keep its constraint.
+        consistent = best.psi < 0.0 if strategy == "rush" else best.psi > 0.0
+        if success and not terminated and consistent:
             selection += wts.w_hazard * (
-                hazard_cost(psi, psi_target_s, wts.psi_scale_s)
-                - hazard_cost(psi, psi_goal, wts.psi_scale_s)
+                hazard_cost(best.psi, psi_target_s, wts.psi_scale_s)
+                - hazard_cost(best.psi, psi_goal, wts.psi_scale_s)
             )
-        compl = float(np.max(np.abs(np.minimum(g_pairs, mu_pairs))))
-        stationarity = float(np.max(np.abs(stat_res)))
-        success = converged and np.all(np.isfinite(w)) and stationarity < 1e-3 and compl < 1e-2
-        stats = StrategyStats(
-            strategy=strategy,
-            status=status,
-            success=bool(success),
-            solve_ms=solve_ms,
-            iterations=iters,
-            cost=cost if success else float("inf"),
-            selection_cost=selection if success else float("inf"),
-            complementarity=compl,
-            stationarity=stationarity,
-            psi_s=psi,
-        )
-        out = StrategySolution(stats=stats, w=w, lam_g=np.asarray(sol["lam_g"]).ravel(), t_s=t_s)
         if success:
-            self._warm[strategy] = out
+            self._warm[strategy] = t_s + best.T
         else:
             self._warm.pop(strategy, None)
-        return out
-
-    def _warm_guess(
-        self, strategy: Strategy, leader: FrenetState, follower: FrenetState, t_s: float
-    ) -> FloatArray | None:
-        """The previous solution shifted to t_s, or None when it no longer fits the situation."""
-        prev = self._warm.get(strategy)
-        if prev is None or t_s < prev.t_s:
-            return None
-        steps = round((t_s - prev.t_s) / self.config.dt_s)
-        if steps > self.config.horizon // 2:
-            return None
-        lay, so = self._nlps[strategy].w_layout, self.config.solver
-        w0 = lay.shift(prev.w, steps)
-        guess = np.array([lay.get(w0, k)[0] for k in ("sL", "vL", "sF", "vF")])
-        jump = np.abs(guess - [leader.s_m, leader.s_dot_mps, follower.s_m, follower.s_dot_mps])
-        if max(jump[0], jump[2]) > so.warm_start_max_jump_m or max(jump[1], jump[3]) > (
-            so.warm_start_max_jump_mps
-        ):
-            return None
-        return w0
-
-    def _guess(
-        self,
-        strategy: Strategy,
-        a_leader: FloatArray,
-        leader: FrenetState,
-        follower: FrenetState,
-        geometry: ConflictGeometry,
-        v_ref_f: float,
-        p: FloatArray,
-    ) -> FloatArray:
-        """An initial point: the leader's controls rolled out, and the follower's exact QP
-        response to that plan (primal and dual), so only the leader's optimality is off."""
-        cfg, nlp = self.config, self._nlps[strategy]
-        n, dt = cfg.horizon, cfg.dt_s
-        lay = nlp.w_layout
-        w = np.zeros(lay.size)
-        s_l = np.empty(n + 1)
-        s_l[0], v = leader.s_m, float(np.clip(leader.s_dot_mps, 0.0, cfg.leader.v_max_mps))
-        a = np.array(a_leader, dtype=float)
-        for k in range(n):
-            # Keep the rolled-out speed inside [0, v_max] by trimming the control.
-            a[k] = np.clip(a[k], -v / dt, (cfg.leader.v_max_mps - v) / dt)
-            s_l[k + 1] = s_l[k] + dt * v + 0.5 * dt * dt * a[k]
-            v += dt * a[k]
-        lay.set(w, "aL", np.r_[a, 0.0])
-        resp = self._follower_qp[strategy].respond(
-            follower_s_m=follower.s_m,
-            follower_v_mps=follower.s_dot_mps,
-            leader_s_plan_m=s_l,
-            geometry=geometry,
-            v_ref_mps=v_ref_f,
+        stats = StrategyStats(
+            strategy=strategy,
+            status=how if success else f"{how}: no usable plan",
+            success=success,
+            solve_ms=1e3 * (time.perf_counter() - started),
+            iterations=search.evaluations,
+            cost=best.value if success else float("inf"),
+            selection_cost=selection if success else float("inf"),
+            complementarity=kkt.complementarity,
+            stationarity=kkt.stationarity,
+            psi_s=best.psi,
+            consistent=consistent,
+            leader_crossing_s=best.T,
+            follower_crossing_s=best.t_follower,
         )
-        floor = np.sqrt(cfg.solver.fb_epsilon)
-        lay.set(w, "aF", np.r_[resp.controls, 0.0])
-        lay.set(w, "lamS", np.r_[resp.costates[:, 0], 0.0])
-        lay.set(w, "lamV", np.r_[resp.costates[:, 1], 0.0])
-        lay.set(w, "mu1", np.r_[np.maximum(resp.mu_accel[:, 0], floor), 0.0])
-        lay.set(w, "mu2", np.r_[np.maximum(resp.mu_accel[:, 1], floor), 0.0])
-        lay.set(w, "e", np.r_[0.0, np.maximum(resp.slack, floor)])
-        lay.set(w, "mu3", np.r_[0.0, np.maximum(resp.mu_safety, floor)])
-        lay.set(w, "mu4", np.r_[0.0, np.maximum(resp.mu_slack, floor)])
-        return rollout(nlp, w, p)
+        return StrategySolution(stats=stats, leader=best.leader, follower=best.follower)
 
     def _to_plan(
         self,
@@ -370,14 +481,8 @@ class StackelbergPlanner:
         t_s: float,
         terminated: bool,
     ) -> GamePlan:
-        lay = self._nlps[sol.stats.strategy].w_layout
-        w = sol.w
-        leader_states = np.column_stack(
-            [lay.get(w, "sL"), lay.get(w, "vL"), lateral.states[:, 0], lateral.states[:, 1]]
-        )
-        leader_controls = np.column_stack([lay.get(w, "aL")[:-1], lateral.controls])
-        follower_states = np.column_stack([lay.get(w, k) for k in ("sF", "vF")])
-        follower_controls = lay.get(w, "aF")[:-1]
+        leader_states = np.column_stack([sol.leader.states, lateral.states])
+        leader_controls = np.column_stack([sol.leader.controls, lateral.controls])
         w_cfg = self.config.weights
         return GamePlan(
             t_s=t_s,
@@ -385,8 +490,8 @@ class StackelbergPlanner:
             strategy=sol.stats.strategy,
             leader_states=leader_states,
             leader_controls=leader_controls,
-            follower_states=follower_states,
-            follower_controls=follower_controls,
+            follower_states=sol.follower.states.copy(),
+            follower_controls=sol.follower.controls.copy(),
             psi_s=sol.stats.psi_s,
             risk=float(risk_value(sol.stats.psi_s, w_cfg.m_s, w_cfg.n_s)),
             stats=stats,

@@ -123,45 +123,35 @@ class PlayerLimits:
 
 @dataclass(frozen=True)
 class SolverOptions:
-    """Numerical settings of the KKT NLP (see docs/method.md for why each is what it is).
+    """Numerical settings of the game's solution (see docs/method.md §4 for the method).
 
-    A warm-started cycle runs ``warm_plugin`` (fatrop by default: it exploits the stage structure
-    and converges in ~3 iterations from the shifted previous solution).  A cold start (first
-    cycle, after a failure, or when the warm start no longer matches the situation) runs IPOPT,
-    which is slower but robust from a poor initial guess and honours a wall-time cap.
+    Every cycle the bilevel game is solved per strategy as a one-dimensional search over the
+    target's crossing time T, in the *free* range (the VUT model unaffected) and in the *gated*
+    range (the VUT model held by its safety constraint), by safeguarded Newton iterations.  All
+    counts are fixed, so a cycle's work is bounded and does not depend on a clock.
     """
 
-    warm_plugin: Literal["fatrop", "ipopt"] = "ipopt"
-    max_iter_warm: int = 30
-    max_iter_cold: int = 200
-    max_wall_s: float = 0.05
-    """Budget of one warm strategy solve (s); a slower solve counts as failed (timeout)."""
-    max_wall_cold_s: float = 1.0
-    """Budget of one cold strategy solve (s), enforced by IPOPT itself."""
-    tol: float = 1e-6
-    fb_epsilon: float = 1e-5
-    """Smoothing of the Fischer-Burmeister function: g·μ = fb_epsilon at a solution."""
-    mu_init_warm: float = 1e-7
-    """Initial barrier parameter of a warm-started solve (only variable bounds carry a barrier)."""
-    mu_init_cold: float = 1e-1
-    time_smoothing: float = 0.05
-    """Width of the smoothed clip in the crossing-time interpolation (fraction of one step)."""
-    ramp_width_m: float = 0.5
-    """Width of the smoothed max(0, ·) in the follower's safety bound (m)."""
+    crossing_tol_s: float = 1e-3
+    """Newton stops when its step in T is below this (s)."""
+    max_newton: int = 12
+    psi_tol_s: float = 0.05
+    """When the free range meets the strategy's ψ goal this closely, the gated range is not
+    searched: a plan that needs no reaction of the VUT model is preferred to one that relies on
+    predicting how the VUT restarts (docs/method.md §4)."""
+    gated_edge_s: float = 0.15
+    """The gated range's search also starts this far inside it from its boundary (s)."""
     speed_floor_mps: float = 0.5
-    """Speed assumed for crossings extrapolated beyond the horizon at (near) standstill."""
-    warm_start_max_jump_m: float = 2.0
-    warm_start_max_jump_mps: float = 1.0
-    """A warm start whose shifted initial state is further than this from the measured one (either
-    vehicle) is discarded for a cold start."""
+    """Smallest cruise speed assumed when a crossing is extrapolated beyond the horizon."""
+    max_crossing_s: float = 30.0
+    """Latest crossing time considered when the target could stop and wait (s from now)."""
+    window_margin_s: float = 0.02
+    """Distance kept from the earliest reachable crossing time (where only one plan exists)."""
 
     def __post_init__(self) -> None:
-        if min(self.max_iter_warm, self.max_iter_cold) < 1 or self.tol <= 0.0:
-            raise GameError("solver options: iteration limits and tol must be positive")
-        if self.max_wall_s <= 0.0 or self.max_wall_cold_s <= 0.0:
-            raise GameError("solver options: wall-time budgets must be positive")
-        if not (0.0 < self.fb_epsilon < 1e-2):
-            raise GameError(f"solver options: fb_epsilon = {self.fb_epsilon} outside (0, 1e-2)")
+        if self.crossing_tol_s <= 0.0 or self.max_newton < 1 or self.gated_edge_s <= 0.0:
+            raise GameError("solver options: need crossing_tol_s, max_newton, gated_edge_s > 0")
+        if self.speed_floor_mps <= 0.0 or self.max_crossing_s <= 0.0:
+            raise GameError("solver options: speed floor and crossing cap must be positive")
 
 
 @dataclass(frozen=True)
@@ -178,17 +168,37 @@ class GameConfig:
         default_factory=lambda: PlayerLimits(v_max_mps=15.0, v_ref_mps=8.0)
     )
     """The planner's model of the VUT (its reference speed is its cruise speed)."""
+    leader_pass_speed_mps: float = 3.0
+    """In rush the target crosses the conflict area at no less than this average speed: it
+    times its exit by waiting before the area, not by lingering in it (where a VUT yields to
+    it); Table I's target velocity."""
+    follower_lat_accel_mps2: float = 2.0
+    """The VUT model's comfortable lateral acceleration: its reference speed on the route is
+    capped by sqrt(a_lat/|κ|) (solver.game.reference)."""
+    follower_comfort_accel_mps2: float = 2.0
+    follower_comfort_decel_mps2: float = 2.0
+    """How the VUT model's reference reaches its speed and anticipates the route's caps."""
+    follower_reaction_s: float = 0.4
+    """The VUT model continues its current acceleration this long (rounded to steps of dt)."""
+    follower_jerk_weight: float = 5.0
+    """R_j on the VUT model's changes of acceleration (a_k - a_k-1)², like R on a² (s²)."""
     s_safe_m: float = 1.0
-    """The follower's safety margin of Eq. 14: it stops s_safe before the area, and is released
-    once the leader is s_safe beyond it (and symmetrically when it goes first)."""
-    release_gain: float = 5.0
-    """Slope of the follower's release ramp once the leader has cleared (dimensionless)."""
+    """The follower's safety margin of Eq. 14 (m): in rush it waits s_safe before the area, in
+    yield it must be s_safe past it when its gate closes."""
+    follower_pet_s: float = 1.0
+    """τ, the minimum post-encroachment time the VUT model keeps with the target (s): in rush it
+    does not enter the area until τ after the target has left it; in yield it must have left
+    the area τ before the target enters (docs/method.md §3)."""
+    gate_speed_mps: float = 20.0
+    """V, the speed at which the follower's safety bound moves when its gate opens (rush) or
+    closes (yield) (m/s): faster than the VUT, so the gate acts at its time."""
     slack_linear: float = 100.0
     slack_quadratic: float = 100.0
     """Penalties on the follower's safety slack (exact penalty + strict convexity)."""
-    psi_min_s: float = 0.5
+    psi_min_s: float = 1.0
     """Smallest |ψ| a strategy aims for: rush targets min(ψ*, -psi_min), yield max(ψ*, psi_min),
-    so each NLP's target is consistent with its passing order (selection uses ψ* itself)."""
+    so that each strategy's goal has its passing order; the VUT model keeps |ψ| >= τ anyway, so
+    the default is τ (the strategies are ranked against ψ* itself)."""
     delta_s: float = 10.0
     """Adversarial rationality check δ (Table I): the game ends after this interaction time."""
     switch_margin: float = 0.05
@@ -200,8 +210,26 @@ class GameConfig:
             raise GameError(f"game config: horizon N = {self.horizon} outside [2, 200]")
         if not (0.01 <= self.dt_s <= 1.0):
             raise GameError(f"game config: dt = {self.dt_s} s outside [0.01, 1]")
-        if self.s_safe_m < 0.0 or self.release_gain < 1.0 or self.delta_s <= 0.0:
-            raise GameError("game config: need s_safe >= 0, release_gain >= 1, delta > 0")
+        if self.s_safe_m < 0.0 or self.follower_pet_s < 0.0 or self.delta_s <= 0.0:
+            raise GameError("game config: need s_safe >= 0, follower_pet_s >= 0, delta > 0")
+        if self.gate_speed_mps <= self.follower.v_max_mps:
+            raise GameError(
+                f"game config: gate speed {self.gate_speed_mps} m/s must exceed the VUT model's "
+                f"v_max {self.follower.v_max_mps} m/s"
+            )
+        if (
+            min(
+                self.follower_lat_accel_mps2,
+                self.follower_comfort_accel_mps2,
+                self.follower_comfort_decel_mps2,
+            )
+            <= 0.0
+        ):
+            raise GameError("game config: the VUT model's comfort accelerations must be positive")
+        if self.follower_reaction_s < 0.0 or self.follower_jerk_weight < 0.0:
+            raise GameError("game config: follower reaction time and jerk weight must be >= 0")
+        if self.leader_pass_speed_mps <= 0.0:
+            raise GameError("game config: leader_pass_speed_mps must be positive")
         if self.psi_min_s < 0.0:
             raise GameError(f"game config: psi_min_s = {self.psi_min_s} < 0")
         if self.slack_linear <= 0.0 or self.slack_quadratic <= 0.0:
@@ -210,24 +238,35 @@ class GameConfig:
 
 @dataclass(frozen=True)
 class StrategyStats:
-    """How one strategy's NLP went."""
+    """How one strategy's solution went."""
 
     strategy: Strategy
     status: str
-    """Solver return status; ``success`` says whether it is usable."""
+    """What the search did, e.g. "free", "gated", "fixed" (T no longer a decision), or why it
+    failed; ``success`` says whether the solution is usable."""
     success: bool
     solve_ms: float
+    """Computation time of this strategy (a performance counter, reported only)."""
     iterations: int
+    """Evaluations of the follower's best response (QP solves or their closed form)."""
     cost: float
     """The leader's cost J_L at the solution (inf on failure)."""
     selection_cost: float
     """J_L with the hazard measured against the run's ψ* (what the strategies are ranked by)."""
     complementarity: float
-    """max |g·μ - ε| over the follower's complementarity pairs, plus negative parts of g and μ."""
+    """max |min(g, μ)| over the follower's inequality/multiplier pairs at the solution."""
     stationarity: float
     """max-norm of the follower's Lagrangian gradient (its KKT residual)."""
     psi_s: float
     """Predicted signed PET of this strategy's solution (s)."""
+    consistent: bool
+    """Whether ψ has the strategy's sign (rush < 0, yield > 0); otherwise the plan is a
+    collision course in the model and is chosen only when nothing else solved."""
+    leader_crossing_s: float
+    """When the plan has the target cross its threshold (L_out in rush, L_in in yield), s from
+    the plan's t_s (negative once it has)."""
+    follower_crossing_s: float
+    """When the VUT model crosses its threshold (F_in in rush, F_out in yield), s from t_s."""
 
 
 @dataclass(frozen=True)
@@ -264,6 +303,11 @@ class GamePlan:
             self.follower_controls,
         ):
             arr.setflags(write=False)
+
+    @property
+    def chosen(self) -> StrategyStats:
+        """The statistics of the chosen strategy."""
+        return next(s for s in self.stats if s.strategy == self.strategy)
 
     @property
     def success(self) -> bool:

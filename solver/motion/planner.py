@@ -2,9 +2,11 @@
 
 ST (longitudinal): quartic s(t) candidates from the current [s, v, a] to end speeds sampled
 around the game's state points at a few horizon times, held at constant speed afterwards; the
-cost is the squared distance to the game's s(t) plus jerk; a candidate is kept only inside the
-limits and if the target is never in the conflict area while the VUT's predicted passage is.
+cost is the time-weighted squared distance to the game's s(t) plus jerk; a candidate is kept only
+inside the limits and if the target is never in the conflict area while the VUT's predicted
+passage is.
 SL (lateral): quintic l(t) candidates back to the lane centre over sampled durations.
+All candidates are evaluated at once (arrays over candidates x time) on the output grid.
 """
 
 from __future__ import annotations
@@ -17,102 +19,146 @@ from solver.game.types import ConflictGeometry, GamePlan
 from solver.motion.trajectory import Trajectory, TrajectoryError, TrajectoryLimits, validate
 from solver.risk import FloatArray
 
-_DV_SAMPLES = (-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0)
-_T_FRACTIONS = (0.4, 0.7, 1.0)
-_TL_SAMPLES_S = (1.5, 2.5, 4.0)
+_DV_SAMPLES = np.array([-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0])
+_T_FRACTIONS = (0.1, 0.2, 0.4, 0.7, 1.0)
+_WEIGHT_DECAY_S = 1.5
+"""Distance to the game's s(t) counts with weight exp(-t/1.5 s): the near future is executed,
+the far one replanned."""
+_TL_SAMPLES_S = np.array([1.5, 2.5, 4.0])
 
 
-def _quartic(
-    s0: float, v0: float, a0: float, v_end: float, T: float, t: FloatArray
+def _quartics(
+    s0: float, v0: float, a0: float, v_end: FloatArray, T: FloatArray, t: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """s, v, a of the quartic with s(0)=s0, v(0)=v0, a(0)=a0, v(T)=v_end, a(T)=0.
-
-    Constant speed after T.
-    """
+    """s, v, a (candidates x time) of the quartics with s(0)=s0, v(0)=v0, a(0)=a0, v(T)=v_end,
+    a(T)=0, at constant speed after T.  ``v_end`` and ``T`` are per candidate (column vectors)."""
     c3 = (3.0 * (v_end - v0) - 2.0 * a0 * T) / (3.0 * T**2)
     c4 = (a0 * T - 2.0 * (v_end - v0)) / (4.0 * T**3)
-    tt = np.minimum(t, T)
+    tt = np.minimum(t[None, :], T)
     s = s0 + v0 * tt + 0.5 * a0 * tt**2 + c3 * tt**3 + c4 * tt**4
-    v = v0 + a0 * tt + 3 * c3 * tt**2 + 4 * c4 * tt**3
-    a = a0 + 6 * c3 * tt + 12 * c4 * tt**2
-    after = t > T
-    s = np.where(after, s + v_end * (t - T), s)
+    v = v0 + a0 * tt + 3.0 * c3 * tt**2 + 4.0 * c4 * tt**3
+    a = a0 + 6.0 * c3 * tt + 12.0 * c4 * tt**2
+    after = t[None, :] > T
+    s = np.where(after, s + v_end * (t[None, :] - T), s)
     a = np.where(after, 0.0, a)
     return s, v, a
 
 
-def _quintic_to_zero(l0: float, ld0: float, T: float, t: FloatArray) -> FloatArray:
-    """l(t) of the quintic from (l0, ld0, 0) to (0, 0, 0) at T, zero afterwards."""
-    tt = np.minimum(t, T) / T
+def _quintics_to_zero(l0: float, ld0: float, T: FloatArray, t: FloatArray) -> FloatArray:
+    """l(t) (candidates x time) of the quintics from (l0, ld0, 0) to (0, 0, 0) at T."""
+    tt = np.minimum(t[None, :], T[:, None]) / T[:, None]
     # Hermite basis for position and velocity with zero end conditions and zero accelerations.
     h0 = 1 - 10 * tt**3 + 15 * tt**4 - 6 * tt**5
-    h1 = (tt - 6 * tt**3 + 8 * tt**4 - 3 * tt**5) * T
-    return np.where(t >= T, 0.0, l0 * h0 + ld0 * h1)
+    h1 = (tt - 6 * tt**3 + 8 * tt**4 - 3 * tt**5) * T[:, None]
+    return np.where(t[None, :] >= T[:, None], 0.0, l0 * h0 + ld0 * h1)
+
+
+def game_track(game: GamePlan, t_rel: FloatArray, column: int) -> FloatArray:
+    """The game's leader s (column 0) or l (column 2) at times t_rel (s from game.t_s): exact
+    for its double integrator (constant acceleration within each step)."""
+    dt = game.dt_s
+    n = game.leader_controls.shape[0]
+    k = np.clip(np.floor(t_rel / dt).astype(int), 0, n - 1)
+    tau = t_rel - k * dt
+    x = game.leader_states[k, column]
+    xd = game.leader_states[k, column + 1]
+    u = game.leader_controls[k, column // 2]
+    return x + xd * tau + 0.5 * u * tau * tau
 
 
 class MotionPlanner:
-    """Turns a ``GamePlan`` into a validated ``Trajectory`` (raises ``TrajectoryError``)."""
+    """Turns a ``GamePlan`` into a validated ``Trajectory`` (raises ``TrajectoryError``).
 
-    def __init__(self, limits: TrajectoryLimits, *, jerk_weight: float = 0.05) -> None:
+    ``output_dt_s`` is the spacing of the trajectory's points (the game's dt if None); it spans
+    the game's horizon.
+    """
+
+    def __init__(
+        self,
+        limits: TrajectoryLimits,
+        *,
+        jerk_weight: float = 0.01,
+        output_dt_s: float | None = None,
+    ) -> None:
         self.limits = limits
         self._jerk_weight = jerk_weight
+        self._output_dt_s = output_dt_s
 
     def plan(
         self, game: GamePlan, geometry: ConflictGeometry, *, a0_mps2: float = 0.0
     ) -> Trajectory:
         n = game.leader_states.shape[0] - 1
-        dt = game.dt_s
-        t_rel = dt * np.arange(n + 1)
+        horizon = n * game.dt_s
+        dt = self._output_dt_s or game.dt_s
+        t_rel: FloatArray = dt * np.arange(round(horizon / dt) + 1, dtype=float)
         s0, v0 = game.leader_states[0, 0], game.leader_states[0, 1]
-        s_game = game.leader_states[:, 0]
-        vut_in = self._vut_window(game, geometry, t_rel)
-        best, best_cost = None, np.inf
+        s_game = game_track(game, t_rel, 0)
         lim = self.limits
+        ends, T = [], []
         for frac in _T_FRACTIONS:
             k_end = max(1, round(frac * n))
-            T = k_end * dt
-            for dv in _DV_SAMPLES:
-                v_end = float(np.clip(game.leader_states[k_end, 1] + dv, 0.0, lim.v_max_mps))
-                s, v, a = _quartic(s0, v0, a0_mps2, v_end, T, t_rel)
-                if np.any(v < -lim.tol) or np.any(v > lim.v_max_mps + lim.tol):
-                    continue
-                if np.any(a < lim.a_min_mps2 - lim.tol) or np.any(a > lim.a_max_mps2 + lim.tol):
-                    continue
-                if vut_in is not None and self._collides(s, t_rel, vut_in, geometry):
-                    continue
-                jerk = np.diff(a) / dt
-                cost = float(np.mean((s - s_game) ** 2) + self._jerk_weight * np.mean(jerk**2))
-                if cost < best_cost:
-                    best, best_cost = (s, v, a), cost
-        if best is None:
+            ends.append(np.clip(game.leader_states[k_end, 1] + _DV_SAMPLES, 0.0, lim.v_max_mps))
+            T.append(np.full(len(_DV_SAMPLES), k_end * game.dt_s))
+        v_end, T_end = np.concatenate(ends)[:, None], np.concatenate(T)[:, None]
+        s, v, a = _quartics(s0, v0, a0_mps2, v_end, T_end, t_rel)
+        tol = lim.tol
+        ok = (
+            np.all(v >= -tol, axis=1)
+            & np.all(v <= lim.v_max_mps + tol, axis=1)
+            & np.all(a >= lim.a_min_mps2 - tol, axis=1)
+            & np.all(a <= lim.a_max_mps2 + tol, axis=1)
+        )
+        window = self._vut_window(game, geometry)
+        if window is not None:
+            in_area = (s >= geometry.leader_in_m) & (s <= geometry.leader_out_m)
+            during = (t_rel >= window[0]) & (t_rel <= window[1])
+            ok &= ~np.any(in_area & during[None, :], axis=1)
+        if not ok.any():
             raise TrajectoryError(
                 f"motion planner at t = {game.t_s:.2f} s: no feasible ST candidate"
             )
+        jerk = np.diff(a, axis=1) / dt
+        weight = np.exp(-t_rel / _WEIGHT_DECAY_S)
+        weight /= weight.sum()
+        cost = (s - s_game) ** 2 @ weight + self._jerk_weight * np.mean(jerk**2, axis=1)
+        best = int(np.argmin(np.where(ok, cost, np.inf)))
         l = self._lateral(game, t_rel)
-        traj = Trajectory(t=game.t_s + t_rel, s=best[0], l=l, v=best[1], a=best[2])
+        traj = Trajectory(t=game.t_s + t_rel, s=s[best], l=l, v=v[best], a=a[best])
         validate(traj, lim)
+        return traj
+
+    def stop(self, t_s: float, s_m: float, v_mps: float, *, horizon_s: float = 3.0) -> Trajectory:
+        """Braking to a standstill at half the deceleration limit, then holding (validated)."""
+        dt = self._output_dt_s or 0.1
+        t_rel: FloatArray = dt * np.arange(round(horizon_s / dt) + 1, dtype=float)
+        decel = 0.5 * abs(self.limits.a_min_mps2)
+        v0 = float(np.clip(v_mps, 0.0, self.limits.v_max_mps))
+        t_stop = v0 / decel
+        tt = np.minimum(t_rel, t_stop)
+        traj = Trajectory(
+            t=t_s + t_rel,
+            s=s_m + v0 * tt - 0.5 * decel * tt * tt,
+            l=np.zeros_like(t_rel),
+            v=v0 - decel * tt,
+            a=np.where(t_rel < t_stop, -decel, 0.0),
+        )
+        validate(traj, self.limits)
         return traj
 
     def _lateral(self, game: GamePlan, t_rel: FloatArray) -> FloatArray:
         l0, ld0 = game.leader_states[0, 2], game.leader_states[0, 3]
-        best, best_cost = None, np.inf
-        for T in _TL_SAMPLES_S:
-            l = _quintic_to_zero(l0, ld0, T, t_rel)
-            if np.max(np.abs(l)) > self.limits.l_max_m + self.limits.tol:
-                continue
-            cost = float(np.mean((l - game.leader_states[:, 2]) ** 2)) + 0.01 / T
-            if cost < best_cost:
-                best, best_cost = l, cost
-        if best is None:
+        l = _quintics_to_zero(l0, ld0, _TL_SAMPLES_S, t_rel)
+        inside = np.max(np.abs(l), axis=1) <= self.limits.l_max_m + self.limits.tol
+        if not inside.any():
             raise TrajectoryError(
                 f"motion planner at t = {game.t_s:.2f} s: no lateral candidate in lane"
             )
-        return best
+        l_game = game_track(game, t_rel, 2)
+        cost = np.mean((l - l_game) ** 2, axis=1) + 0.01 / _TL_SAMPLES_S
+        return np.asarray(l[int(np.argmin(np.where(inside, cost, np.inf)))])
 
     @staticmethod
-    def _vut_window(
-        game: GamePlan, geo: ConflictGeometry, t_rel: FloatArray
-    ) -> tuple[float, float] | None:
+    def _vut_window(game: GamePlan, geo: ConflictGeometry) -> tuple[float, float] | None:
         """When the VUT's predicted passage occupies the area (relative t, s).
 
         None if it does not within the horizon.
@@ -122,15 +168,7 @@ class MotionPlanner:
         if not inside.any():
             return None
         idx = np.flatnonzero(inside)
-        return float(t_rel[idx[0]]), float(t_rel[idx[-1]])
-
-    @staticmethod
-    def _collides(
-        s: FloatArray, t_rel: FloatArray, window: tuple[float, float], geo: ConflictGeometry
-    ) -> bool:
-        in_area = (s >= geo.leader_in_m) & (s <= geo.leader_out_m)
-        during = (t_rel >= window[0]) & (t_rel <= window[1])
-        return bool(np.any(in_area & during))
+        return float(idx[0] * game.dt_s), float(idx[-1] * game.dt_s)
 
 
 @dataclass(frozen=True)
@@ -145,7 +183,8 @@ class SafeOutput:
     """The last gate before the wire: only validated trajectories leave.
 
     ``accept`` takes the cycle's game plan (or None after a solver failure or timeout); on any
-    failure it sends the previous trajectory shifted to t_s and counts the event.
+    failure it sends the previous trajectory shifted to t_s and counts the event (before any valid
+    plan, a stop from the target's current state when that is given).
     """
 
     def __init__(self, motion: MotionPlanner) -> None:
@@ -162,16 +201,24 @@ class SafeOutput:
         geometry: ConflictGeometry,
         t_s: float,
         reason: str | None = None,
+        *,
+        a0_mps2: float = 0.0,
+        s_now_m: float | None = None,
+        v_now_mps: float = 0.0,
     ) -> SafeOutputResult:
         if game is not None:
             try:
-                traj = self._motion.plan(game, geometry)
+                traj = self._motion.plan(game, geometry, a0_mps2=a0_mps2)
                 self._last = traj
                 return SafeOutputResult(traj, fallback=False, reason=None)
             except TrajectoryError as err:
                 reason = str(err)
         if self._last is None:
-            raise TrajectoryError(f"safe output at t = {t_s:.2f} s: no valid plan yet ({reason})")
+            if s_now_m is None:
+                raise TrajectoryError(
+                    f"safe output at t = {t_s:.2f} s: no valid plan yet ({reason})"
+                )
+            self._last = self._motion.stop(t_s, s_now_m, v_now_mps)
         shifted = self._last.shifted(t_s)
         validate(shifted, self._motion.limits)
         self._last = shifted

@@ -17,6 +17,8 @@ def settings(database_url: str, mqtt_url: str, field_id: str, tmp_path: Path) ->
         mqtt_url=mqtt_url,
         field_id=field_id,
         frontend_dist=tmp_path / "no-frontend",
+        viser_port=0,
+        data_dir=tmp_path,
     )
 
 

@@ -163,3 +163,14 @@ def test_openapi_schema_in_the_frontend_is_current() -> None:
 
     committed = Path(__file__).parents[2] / "frontend" / "openapi.json"
     assert committed.read_text() == schema_json(), "run `troublemaker openapi` and commit it"
+
+
+def test_recording_needs_an_ended_run_and_dashboards_say_what_runs(client: TestClient) -> None:
+    headers = login(client)
+    run_id = _schedule(client, headers).json()["id"]
+    refused = client.get(f"/api/runs/{run_id}/recording.rrd", headers=headers)
+    assert refused.status_code == 409 and "once it has ended" in refused.json()["detail"]
+    assert client.get("/api/dashboards", headers=headers).json() == {
+        "viser_url": None,
+        "rerun_url": None,
+    }

@@ -14,6 +14,7 @@ TABLES = {
     "commands",
     "metrics",
     "audit_log",
+    "link_stats",
     "campaigns",
 }
 
@@ -31,7 +32,7 @@ def test_upgrade_from_empty_downgrade_and_upgrade_again(empty_database_url: str)
     migrate.upgrade(empty_database_url)
     assert _tables(empty_database_url) >= TABLES
     assert "procrastinate_jobs" in _tables(empty_database_url)
-    assert migrate.current(empty_database_url) == "0003"
+    assert migrate.current(empty_database_url) == "0004"
 
     migrate.downgrade(empty_database_url, "base")
     assert not (TABLES & _tables(empty_database_url))
@@ -43,7 +44,7 @@ def test_upgrade_from_empty_downgrade_and_upgrade_again(empty_database_url: str)
 
 def test_upgrade_is_idempotent(database_url: str) -> None:
     migrate.upgrade(database_url)
-    assert migrate.current(database_url) == "0003"
+    assert migrate.current(database_url) == "0004"
 
 
 def test_models_and_migrations_agree(database_url: str) -> None:

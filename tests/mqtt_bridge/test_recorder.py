@@ -1,3 +1,4 @@
+import json
 import time
 
 import psycopg
@@ -5,9 +6,10 @@ import pytest
 
 from db.session import libpq_url
 from mqtt_bridge.client import MqttLink
-from mqtt_bridge.protocol import AckMsg, StateMsg
+from mqtt_bridge.protocol import AckMsg, ControlMsg, StateMsg, encode
 from mqtt_bridge.recorder import Recorder
 from mqtt_bridge.topics import Topic, participant_topic
+from tests.mqtt_bridge.helpers import wait_until
 
 
 def _state(pid: str, seq: int) -> StateMsg:
@@ -85,3 +87,87 @@ def test_records_every_state_from_the_broker(
         sub.close()
     assert _count(database_url, "telemetry") == 200
     assert sub.rejected == 1
+
+
+def test_raw_and_decoded_paths_make_the_same_rows() -> None:
+    decoded = Recorder("postgresql://nobody@127.0.0.1:9/none", "field1")
+    raw = Recorder("postgresql://nobody@127.0.0.1:9/none", "field1")
+    topic = Topic(field="field1", participant="vut", channel="state")
+    ack = AckMsg(participant="vut", seq=1, t=1.7e9, cmd_id="c1", ok=True)
+    ack_topic = Topic(field="field1", participant="vut", channel="ack")
+    for t, message in ((topic, _state("vut", 3)), (ack_topic, ack)):
+        decoded.on_message(t, message, 1.8e9)
+        raw.on_raw(str(t), encode(message), 1.8e9)
+    assert list(decoded._states) == list(raw._states)
+    assert list(decoded._commands) == list(raw._commands)
+    raw.on_raw(str(topic), b'{"v":1}', 1.8e9)
+    assert raw.stats.rejected == 1 and raw.backlog == 2
+
+
+@pytest.mark.database
+@pytest.mark.broker
+def test_fast_path_records_states_commands_and_link_statistics(
+    database_url: str, mqtt_url: str, field_id: str
+) -> None:
+    recorder = Recorder(database_url, field_id, stats_interval_s=0.0)
+    sub = recorder.subscriber(mqtt_url).start()
+    pub = MqttLink(mqtt_url, client_id="test-pub").connect()
+    state_topic = participant_topic(field_id, "t1", "state")
+    sent = [seq for seq in range(100) if not 50 <= seq < 55]  # five states lost on the way
+    control = ControlMsg(participant="t1", seq=0, t=time.time(), cmd_id="c-9", action="stop")
+    try:
+        for seq in sent:
+            pub.publish(state_topic, _state("t1", seq), qos=1)
+        pub.publish(participant_topic(field_id, "t1", "cmd"), control, qos=1)
+        time.sleep(0.05)
+        ack = AckMsg(participant="t1", seq=0, t=time.time(), cmd_id="c-9", ok=True)
+        pub.publish(participant_topic(field_id, "t1", "ack"), ack, qos=1)
+        pub.publish_raw(state_topic, b"{broken", qos=1)
+        wait_until(lambda: recorder.stats.received + recorder.stats.rejected >= len(sent) + 3)
+        assert recorder.flush() == len(sent) + 2
+    finally:
+        recorder.close()
+        pub.close()
+        sub.stop()
+    assert recorder.stats.rejected == 1
+    (link,) = recorder.link_stats()
+    assert link["participant"] == "t1"
+    assert link["states"] == len(sent) and link["lost"] == 5 and link["last_seq"] == 99
+    assert link["commands"] == 1 and link["acks"] == 1 and link["unacked"] == 0
+    assert link["rtt_ms_last"] is not None and 0 < link["rtt_ms_last"] < 5000
+    snapshot = recorder.snapshot()
+    assert snapshot["persisted"] == len(sent) + 2 and snapshot["lost"] == 5
+    assert snapshot["db_lag_ms"]["count"] == len(sent) + 2
+    assert _count(database_url, "telemetry") == len(sent)
+    with psycopg.connect(libpq_url(database_url)) as conn:
+        kinds = conn.execute("select kind, cmd_id, payload from commands order by id").fetchall()
+        stored = conn.execute("select participant, states, lost from link_stats").fetchall()
+    assert [(k, c) for k, c, _ in kinds] == [("control", "c-9"), ("ack", "c-9")]
+    assert kinds[0][2] == json.loads(encode(control))
+    assert stored == [("t1", len(sent), 5)]
+
+
+@pytest.mark.database
+def test_runs_without_the_link_stats_table(database_url: str) -> None:
+    with psycopg.connect(libpq_url(database_url), autocommit=True) as conn:
+        conn.execute("drop table link_stats")  # an older schema, or a database of its own
+    recorder = Recorder(database_url, "field1", stats_interval_s=0.0)
+    topic = Topic(field="field1", participant="vut", channel="state")
+    recorder.on_message(topic, _state("vut", 0), time.time())
+    assert recorder.flush() == 1
+    recorder.on_message(topic, _state("vut", 1), time.time())
+    assert recorder.flush() == 1
+    recorder.close()
+    assert recorder.stats.flush_failures == 0 and _count(database_url, "telemetry") == 2
+
+
+@pytest.mark.database
+def test_large_backlog_goes_in_batches(database_url: str) -> None:
+    recorder = Recorder(database_url, "field1", max_batch=1000)
+    topic = Topic(field="field1", participant="vut", channel="state")
+    for seq in range(3500):
+        recorder.on_message(topic, _state("vut", seq), time.time())
+    assert recorder.flush() == 3500
+    recorder.close()
+    assert _count(database_url, "telemetry") == 3500
+    assert recorder.links.totals() == {"states": 3500, "lost": 0, "duplicates": 0, "restarts": 0}

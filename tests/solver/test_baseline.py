@@ -13,6 +13,12 @@ def test_waits_until_the_window_then_keeps_going() -> None:
     assert trigger.desired_speed(t_s=3.0, vut_time_to_conflict_s=20.0) == 3.0
 
 
+def test_a_jump_over_the_window_between_samples_still_triggers() -> None:
+    trigger = BaselineTrigger()
+    assert trigger.desired_speed(t_s=0.0, vut_time_to_conflict_s=6.0) == 0.0
+    assert trigger.desired_speed(t_s=1.2, vut_time_to_conflict_s=4.2) == 3.0
+
+
 def test_below_the_window_never_triggers() -> None:
     trigger = BaselineTrigger()
     assert trigger.desired_speed(t_s=0.0, vut_time_to_conflict_s=2.0) == 0.0

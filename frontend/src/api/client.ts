@@ -12,6 +12,11 @@ import createClient, { type Client } from "openapi-fetch";
 import type { paths } from "./schema.gen";
 import type {
   AuditEntry,
+  Campaign,
+  CampaignCancelled,
+  CampaignDetail,
+  CampaignFilters,
+  CreateCampaignRequest,
   CreateRunRequest,
   Dashboards,
   ErrorBody,
@@ -231,6 +236,44 @@ export class ApiClient {
   /** Where the viser and Rerun viewers are; only where {@link capabilities} says `dashboards`. */
   dashboards(): Promise<Dashboards> {
     return this.call(this.untyped<Dashboards>(PENDING_ROUTES.dashboards));
+  }
+
+  /** Draws the campaign's concrete scenarios and queues one run per draw (operator). */
+  createCampaign(req: CreateCampaignRequest): Promise<CampaignDetail> {
+    return this.call(this.http.POST("/api/campaigns", { body: req }));
+  }
+
+  campaigns(filters: CampaignFilters = {}): Promise<Campaign[]> {
+    return this.call(
+      this.http.GET("/api/campaigns", { params: { query: { limit: 50, ...filters } } }),
+    );
+  }
+
+  /** The spec, every run, and the Table II summary over the completed runs. */
+  campaign(id: number): Promise<CampaignDetail> {
+    return this.call(
+      this.http.GET("/api/campaigns/{campaign_id}", { params: { path: { campaign_id: id } } }),
+    );
+  }
+
+  /** Cancels the campaign's queued and armed runs (operator). */
+  cancelCampaign(id: number): Promise<CampaignCancelled> {
+    return this.call(
+      this.http.POST("/api/campaigns/{campaign_id}/cancel", {
+        params: { path: { campaign_id: id } },
+      }),
+    );
+  }
+
+  /** The campaign's self-contained HTML report (409 until a run has completed). */
+  campaignReport(id: number): Promise<Download> {
+    return this.file(
+      this.http.GET("/api/campaigns/{campaign_id}/report.html", {
+        params: { path: { campaign_id: id } },
+        parseAs: "blob",
+      }),
+      `campaign-${id}.html`,
+    );
   }
 
   queue(): Promise<Run[]> {

@@ -55,6 +55,108 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/campaigns": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** List Campaigns */
+        get: operations["list_campaigns_api_campaigns_get"];
+        put?: never;
+        /**
+         * Create Campaign
+         * @description Draw the campaign's concrete scenarios and queue one run per draw.
+         */
+        post: operations["create_campaign_api_campaigns_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/campaigns/{campaign_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Campaign
+         * @description The spec, every run, and Table II over the completed runs' persisted telemetry.
+         */
+        get: operations["get_campaign_api_campaigns__campaign_id__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/campaigns/{campaign_id}/cancel": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Cancel Campaign
+         * @description Cancel the campaign's queued and armed runs; a running run is left to an instructor.
+         */
+        post: operations["cancel_campaign_api_campaigns__campaign_id__cancel_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/campaigns/{campaign_id}/report.html": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Campaign Report
+         * @description The campaign report (reports/campaign.py) over the completed runs: one self-contained
+         *     HTML file, charts embedded; 409 while no run has completed with telemetry.
+         */
+        get: operations["campaign_report_api_campaigns__campaign_id__report_html_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/dashboards": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Dashboards
+         * @description Where the live 3D scene (viser) and the Rerun viewer are, when they run.
+         */
+        get: operations["dashboards_api_dashboards_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/field": {
         parameters: {
             query?: never;
@@ -218,6 +320,26 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/runs/{run_id}/recording.rrd": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Download Recording
+         * @description The run's Rerun recording (built once from the persisted telemetry and planner output).
+         */
+        get: operations["download_recording_api_runs__run_id__recording_rrd_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/runs/{run_id}/start": {
         parameters: {
             query?: never;
@@ -366,6 +488,246 @@ export interface components {
             /** Status */
             status: number;
         };
+        /** CampaignCancelled */
+        CampaignCancelled: {
+            campaign: components["schemas"]["CampaignOut"];
+            /** Cancelled Run Ids */
+            cancelled_run_ids: number[];
+            /** Still Running Run Ids */
+            still_running_run_ids: number[];
+        };
+        /** CampaignCreate */
+        CampaignCreate: {
+            /** Method */
+            method: string;
+            /**
+             * Pet S
+             * @description ψ* of every run (s); fixed only.
+             */
+            pet_s?: number | null;
+            /**
+             * Proposal Mean S
+             * @description Mean of q (s); proposal only.
+             */
+            proposal_mean_s?: number | null;
+            /**
+             * Proposal Std S
+             * @description Std of q (s); proposal only.
+             */
+            proposal_std_s?: number | null;
+            /**
+             * Runs
+             * @description How many runs to queue.
+             */
+            runs: number;
+            /**
+             * Sampling
+             * @enum {string}
+             */
+            sampling: "fixed" | "naturalistic" | "proposal";
+            /** Scenario Key */
+            scenario_key: string;
+            /**
+             * Seed
+             * @description Same request and seed, same draws.
+             * @default 0
+             */
+            seed: number;
+        };
+        /** CampaignDetail */
+        CampaignDetail: {
+            /** Created At */
+            created_at: number;
+            /** Created By */
+            created_by: string | null;
+            /** Data Provenance */
+            data_provenance: string;
+            /** Data Source */
+            data_source: string;
+            /** Id */
+            id: number;
+            progress: components["schemas"]["CampaignProgress"];
+            /** Runs */
+            runs: components["schemas"]["CampaignRunOut"][];
+            spec: components["schemas"]["CampaignSpec"];
+            /**
+             * Status
+             * @enum {string}
+             */
+            status: "active" | "finished";
+            summary: components["schemas"]["CampaignSummary"] | null;
+        };
+        /** CampaignOut */
+        CampaignOut: {
+            /** Created At */
+            created_at: number;
+            /** Created By */
+            created_by: string | null;
+            /** Data Provenance */
+            data_provenance: string;
+            /** Data Source */
+            data_source: string;
+            /** Id */
+            id: number;
+            progress: components["schemas"]["CampaignProgress"];
+            spec: components["schemas"]["CampaignSpec"];
+            /**
+             * Status
+             * @enum {string}
+             */
+            status: "active" | "finished";
+        };
+        /**
+         * CampaignProgress
+         * @description How many of the campaign's runs are in each state.
+         */
+        CampaignProgress: {
+            /** Aborted */
+            aborted: number;
+            /** Armed */
+            armed: number;
+            /** Cancelled */
+            cancelled: number;
+            /** Completed */
+            completed: number;
+            /** Queued */
+            queued: number;
+            /** Running */
+            running: number;
+            /** Total */
+            total: number;
+        };
+        /**
+         * CampaignRunOut
+         * @description One run of a campaign; the measured figures once it has completed with telemetry.
+         */
+        CampaignRunOut: {
+            /** Abort Reason */
+            abort_reason: string | null;
+            /** Clipped */
+            clipped: boolean | null;
+            /** Collision */
+            collision: boolean | null;
+            /** Ended At */
+            ended_at: number | null;
+            /** Id */
+            id: number;
+            /** Index */
+            index: number;
+            /** Invalid Reasons */
+            invalid_reasons: string[];
+            /** Measured */
+            measured: boolean;
+            /** Pet Error S */
+            pet_error_s: number | null;
+            /** Psi Target S */
+            psi_target_s: number | null;
+            /** Queue Position */
+            queue_position: number | null;
+            /** Risk */
+            risk: number | null;
+            /** Severe */
+            severe: boolean | null;
+            /** Signed Pet S */
+            signed_pet_s: number | null;
+            /** Started At */
+            started_at: number | null;
+            /**
+             * State
+             * @enum {string}
+             */
+            state: "queued" | "armed" | "running" | "completed" | "aborted" | "cancelled";
+            /** Valid */
+            valid: boolean | null;
+            /** Vut Max Jerk Mps3 */
+            vut_max_jerk_mps3: number | null;
+            /** Weight */
+            weight: number | null;
+        };
+        /**
+         * CampaignSpec
+         * @description What was asked for, with the proposal's defaults filled in (proposal mode).
+         */
+        CampaignSpec: {
+            /** Method */
+            method: string;
+            /** Pet S */
+            pet_s: number | null;
+            /** Proposal Mean S */
+            proposal_mean_s: number | null;
+            /** Proposal Std S */
+            proposal_std_s: number | null;
+            /** Runs */
+            runs: number;
+            /**
+             * Sampling
+             * @enum {string}
+             */
+            sampling: "fixed" | "naturalistic" | "proposal";
+            /** Scenario Key */
+            scenario_key: string;
+            /** Seed */
+            seed: number;
+        };
+        /**
+         * CampaignSummary
+         * @description Table II over the completed runs with telemetry (docs/metrics.md, "Per campaign").
+         */
+        CampaignSummary: {
+            /** Collisions */
+            collisions: number;
+            /** Invalid By Reason */
+            invalid_by_reason: {
+                [key: string]: number;
+            };
+            /** Mean Min Pet Error S */
+            mean_min_pet_error_s: number | null;
+            /** Mean Min Pet Error Se S */
+            mean_min_pet_error_se_s: number | null;
+            p_severe_under_p?: components["schemas"]["EstimateOut"] | null;
+            /** Runs */
+            runs: number;
+            /** Severe Conflict Ci */
+            severe_conflict_ci: number[] | null;
+            /** Severe Conflict Rate */
+            severe_conflict_rate: number | null;
+            /** Unmeasured Run Ids */
+            unmeasured_run_ids: number[];
+            /** Valid Runs */
+            valid_runs: number;
+            /** Velocity Hausdorff */
+            velocity_hausdorff: number | null;
+            /** Vut Max Jerk Max Mps3 */
+            vut_max_jerk_max_mps3: number | null;
+            /** Vut Max Jerk Mps3 */
+            vut_max_jerk_mps3: number | null;
+        };
+        /**
+         * EstimateOut
+         * @description An importance-sampling estimate under p (solver/exposure/estimate.py).
+         */
+        EstimateOut: {
+            /** Ci High */
+            ci_high: number;
+            /** Ci Low */
+            ci_low: number;
+            /** Confidence */
+            confidence: number;
+            /** Effective N */
+            effective_n: number;
+            /** Estimator */
+            estimator: string;
+            /** Interval */
+            interval: string;
+            /** N */
+            n: number;
+            /** Self Normalised Value */
+            self_normalised_value: number;
+            /** Std Error */
+            std_error: number;
+            /** Value */
+            value: number;
+        };
         /** FieldStatus */
         FieldStatus: {
             /** Active Run Id */
@@ -504,6 +866,8 @@ export interface components {
             abort_reason: string | null;
             /** Armed At */
             armed_at: number | null;
+            /** Campaign Id */
+            campaign_id: number | null;
             /** Created At */
             created_at: number;
             /** Created By */
@@ -524,6 +888,8 @@ export interface components {
             params: {
                 [key: string]: unknown;
             };
+            /** Psi Target S */
+            psi_target_s: number | null;
             /** Queue Position */
             queue_position: number | null;
             /** Result */
@@ -536,6 +902,8 @@ export interface components {
             started_at: number | null;
             /** State */
             state: string;
+            /** Weight */
+            weight: number | null;
         };
         /** RunEventOut */
         RunEventOut: {
@@ -556,6 +924,8 @@ export interface components {
             abort_reason: string | null;
             /** Armed At */
             armed_at: number | null;
+            /** Campaign Id */
+            campaign_id: number | null;
             /** Created At */
             created_at: number;
             /** Created By */
@@ -570,6 +940,8 @@ export interface components {
             params: {
                 [key: string]: unknown;
             };
+            /** Psi Target S */
+            psi_target_s: number | null;
             /** Queue Position */
             queue_position: number | null;
             /** Result */
@@ -582,6 +954,8 @@ export interface components {
             started_at: number | null;
             /** State */
             state: string;
+            /** Weight */
+            weight: number | null;
         };
         /** RunTelemetry */
         RunTelemetry: {
@@ -780,6 +1154,189 @@ export interface operations {
             };
         };
     };
+    list_campaigns_api_campaigns_get: {
+        parameters: {
+            query?: {
+                limit?: number;
+                offset?: number;
+                scenario_key?: string | null;
+                method?: string | null;
+                sampling?: ("fixed" | "naturalistic" | "proposal") | null;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignOut"][];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    create_campaign_api_campaigns_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["CampaignCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignDetail"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    get_campaign_api_campaigns__campaign_id__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                campaign_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignDetail"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    cancel_campaign_api_campaigns__campaign_id__cancel_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                campaign_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignCancelled"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    campaign_report_api_campaigns__campaign_id__report_html_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                campaign_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "text/html": string;
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    dashboards_api_dashboards_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": {
+                        [key: string]: string | null;
+                    };
+                };
+            };
+        };
+    };
     get_field_api_field_get: {
         parameters: {
             query?: never;
@@ -925,6 +1482,7 @@ export interface operations {
                 state?: ("queued" | "armed" | "running" | "completed" | "aborted" | "cancelled") | null;
                 method?: string | null;
                 scenario_key?: string | null;
+                campaign_id?: number | null;
             };
             header?: never;
             path?: never;
@@ -1035,6 +1593,35 @@ export interface operations {
                 content: {
                     "application/json": components["schemas"]["RunOut"];
                 };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    download_recording_api_runs__run_id__recording_rrd_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
             };
             /** @description Validation Error */
             422: {

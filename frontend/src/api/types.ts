@@ -118,6 +118,29 @@ export interface RunFilters {
   state?: RunState;
   method?: string;
   scenario_key?: string;
+  campaign_id?: number;
+}
+
+/** How a campaign's ψ* are drawn (docs/exposure.md): one fixed value, p, or a proposal q. */
+export type Sampling = Schemas["CampaignCreate"]["sampling"];
+export const SAMPLINGS: Sampling[] = ["fixed", "naturalistic", "proposal"];
+
+export type CreateCampaignRequest = Schemas["CampaignCreate"];
+export type CampaignSpec = Schemas["CampaignSpec"];
+export type CampaignProgress = Schemas["CampaignProgress"];
+export type Campaign = Schemas["CampaignOut"];
+export type CampaignRun = Schemas["CampaignRunOut"];
+export type CampaignSummary = Schemas["CampaignSummary"];
+export type PetEstimate = Schemas["EstimateOut"];
+export type CampaignDetail = Schemas["CampaignDetail"];
+export type CampaignCancelled = Schemas["CampaignCancelled"];
+
+export interface CampaignFilters {
+  limit?: number;
+  offset?: number;
+  scenario_key?: string;
+  method?: string;
+  sampling?: Sampling;
 }
 
 export type TelemetrySeries = Schemas["Series"];

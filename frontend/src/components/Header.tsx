@@ -64,7 +64,8 @@ export function Header({
 }: Props) {
   const old = field !== null && now - field.receivedAt > FIELD_OLD_AFTER_S;
   const state = field?.value.state ?? "unknown";
-  const current = route.view === "run" ? "history" : route.view;
+  const current =
+    route.view === "run" ? "history" : route.view === "campaign" ? "campaigns" : route.view;
   return (
     <header className="app-header">
       <h1>Troublemaker</h1>

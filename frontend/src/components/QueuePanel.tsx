@@ -4,6 +4,7 @@ import type { Run, UserRole } from "../api/types";
 import { DASH, formatParams } from "../lib/format";
 import { hasRole, roleHint } from "../lib/roles";
 import { canDo, type RunAction } from "../lib/runActions";
+import { CampaignCell } from "./RunsHistory";
 
 interface Props {
   runs: Run[] | null;
@@ -82,7 +83,7 @@ export function QueuePanel({ runs, error, onAction, onReorder, userRole = "admin
           <thead>
             <tr>
               <th>#</th>
-              <th>run</th>
+              <th title="run, and its campaign">run</th>
               <th>method</th>
               <th>concrete values</th>
               <th>state</th>
@@ -98,6 +99,12 @@ export function QueuePanel({ runs, error, onAction, onReorder, userRole = "admin
                   <td className="num">{run.queue_position ?? DASH}</td>
                   <td className="num">
                     <a href={`#/runs/${run.id}`}>{run.id}</a>
+                    {run.campaign_id !== null && (
+                      <span className="muted" data-testid={`queue-campaign-${run.id}`}>
+                        {" "}
+                        <CampaignCell run={run} compact />
+                      </span>
+                    )}
                   </td>
                   <td>{run.method}</td>
                   <td className="params-cell" title={formatParams(run.params)}>

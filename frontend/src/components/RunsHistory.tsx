@@ -1,5 +1,12 @@
 import type { Run } from "../api/types";
-import { DASH, formatParams, formatPet, formatSeconds, formatTimestamp } from "../lib/format";
+import {
+  DASH,
+  formatParams,
+  formatPet,
+  formatSeconds,
+  formatTimestamp,
+  formatValue,
+} from "../lib/format";
 
 interface Props {
   runs: Run[] | null;
@@ -20,6 +27,31 @@ export function RunsHistory({ runs, error, title = "Runs" }: Props) {
   );
 }
 
+/**
+ * The run's campaign (a link) and its requested ψ*, or a dash for a run of its own. `compact`
+ * (the queue, where width is short) puts ψ* in the tooltip only.
+ */
+export function CampaignCell({ run, compact = false }: { run: Run; compact?: boolean }) {
+  if (run.campaign_id === null) return <>{DASH}</>;
+  const psi = run.psi_target_s === null ? null : `ψ* ${formatValue(run.psi_target_s, 2, "s")}`;
+  return (
+    <>
+      <a
+        href={`#/campaigns/${run.campaign_id}`}
+        title={`campaign ${run.campaign_id}${psi ? `, ${psi}` : ""}`}
+      >
+        C{run.campaign_id}
+      </a>
+      {psi && !compact && (
+        <span className="muted" title="requested signed PET ψ*">
+          {" "}
+          {psi}
+        </span>
+      )}
+    </>
+  );
+}
+
 export function RunsTable({ runs }: { runs: Run[] }) {
   if (runs.length === 0) return <p className="muted">No runs.</p>;
   return (
@@ -27,6 +59,7 @@ export function RunsTable({ runs }: { runs: Run[] }) {
       <thead>
         <tr>
           <th>run</th>
+          <th>campaign</th>
           <th>scenario</th>
           <th>method</th>
           <th>concrete values</th>
@@ -46,6 +79,9 @@ export function RunsTable({ runs }: { runs: Run[] }) {
               <a href={`#/runs/${run.id}`} data-testid={`open-run-${run.id}`}>
                 #{run.id}
               </a>
+            </td>
+            <td data-testid={`run-campaign-${run.id}`}>
+              <CampaignCell run={run} />
             </td>
             <td>{run.scenario_key}</td>
             <td>{run.method}</td>

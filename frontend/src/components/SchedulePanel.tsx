@@ -39,8 +39,8 @@ export function collectParams(
 /**
  * Scheduling, in ISO 34501's words: a logical scenario gives each parameter a range; the run
  * is a concrete scenario, one value per parameter (empty: the backend's default). The same
- * concrete scenario can be queued several times; sampling values over the ranges is what
- * campaigns will do (not available yet).
+ * concrete scenario can be queued several times; drawing ψ* for many runs is a campaign's job
+ * (the Campaigns view).
  */
 export function SchedulePanel({
   scenarios,
@@ -194,8 +194,8 @@ export function SchedulePanel({
                 Schedule
               </button>
               <p className="muted" data-testid="campaigns-note">
-                Campaigns (ψ* or a sampling mode over the ranges, many runs, one report): not
-                available yet.
+                Many runs with a sampled or fixed ψ*, measured together:{" "}
+                <a href="#/campaigns">schedule a campaign</a>.
               </p>
             </>
           )}

@@ -7,6 +7,7 @@ import type { PaintLagProbe } from "../live/paintLag";
 import type { LiveStore } from "../live/store";
 import { AuditView } from "../views/AuditView";
 import { CampaignsView } from "../views/CampaignsView";
+import { CampaignView } from "../views/CampaignView";
 import { HistoryView } from "../views/HistoryView";
 import { LiveView } from "../views/LiveView";
 import { RunView } from "../views/RunView";
@@ -75,7 +76,9 @@ export function Shell({
     case "audit":
       return <AuditView api={api} />;
     case "campaigns":
-      return <CampaignsView />;
+      return <CampaignsView api={api} userRole={session.role} />;
+    case "campaign":
+      return <CampaignView api={api} campaignId={route.campaignId} userRole={session.role} />;
     case "live":
       return <LiveView api={api} store={store} probe={probe} userRole={session.role} now={now} />;
   }

@@ -34,3 +34,15 @@ export function formatParams(params: Record<string, number> | null | undefined):
   if (entries.length === 0) return DASH;
   return entries.map(([k, v]) => `${k}=${Number.isFinite(v) ? +v.toFixed(3) : v}`).join(", ");
 }
+
+/** A number with a fixed number of decimals and an optional unit, or a dash when missing. */
+export function formatValue(v: number | null | undefined, decimals = 2, unit = ""): string {
+  if (v === null || v === undefined || !Number.isFinite(v)) return DASH;
+  return unit ? `${v.toFixed(decimals)} ${unit}` : v.toFixed(decimals);
+}
+
+/** A share as "12.5 %", or a dash. */
+export function formatPercent(share: number | null | undefined, decimals = 1): string {
+  if (share === null || share === undefined || !Number.isFinite(share)) return DASH;
+  return `${(share * 100).toFixed(decimals)} %`;
+}

@@ -11,6 +11,7 @@ describe("routes", () => {
     ["#/runs/12", { view: "run", runId: 12 }],
     ["#/audit", { view: "audit" }],
     ["#/campaigns", { view: "campaigns" }],
+    ["#/campaigns/4", { view: "campaign", campaignId: 4 }],
     ["#/nonsense", { view: "live" }],
     ["#/runs/x", { view: "live" }],
   ])("%s", (hash, route) => {
@@ -18,7 +19,13 @@ describe("routes", () => {
   });
 
   it("round-trips", () => {
-    for (const r of [{ view: "run", runId: 3 }, { view: "audit" }, { view: "live" }] as Route[]) {
+    const routes: Route[] = [
+      { view: "run", runId: 3 },
+      { view: "campaign", campaignId: 5 },
+      { view: "audit" },
+      { view: "live" },
+    ];
+    for (const r of routes) {
       expect(parseRoute(hrefOf(r))).toEqual(r);
     }
   });

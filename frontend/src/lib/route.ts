@@ -9,12 +9,15 @@ export type Route =
   | { view: "history" }
   | { view: "run"; runId: number }
   | { view: "audit" }
-  | { view: "campaigns" };
+  | { view: "campaigns" }
+  | { view: "campaign"; campaignId: number };
 
 export function parseRoute(hash: string): Route {
   const path = hash.replace(/^#/, "").replace(/\/+$/, "");
   const run = /^\/runs\/(\d+)$/.exec(path);
   if (run) return { view: "run", runId: Number(run[1]) };
+  const campaign = /^\/campaigns\/(\d+)$/.exec(path);
+  if (campaign) return { view: "campaign", campaignId: Number(campaign[1]) };
   switch (path) {
     case "/history":
       return { view: "history" };
@@ -33,6 +36,8 @@ export function hrefOf(route: Route): string {
       return "#/";
     case "run":
       return `#/runs/${route.runId}`;
+    case "campaign":
+      return `#/campaigns/${route.campaignId}`;
     default:
       return `#/${route.view}`;
   }

@@ -1,4 +1,12 @@
-import type { FieldStatus, Run, RunDetail, StateMessage } from "../api/types";
+import type {
+  CampaignDetail,
+  CampaignRun,
+  CampaignSummary,
+  FieldStatus,
+  Run,
+  RunDetail,
+  StateMessage,
+} from "../api/types";
 
 export function makeRun(overrides: Partial<Run> = {}): Run {
   return {
@@ -15,6 +23,9 @@ export function makeRun(overrides: Partial<Run> = {}): Run {
     ended_at: null,
     result: null,
     abort_reason: null,
+    campaign_id: null,
+    psi_target_s: null,
+    weight: null,
     ...overrides,
   };
 }
@@ -49,6 +60,83 @@ export function makeState(overrides: Partial<StateMessage> = {}): StateMessage {
     speed_mps: 3,
     accel_mps2: 0,
     seq: 1,
+    ...overrides,
+  };
+}
+
+export function makeCampaignRun(overrides: Partial<CampaignRun> = {}): CampaignRun {
+  return {
+    id: 10,
+    index: 1,
+    state: "queued",
+    queue_position: 1,
+    started_at: null,
+    ended_at: null,
+    abort_reason: null,
+    psi_target_s: -1.2,
+    weight: 0.5,
+    clipped: false,
+    signed_pet_s: null,
+    pet_error_s: null,
+    risk: null,
+    severe: null,
+    vut_max_jerk_mps3: null,
+    collision: null,
+    valid: null,
+    invalid_reasons: [],
+    measured: false,
+    ...overrides,
+  };
+}
+
+export function makeCampaignSummary(overrides: Partial<CampaignSummary> = {}): CampaignSummary {
+  return {
+    runs: 2,
+    valid_runs: 2,
+    invalid_by_reason: {},
+    mean_min_pet_error_s: 0.31,
+    mean_min_pet_error_se_s: 0.05,
+    vut_max_jerk_mps3: 2.1,
+    vut_max_jerk_max_mps3: 2.4,
+    velocity_hausdorff: 0.123,
+    severe_conflict_rate: 0.5,
+    severe_conflict_ci: [0.09, 0.91],
+    collisions: 0,
+    p_severe_under_p: null,
+    unmeasured_run_ids: [],
+    ...overrides,
+  };
+}
+
+export function makeCampaignDetail(overrides: Partial<CampaignDetail> = {}): CampaignDetail {
+  return {
+    id: 3,
+    spec: {
+      scenario_key: "left-turn",
+      method: "baseline",
+      sampling: "proposal",
+      runs: 2,
+      seed: 7,
+      pet_s: null,
+      proposal_mean_s: 0,
+      proposal_std_s: 1.4,
+    },
+    data_source: "left_turn_pet.csv",
+    data_provenance: "simulated",
+    created_by: "admin",
+    created_at: 1_700_000_000,
+    status: "active",
+    progress: {
+      total: 2,
+      queued: 2,
+      armed: 0,
+      running: 0,
+      completed: 0,
+      aborted: 0,
+      cancelled: 0,
+    },
+    runs: [makeCampaignRun(), makeCampaignRun({ id: 11, index: 2, queue_position: 2 })],
+    summary: null,
     ...overrides,
   };
 }

@@ -1,18 +1,144 @@
+import { useCallback, useState } from "react";
+import type { ApiClient } from "../api/client";
+import {
+  type CampaignFilters,
+  type CreateCampaignRequest,
+  SAMPLINGS,
+  type Sampling,
+} from "../api/types";
+import { CampaignForm } from "../components/CampaignForm";
+import { CampaignList } from "../components/CampaignList";
+import { usePolling } from "../lib/hooks";
+
+interface Props {
+  api: ApiClient;
+  userRole: string;
+}
+
+const POLL_MS = 5000;
+const SCENARIOS_POLL_MS = 60_000;
+const PAGE = 50;
+
 /**
- * Campaigns (issue 5): many concrete scenarios sampled from one logical scenario, run as a
- * batch, reported together. The backend does not serve them yet; this page says so, and is
- * where the campaign list, the new-campaign form and the campaign report will go.
+ * Campaigns (issues 5 and 6): many concrete scenarios drawn from one logical scenario, queued
+ * as runs, measured together. Schedule one here; each campaign's page has its Table II
+ * summary, its runs and its report.
  */
-export function CampaignsView() {
+export function CampaignsView({ api, userRole }: Props) {
+  const scenarios = usePolling(
+    useCallback(() => api.scenarios(), [api]),
+    SCENARIOS_POLL_MS,
+  );
+  const methods = [...new Set((scenarios.data ?? []).flatMap((s) => s.methods))];
+  const [scenario, setScenario] = useState("");
+  const [method, setMethod] = useState("");
+  const [sampling, setSampling] = useState<Sampling | "">("");
+  const [offset, setOffset] = useState(0);
+
+  const campaigns = usePolling(
+    useCallback(() => {
+      const filters: CampaignFilters = { limit: PAGE, offset };
+      if (scenario) filters.scenario_key = scenario;
+      if (method) filters.method = method;
+      if (sampling) filters.sampling = sampling;
+      return api.campaigns(filters);
+    }, [api, scenario, method, sampling, offset]),
+    POLL_MS,
+  );
+  const refresh = campaigns.refresh;
+  const create = useCallback(
+    async (req: CreateCampaignRequest) => {
+      const created = await api.createCampaign(req);
+      refresh();
+      return created;
+    },
+    [api, refresh],
+  );
+  const filter =
+    <T,>(set: (v: T) => void) =>
+    (v: T) => {
+      set(v);
+      setOffset(0);
+    };
+  const page = campaigns.data ?? [];
+
   return (
-    <main className="page">
-      <section className="panel" aria-label="Campaigns" data-testid="campaigns">
+    <main className="page campaigns-page" data-testid="campaigns">
+      <section className="panel" aria-label="New campaign">
+        <h2>New campaign</h2>
+        <CampaignForm scenarios={scenarios.data} onCreate={create} userRole={userRole} />
+      </section>
+      <section className="panel" aria-label="Campaigns">
         <h2>Campaigns</h2>
-        <p className="muted" data-testid="campaigns-unavailable">
-          Campaigns are not available yet: the backend does not serve them. Until then, queue runs
-          one concrete scenario at a time (with a run count) on the Live page, and compare them in
-          the History.
-        </p>
+        <form className="filters" onSubmit={(e) => e.preventDefault()}>
+          <label>
+            Scenario
+            <select
+              data-testid="campaign-filter-scenario"
+              value={scenario}
+              onChange={(e) => filter(setScenario)(e.target.value)}
+            >
+              <option value="">any</option>
+              {(scenarios.data ?? []).map((s) => (
+                <option key={s.key} value={s.key}>
+                  {s.name}
+                </option>
+              ))}
+            </select>
+          </label>
+          <label>
+            Method
+            <select
+              data-testid="campaign-filter-method"
+              value={method}
+              onChange={(e) => filter(setMethod)(e.target.value)}
+            >
+              <option value="">any</option>
+              {methods.map((m) => (
+                <option key={m} value={m}>
+                  {m}
+                </option>
+              ))}
+            </select>
+          </label>
+          <label>
+            Sampling
+            <select
+              data-testid="campaign-filter-sampling"
+              value={sampling}
+              onChange={(e) => filter(setSampling)(e.target.value as Sampling | "")}
+            >
+              <option value="">any</option>
+              {SAMPLINGS.map((s) => (
+                <option key={s} value={s}>
+                  {s}
+                </option>
+              ))}
+            </select>
+          </label>
+        </form>
+        {campaigns.error && <p className="error">Campaigns not updated: {campaigns.error}</p>}
+        {!campaigns.data ? (
+          <p className="muted">Loading campaigns…</p>
+        ) : (
+          <CampaignList campaigns={page} />
+        )}
+        <div className="pager">
+          <button
+            type="button"
+            disabled={offset === 0}
+            onClick={() => setOffset(Math.max(0, offset - PAGE))}
+          >
+            ← newer
+          </button>
+          <button
+            type="button"
+            disabled={page.length < PAGE}
+            onClick={() => setOffset(offset + PAGE)}
+          >
+            older →
+          </button>
+        </div>
       </section>
     </main>
   );

@@ -2,7 +2,7 @@ import { fireEvent, render, screen, waitFor } from "@testing-library/react";
 import { describe, expect, it, vi } from "vitest";
 import type { ApiClient } from "../api/client";
 import type { Run, RunFilters } from "../api/types";
-import { makeRun } from "../test/fixtures";
+import { makeCampaignDetail, makeRun } from "../test/fixtures";
 import { HistoryView } from "./HistoryView";
 
 function fakeApi(runs: (f: RunFilters) => Run[]) {
@@ -18,6 +18,7 @@ function fakeApi(runs: (f: RunFilters) => Run[]) {
       },
     ]),
     runs: vi.fn(async (f: RunFilters) => runs(f)),
+    campaigns: vi.fn().mockResolvedValue([makeCampaignDetail({ id: 3 })]),
   };
   return api as unknown as ApiClient & typeof api;
 }
@@ -44,6 +45,17 @@ describe("HistoryView", () => {
         method: "troublemaker",
         scenario_key: "left-turn",
       }),
+    );
+  });
+
+  it("filters by campaign and shows each run's campaign and ψ*", async () => {
+    const api = fakeApi(() => [makeRun({ id: 8, campaign_id: 3, psi_target_s: -1.25 })]);
+    render(<HistoryView api={api} />);
+    expect((await screen.findByTestId("run-campaign-8")).textContent).toBe("C3 ψ* -1.25 s");
+    await screen.findByRole("option", { name: "#3 baseline proposal (2 runs)" });
+    fireEvent.change(screen.getByTestId("filter-campaign"), { target: { value: "3" } });
+    await waitFor(() =>
+      expect(api.runs).toHaveBeenLastCalledWith({ limit: 50, offset: 0, campaign_id: 3 }),
     );
   });
 

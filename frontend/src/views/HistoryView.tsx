@@ -12,12 +12,15 @@ const PAGE_SIZES = [25, 50, 100, 200] as const;
 const STATES: RunState[] = ["queued", "armed", "running", "completed", "aborted", "cancelled"];
 const POLL_MS = 10_000;
 const SCENARIOS_POLL_MS = 60_000;
+/** The newest campaigns offered in the campaign filter. */
+const CAMPAIGNS_LISTED = 200;
 
-/** Every run of every field, filtered by state, method and scenario, a page at a time. */
+/** Every run of every field, filtered by state, method, scenario and campaign, a page at a time. */
 export function HistoryView({ api }: Props) {
   const [state, setState] = useState<RunState | "">("");
   const [method, setMethod] = useState("");
   const [scenario, setScenario] = useState("");
+  const [campaign, setCampaign] = useState("");
   const [limit, setLimit] = useState<number>(50);
   const [offset, setOffset] = useState(0);
 
@@ -26,6 +29,10 @@ export function HistoryView({ api }: Props) {
     SCENARIOS_POLL_MS,
   );
   const methods = [...new Set((scenarios.data ?? []).flatMap((s) => s.methods))];
+  const campaigns = usePolling(
+    useCallback(() => api.campaigns({ limit: CAMPAIGNS_LISTED }), [api]),
+    POLL_MS,
+  );
 
   const runs = usePolling(
     useCallback(() => {
@@ -33,8 +40,9 @@ export function HistoryView({ api }: Props) {
       if (state) filters.state = state;
       if (method) filters.method = method;
       if (scenario) filters.scenario_key = scenario;
+      if (campaign) filters.campaign_id = Number(campaign);
       return api.runs(filters);
-    }, [api, state, method, scenario, limit, offset]),
+    }, [api, state, method, scenario, campaign, limit, offset]),
     POLL_MS,
   );
 
@@ -96,10 +104,19 @@ export function HistoryView({ api }: Props) {
               ))}
             </select>
           </label>
-          <label title="Campaigns are not available yet">
+          <label>
             Campaign
-            <select disabled value="">
-              <option value="">not available yet</option>
+            <select
+              data-testid="filter-campaign"
+              value={campaign}
+              onChange={(e) => filter(setCampaign)(e.target.value)}
+            >
+              <option value="">any</option>
+              {(campaigns.data ?? []).map((c) => (
+                <option key={c.id} value={String(c.id)}>
+                  #{c.id} {c.spec.method} {c.spec.sampling} ({c.spec.runs} runs)
+                </option>
+              ))}
             </select>
           </label>
           <label>

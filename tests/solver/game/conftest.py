@@ -1,16 +1,15 @@
-"""Shared fixtures: the planner is expensive to build (its NLPs are compiled), so build it once."""
+"""Shared fixtures: the planner is built once per session."""
 
 from collections.abc import Callable
 
 import pytest
 
-from solver.game import ConflictGeometry, GameConfig, SolverOptions, StackelbergPlanner
+from solver.game import ConflictGeometry, GameConfig, StackelbergPlanner
 
 
 @pytest.fixture(scope="session")
 def config() -> GameConfig:
-    # Generous budget: the test machine is shared; speed is the benchmark's business.
-    return GameConfig(solver=SolverOptions(max_wall_s=0.5))
+    return GameConfig()
 
 
 @pytest.fixture(scope="session")

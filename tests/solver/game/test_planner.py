@@ -1,4 +1,5 @@
-"""Closed loop: the planner realises a requested ψ* against a VUT that is exactly its model."""
+"""The planner: its one-dimensional reduction is exact, its search finds the optimum, and in closed
+loop against a VUT that is exactly its model it realises the requested ψ*."""
 
 from collections.abc import Callable
 
@@ -8,12 +9,15 @@ import pytest
 from solver.conflict import Occupancy
 from solver.game import (
     ConflictGeometry,
-    FollowerQP,
     FrenetState,
     GameConfig,
     GameError,
     StackelbergPlanner,
+    Strategy,
+    gate_time,
 )
+from solver.game.kinematics import plan_crossing_time
+from solver.game.reference import FollowerReference
 from solver.pet import passage, pet
 
 GeometryFactory = Callable[[float, float], ConflictGeometry]
@@ -31,12 +35,12 @@ def closed_loop(
 ) -> tuple[float, list[str]]:
     """Replan every dt; both vehicles are double integrators along their paths.
 
-    The VUT solves the follower QP for the announced strategy and the target's planned
-    trajectory and applies its first control; the target applies its first planned control.
+    The VUT is the planner's model: it reads the announced strategy and the target's planned
+    crossing time (the recorded one once it has happened), solves its QP for that gate and
+    applies its first control; the target applies its first planned control.
     Returns the measured signed PET and the strategies chosen.
     """
     planner.reset()
-    vut = {s: FollowerQP(config, s) for s in ("rush", "yield")}
     dt = config.dt_s
     xl, xf = np.array([0.0, v_leader]), np.array([0.0, v_follower])
     t_hist, sl_hist, sf_hist, chosen = [], [], [], []
@@ -53,17 +57,27 @@ def closed_loop(
             t_s=t,
             interaction_elapsed_s=0.0,
         )
-        chosen.append(plan.strategy)
-        a_f = (
-            vut[plan.strategy]
-            .respond(
-                follower_s_m=xf[0],
-                follower_v_mps=xf[1],
-                leader_s_plan_m=plan.leader_states[:, 0],
-                geometry=geo,
-            )
-            .controls[0]
+        strategy: Strategy = plan.strategy
+        chosen.append(strategy)
+        rush = strategy == "rush"
+        key, theta = ("L_out", geo.leader_out_m) if rush else ("L_in", geo.leader_in_m)
+        times = planner.crossing_times
+        T = (
+            times[key] - t
+            if key in times
+            else plan_crossing_time(plan.leader_states, plan.leader_controls[:, 0], dt, theta)
         )
+        response = planner.follower.respond(
+            strategy,
+            s_m=xf[0],
+            v_mps=xf[1],
+            gate_s=gate_time(strategy, T, config),
+            geometry=geo,
+            reference=FollowerReference.build(
+                s0_m=xf[0], v0_mps=xf[1], cruise_mps=config.follower.v_ref_mps, config=config
+            ),
+        )
+        a_f = response.controls[0]
         a_l = plan.leader_controls[0, 0]
         xl = np.array([xl[0] + dt * xl[1] + 0.5 * dt * dt * a_l, xl[1] + dt * a_l])
         xf = np.array([xf[0] + dt * xf[1] + 0.5 * dt * dt * a_f, xf[1] + dt * a_f])
@@ -81,21 +95,13 @@ def closed_loop(
     return measured.signed_pet_s, chosen
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(
     ("psi_target", "d_leader", "d_follower"),
     [
         (1.5, 20.0, 40.0),
-        pytest.param(
-            -1.5,
-            12.0,
-            45.0,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="known gap (docs/method.md): in rush the realised ψ is about -0.3 s, the "
-                "prediction -1.5 s; the follower's release after the target clears is mispredicted",
-            ),
-        ),
+        (2.5, 20.0, 40.0),
+        (-1.5, 12.0, 45.0),  # was a strict xfail with the position-triggered release
+        (-2.0, 15.0, 50.0),
     ],
 )
 def test_requested_psi_is_realised_within_a_tenth_of_a_second(
@@ -109,6 +115,113 @@ def test_requested_psi_is_realised_within_a_tenth_of_a_second(
     psi, chosen = closed_loop(planner, config, geometry(d_leader, d_follower), psi_target)
     assert abs(psi - psi_target) <= 0.1, (psi, chosen)
     assert chosen[-1] == ("yield" if psi_target > 0 else "rush")
+
+
+def _value(
+    planner: StackelbergPlanner,
+    strategy: Strategy,
+    geo: ConflictGeometry,
+    T: float,
+    leader: FrenetState,
+    follower: FrenetState,
+    psi_goal: float,
+    cost: float,
+) -> float:
+    """J_L of a leader plan that crosses at T with cost C: the follower's best response to that
+    crossing time gives ψ."""
+    cfg, wts = planner.config, planner.config.weights
+    fq = planner.follower
+    gate = gate_time(strategy, T, cfg)
+    ref = FollowerReference.build(
+        s0_m=follower.s_m, v0_mps=follower.s_dot_mps, cruise_mps=cfg.follower.v_ref_mps, config=cfg
+    )
+    r = fq.respond(
+        strategy,
+        s_m=follower.s_m,
+        v_mps=follower.s_dot_mps,
+        gate_s=gate,
+        geometry=geo,
+        reference=ref,
+    )
+    theta_f = geo.follower_in_m if strategy == "rush" else geo.follower_out_m
+    t_f = fq.crossing_time(
+        r, theta_f, reference=ref, release_s=gate if strategy == "rush" else None
+    )
+    return cost + wts.w_hazard * ((T - t_f - psi_goal) / wts.psi_scale_s) ** 2
+
+
+@pytest.mark.parametrize(("strategy", "psi_target"), [("yield", 1.5), ("rush", -1.5)])
+def test_search_finds_the_minimum_over_crossing_times_and_plans(
+    planner: StackelbergPlanner, geometry: GeometryFactory, strategy: Strategy, psi_target: float
+) -> None:
+    geo = geometry(12.0, 45.0)
+    leader, follower = FrenetState(0.0, 3.0), FrenetState(0.0, 8.0)
+    planner.reset()
+    plan = planner.plan(
+        leader=leader,
+        follower=follower,
+        geometry=geo,
+        psi_target_s=psi_target,
+        t_s=0.0,
+        interaction_elapsed_s=0.0,
+    )
+    stats = next(s for s in plan.stats if s.strategy == strategy)
+    assert stats.success and stats.consistent
+    assert stats.stationarity < 1e-6 and stats.complementarity < 1e-6
+    lq = planner._leader
+    theta_l = geo.leader_out_m if strategy == "rush" else geo.leader_in_m
+    goal = min(psi_target, -1.0) if strategy == "rush" else max(psi_target, 1.0)
+    t_lo, t_hi = lq.window(s_m=0.0, v_mps=3.0, theta_m=theta_l)
+    # 1-D: no crossing time on a fine grid does better than the search.
+    for T in np.linspace(t_lo + 0.05, min(t_hi, 15.0), 150):
+        c = lq.crossing(s_m=0.0, v_mps=3.0, theta_m=theta_l, T_s=T)
+        if c.success:
+            assert _value(planner, strategy, geo, T, leader, follower, goal, c.cost) >= (
+                stats.cost - 1e-3
+            )
+    # The reduction: no perturbed leader plan does better either (it crosses at some T and costs
+    # at least that crossing time's cheapest plan).
+    if strategy == plan.strategy:
+        rng = np.random.default_rng(1)
+        u_star = plan.leader_controls[:, 0]
+        lim = planner.config.leader
+        for _ in range(40):
+            u = np.clip(u_star + rng.normal(0.0, 0.3, u_star.shape), lim.a_min_mps2, lim.a_max_mps2)
+            states = lq._c.states(0.0, 3.0, u)
+            if np.any(states[:, 1] < 0.0) or np.any(states[:, 1] > lim.v_max_mps):
+                continue
+            T = plan_crossing_time(states, u, planner.config.dt_s, theta_l)
+            beyond = states[-1, 0] < theta_l
+            if not np.isfinite(T) or (
+                beyond and states[-1, 1] < planner.config.solver.speed_floor_mps
+            ):
+                continue  # the model's plans cross beyond the horizon at least at the floor speed
+            assert (
+                lq.cost(0.0, 3.0, u)
+                >= lq.crossing(s_m=0.0, v_mps=3.0, theta_m=theta_l, T_s=T).cost - 1e-6
+            )
+            assert (
+                _value(planner, strategy, geo, T, leader, follower, goal, lq.cost(0.0, 3.0, u))
+                >= stats.cost - 1e-3
+            )
+
+
+def test_a_plan_that_contradicts_its_passing_order_is_not_chosen(
+    planner: StackelbergPlanner, geometry: GeometryFactory
+) -> None:
+    # The target is close and fast, the VUT near: yield can only predict an overlap (ψ < 0).
+    planner.reset()
+    plan = planner.plan(
+        leader=FrenetState(8.0, 5.5),
+        follower=FrenetState(20.0, 9.0),
+        geometry=geometry(12.0, 35.0),
+        psi_target_s=-0.2,
+        t_s=0.0,
+        interaction_elapsed_s=0.0,
+    )
+    by = {s.strategy: s for s in plan.stats}
+    assert not by["yield"].consistent
+    assert plan.strategy == "rush" and plan.psi_s < 0.0
 
 
 def test_rationality_check_switches_the_hazard_off(
@@ -153,7 +266,7 @@ def test_plan_arrays_have_the_documented_shapes_and_are_read_only(
     with pytest.raises(ValueError):
         plan.leader_states[0, 0] = 1.0
     assert {s.strategy for s in plan.stats} == {"rush", "yield"}
-    assert all(s.iterations >= 0 and s.solve_ms > 0 for s in plan.stats)
+    assert all(s.iterations >= 1 and s.solve_ms > 0 for s in plan.stats)
 
 
 def test_inputs_are_validated() -> None:
@@ -163,3 +276,5 @@ def test_inputs_are_validated() -> None:
         FrenetState(float("nan"), 0.0)
     with pytest.raises(GameError):
         GameConfig(horizon=1)
+    with pytest.raises(GameError):
+        GameConfig(gate_speed_mps=10.0)  # slower than the VUT model

@@ -1,0 +1,155 @@
+"""Campaigns over HTTP: the request that schedules one, and what is shown of it.
+
+Units are SI (s); ψ is the signed PET over the conflict area (> 0: the VUT passed first), ψ* the
+PET a run was asked for (docs/exposure.md, docs/metrics.md).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, Field
+
+from backend.runs.states import RunState
+from backend.types import Key
+
+Sampling = Literal["fixed", "naturalistic", "proposal"]
+MAX_RUNS = 200
+# |ψ| beyond this is no conflict at all (r(ψ) = 0 from |ψ| = 6 s); the bound keeps input sane.
+PET_BOUND_S = 30.0
+# Narrower than this, q(ψ*) of a draw can underflow to 0 and its weight p/q is no number.
+MIN_PROPOSAL_STD_S = 0.05
+
+
+class CampaignCreate(BaseModel):
+    scenario_key: Key
+    method: Key
+    sampling: Sampling
+    runs: int = Field(ge=1, le=MAX_RUNS, description="How many runs to queue.")
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="Same request and seed, same draws.")
+    pet_s: float | None = Field(
+        None, ge=-PET_BOUND_S, le=PET_BOUND_S, description="ψ* of every run (s); fixed only."
+    )
+    proposal_mean_s: float | None = Field(
+        None, ge=-PET_BOUND_S, le=PET_BOUND_S, description="Mean of q (s); proposal only."
+    )
+    proposal_std_s: float | None = Field(
+        None, ge=MIN_PROPOSAL_STD_S, le=PET_BOUND_S, description="Std of q (s); proposal only."
+    )
+
+
+class CampaignProgress(BaseModel):
+    """How many of the campaign's runs are in each state."""
+
+    total: int
+    queued: int
+    armed: int
+    running: int
+    completed: int
+    aborted: int
+    cancelled: int
+
+
+class CampaignSpec(BaseModel):
+    """What was asked for, with the proposal's defaults filled in (proposal mode)."""
+
+    scenario_key: str
+    method: str
+    sampling: Sampling
+    runs: int
+    seed: int
+    pet_s: float | None
+    proposal_mean_s: float | None
+    proposal_std_s: float | None
+
+
+class CampaignOut(BaseModel):
+    id: int
+    spec: CampaignSpec
+    data_source: str
+    data_provenance: str
+    """Of the naturalistic PET data: observed, simulated, synthetic or unspecified."""
+    created_by: str | None
+    created_at: float
+    status: Literal["active", "finished"]
+    """``active`` while a run is queued, armed or running."""
+    progress: CampaignProgress
+
+
+class CampaignRunOut(BaseModel):
+    """One run of a campaign; the measured figures once it has completed with telemetry."""
+
+    id: int
+    index: int
+    """1-based position in the campaign's draws."""
+    state: RunState
+    queue_position: int | None
+    started_at: float | None
+    ended_at: float | None
+    abort_reason: str | None
+    psi_target_s: float | None
+    weight: float | None
+    clipped: bool | None
+    """Whether the start distance that ψ* asked for was outside its range (docs/exposure.md)."""
+    signed_pet_s: float | None
+    """Measured ψ (s), from the run's result."""
+    pet_error_s: float | None
+    """|ψ − ψ*| (s)."""
+    risk: float | None
+    severe: bool | None
+    vut_max_jerk_mps3: float | None
+    collision: bool | None
+    valid: bool | None
+    invalid_reasons: list[str]
+    measured: bool
+    """True when the run's persisted telemetry went into the summary."""
+
+
+class EstimateOut(BaseModel):
+    """An importance-sampling estimate under p (solver/exposure/estimate.py)."""
+
+    value: float
+    std_error: float
+    ci_low: float
+    ci_high: float
+    confidence: float
+    n: int
+    effective_n: float
+    estimator: str
+    interval: str
+    self_normalised_value: float
+
+
+class CampaignSummary(BaseModel):
+    """Table II over the completed runs with telemetry (docs/metrics.md, "Per campaign")."""
+
+    runs: int
+    valid_runs: int
+    invalid_by_reason: dict[str, int]
+    mean_min_pet_error_s: float | None
+    mean_min_pet_error_se_s: float | None
+    vut_max_jerk_mps3: float | None
+    """Mean over valid runs of each run's max |jerk| (m/s³)."""
+    vut_max_jerk_max_mps3: float | None
+    velocity_hausdorff: float | None
+    """Mean pairwise velocity Hausdorff distance of the targets (m/s)."""
+    severe_conflict_rate: float | None
+    severe_conflict_ci: list[float] | None
+    collisions: int
+    p_severe_under_p: EstimateOut | None = None
+    """Present when every valid run has a weight and there are at least two."""
+    unmeasured_run_ids: list[int]
+    """Completed runs left out because their telemetry is missing or incomplete."""
+
+
+class CampaignDetail(CampaignOut):
+    runs: list[CampaignRunOut]
+    summary: CampaignSummary | None
+    """None until a run has completed with telemetry."""
+
+
+class CampaignCancelled(BaseModel):
+    campaign: CampaignOut
+    cancelled_run_ids: list[int]
+    still_running_run_ids: list[int]
+    """A running run is not cancelled: an instructor stops it."""

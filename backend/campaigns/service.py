@@ -1,0 +1,434 @@
+"""Campaigns on the field: draw the concrete scenarios, queue one run per draw, and measure the
+completed runs from their persisted telemetry (Table II, the report).
+
+The draws and the measurement are the lockstep runner's (``backend.campaigns.runner``), so a
+campaign scheduled from the web UI and one run by ``troublemaker campaign`` are sampled and
+measured alike; only the clock and the source of the samples differ.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from backend.campaigns.runner import (
+    DATA,
+    MissingTelemetry,
+    Sampling,
+    campaign_summary,
+    draw_samples,
+    exposure_record,
+    measure_run,
+    run_params,
+)
+from backend.errors import Conflict, Invalid, NotFound
+from backend.runs import service as runs
+from backend.runs.states import ACTIVE
+from db.models import Campaign, CommandRecord, Run, TelemetrySample
+from solver import catalog
+from solver.exposure.io import load_pet_csv
+from solver.exposure.proposal import NormalProposal
+from solver.metrics import RunMetrics, campaign_metrics
+
+STATES = ("queued", "armed", "running", "completed", "aborted", "cancelled")
+RISK = {"m_s": 6.0, "n_s": 6.0}
+_DEFAULT_PROPOSAL = NormalProposal()
+
+
+def create_campaign(
+    session: Session,
+    *,
+    field_id: str,
+    scenario_key: str,
+    method: str,
+    sampling: Sampling,
+    runs_wanted: int,
+    seed: int,
+    pet_s: float | None,
+    proposal_mean_s: float | None,
+    proposal_std_s: float | None,
+    actor: str,
+) -> tuple[Campaign, list[Run]]:
+    """Draw ``runs_wanted`` concrete scenarios as the lockstep runner does, store the campaign
+    and queue one run per draw (ψ* and weight on the run).  Invalid, naming the field, for an
+    unknown scenario or method, ``pet_s`` missing in fixed mode or given in another, proposal
+    parameters outside proposal mode, or a scenario that cannot be sampled."""
+    scenario = catalog.scenarios().get(scenario_key)
+    if scenario is None:
+        raise Invalid(
+            f"scenario_key: no scenario {scenario_key!r}; "
+            f"choose one of: {', '.join(catalog.scenarios())}"
+        )
+    if method not in scenario.methods:
+        raise Invalid(
+            f"method: {method!r} is not available for {scenario_key}; "
+            f"choose one of: {', '.join(scenario.methods)}"
+        )
+    if sampling == "fixed" and pet_s is None:
+        raise Invalid("pet_s: sampling 'fixed' needs the PET ψ* every run is asked for")
+    if sampling != "fixed" and pet_s is not None:
+        raise Invalid(f"pet_s: only used with sampling 'fixed', not {sampling!r}")
+    if sampling != "proposal" and (proposal_mean_s, proposal_std_s) != (None, None):
+        raise Invalid(
+            f"proposal_mean_s, proposal_std_s: only used with sampling 'proposal', not {sampling!r}"
+        )
+    proposal = NormalProposal(
+        _DEFAULT_PROPOSAL.mean_s if proposal_mean_s is None else proposal_mean_s,
+        _DEFAULT_PROPOSAL.std_s if proposal_std_s is None else proposal_std_s,
+    )
+    try:
+        observations, samples = draw_samples(
+            scenario_key=scenario_key,
+            sampling=sampling,
+            runs=runs_wanted,
+            seed=seed,
+            pet_s=pet_s,
+            proposal_mean_s=proposal.mean_s,
+            proposal_std_s=proposal.std_s,
+        )
+    except ValueError as exc:
+        raise Invalid(f"{scenario_key} cannot be sampled: {exc}") from None
+    if any(s.weight is not None and not math.isfinite(s.weight) for s in samples):
+        raise Invalid(
+            f"proposal_std_s: q = N({proposal.mean_s}, {proposal.std_s}²) is too narrow: "
+            "a draw's weight p/q is not finite; widen the proposal"
+        )
+    campaign = Campaign(
+        field_id=field_id,
+        scenario_key=scenario_key,
+        method=method,
+        sampling=sampling,
+        n_runs=runs_wanted,
+        seed=seed,
+        pet_s=pet_s,
+        proposal_mean_s=proposal.mean_s if sampling == "proposal" else None,
+        proposal_std_s=proposal.std_s if sampling == "proposal" else None,
+        data_source=DATA.name,
+        data_provenance=observations.provenance,
+        draws=[s.to_dict() for s in samples],
+        created_by=actor,
+        created_at=time.time(),
+    )
+    session.add(campaign)
+    session.flush()
+    queued = [
+        runs.create_run(
+            session,
+            field_id=field_id,
+            scenario_key=scenario_key,
+            method=method,
+            params=run_params(scenario, method, sample),
+            actor=actor,
+            campaign_id=campaign.id,
+            psi_target_s=sample.psi_target_s,
+            weight=sample.weight,
+            reason=f"scheduled by campaign {campaign.id} (run {i + 1} of {runs_wanted})",
+        )
+        for i, sample in enumerate(samples)
+    ]
+    return campaign, queued
+
+
+def get_campaign(session: Session, campaign_id: int) -> Campaign:
+    campaign = session.get(Campaign, campaign_id)
+    if campaign is None:
+        raise NotFound(f"campaign {campaign_id} does not exist")
+    return campaign
+
+
+def list_campaigns(
+    session: Session,
+    *,
+    limit: int = 50,
+    offset: int = 0,
+    scenario_key: str | None = None,
+    method: str | None = None,
+    sampling: str | None = None,
+) -> list[Campaign]:
+    """Newest first."""
+    query = select(Campaign).order_by(Campaign.id.desc()).limit(limit).offset(offset)
+    if scenario_key is not None:
+        query = query.where(Campaign.scenario_key == scenario_key)
+    if method is not None:
+        query = query.where(Campaign.method == method)
+    if sampling is not None:
+        query = query.where(Campaign.sampling == sampling)
+    return list(session.scalars(query))
+
+
+def runs_of(session: Session, campaign_id: int) -> list[Run]:
+    """The campaign's runs in the order of its draws."""
+    return list(session.scalars(select(Run).where(Run.campaign_id == campaign_id).order_by(Run.id)))
+
+
+def progress_of(session: Session, campaign_ids: list[int]) -> dict[int, dict[str, int]]:
+    """Per campaign, its runs counted by state (every state present, ``total`` too)."""
+    counts: dict[int, dict[str, int]] = {
+        cid: {"total": 0, **dict.fromkeys(STATES, 0)} for cid in campaign_ids
+    }
+    if not campaign_ids:
+        return counts
+    rows = session.execute(
+        select(Run.campaign_id, Run.state, func.count())
+        .where(Run.campaign_id.in_(campaign_ids))
+        .group_by(Run.campaign_id, Run.state)
+    )
+    for cid, state, n in rows:
+        counts[cid][state] = n
+        counts[cid]["total"] += n
+    return counts
+
+
+def status_of(progress: dict[str, int]) -> str:
+    return "active" if any(progress[s] for s in ACTIVE) else "finished"
+
+
+# -- measuring the completed runs --------------------------------------------------------------
+
+SETTLE_S = 10.0
+"""A completed run's telemetry counts as complete this long after its end (the bridge writes
+every 0.1 s); a summary over a run that ended more recently is not kept."""
+
+
+@dataclass(frozen=True)
+class Measured:
+    """The completed runs with telemetry, measured as one campaign (solver.metrics)."""
+
+    entries: list[dict[str, Any]]
+    """The runs as the campaign file of docs/metrics.md has them (input of the report)."""
+    run_metrics: dict[int, RunMetrics]
+    """By run id."""
+    unmeasured_run_ids: list[int]
+    summary: dict[str, Any] | None
+    """``runner.campaign_summary`` plus ``unmeasured_run_ids``; None without a measured run."""
+
+
+def _draw(campaign: Campaign, index: int) -> dict[str, Any] | None:
+    return campaign.draws[index] if index < len(campaign.draws) else None
+
+
+TELEMETRY_KEYS = ("t", "x", "y", "yaw_rad", "speed_mps")
+
+
+def _telemetry(session: Session, run: Run) -> dict[str, dict[str, list[float]]]:
+    """The run's persisted telemetry (its field's samples between its start and end), per
+    participant, as columns: read as plain rows, many runs are measured at a time."""
+    s = TelemetrySample
+    rows = session.execute(
+        select(s.participant, s.t_sent, s.x_m, s.y_m, s.yaw_rad, s.speed_mps)
+        .where(
+            s.field_id == run.field_id,
+            s.t_sent >= run.started_at,
+            s.t_sent <= run.ended_at,
+        )
+        .order_by(s.participant, s.t_sent)
+    )
+    out: dict[str, dict[str, list[float]]] = {}
+    for pid, *values in rows:
+        series = out.setdefault(pid, {k: [] for k in TELEMETRY_KEYS})
+        for key, value in zip(TELEMETRY_KEYS, values, strict=True):
+            series[key].append(value)
+    return out
+
+
+def _predicted_pets(session: Session, run: Run) -> list[tuple[float, float]]:
+    """The live predicted PET of the run's first target, as the planner published it (the
+    bridge records planner messages in ``commands``): [(t, s)]."""
+    target = catalog.get(run.scenario_key).targets[0].id
+    rows = session.execute(
+        select(CommandRecord.t_sent, CommandRecord.payload["predicted_pet_s"].as_float())
+        .where(
+            CommandRecord.field_id == run.field_id,
+            CommandRecord.t_sent >= run.started_at,
+            CommandRecord.t_sent <= run.ended_at,
+            CommandRecord.run_id == run.id,
+            CommandRecord.kind == "planner",
+            CommandRecord.participant == target,
+        )
+        .order_by(CommandRecord.t_sent)
+    )
+    return [(t, p) for t, p in rows if p is not None]
+
+
+def measure(session: Session, campaign: Campaign, campaign_runs: list[Run]) -> Measured:
+    """Build each completed run's record from its persisted telemetry and measure them
+    together.  A completed run whose telemetry lacks a participant is left out and listed,
+    never dropped silently."""
+    records, entries, ids, unmeasured = [], [], [], []
+    for index, run in enumerate(campaign_runs):
+        if run.state != "completed":
+            continue
+        try:
+            record, entry = measure_run(
+                f"#{run.id}",
+                scenario_key=run.scenario_key,
+                samples=_telemetry(session, run),
+                result={**(run.result or {}), "predicted_pets": _predicted_pets(session, run)},
+                psi_target_s=run.psi_target_s,
+                weight=run.weight,
+                sample=_draw(campaign, index),
+            )
+        except MissingTelemetry:
+            unmeasured.append(run.id)
+            continue
+        records.append(record)
+        entries.append(entry)
+        ids.append(run.id)
+    if not records:
+        return Measured([], {}, unmeasured, None)
+    metrics = campaign_metrics(records, m_s=RISK["m_s"], n_s=RISK["n_s"])
+    summary = {**campaign_summary(metrics), "unmeasured_run_ids": unmeasured}
+    return Measured(entries, dict(zip(ids, metrics.runs, strict=True)), unmeasured, summary)
+
+
+class _Summaries:
+    """Measured campaigns (without their entries), kept while their completed runs are the
+    same: the velocity Hausdorff distance compares every pair of runs, so a 200-run campaign
+    takes seconds to measure, and its page is polled.  One computation at a time."""
+
+    def __init__(self, size: int = 32) -> None:
+        self._size = size
+        self._items: OrderedDict[tuple[str, int], tuple[tuple[Any, ...], Measured]] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, session: Session, campaign: Campaign, campaign_runs: list[Run]) -> Measured:
+        done = [r for r in campaign_runs if r.state == "completed"]
+        fingerprint = tuple((r.id, r.ended_at) for r in done)
+        key = (str(session.get_bind().url), campaign.id)
+        with self._lock:
+            cached = self._items.get(key)
+            if cached is not None and cached[0] == fingerprint:
+                self._items.move_to_end(key)
+                return cached[1]
+            measured = dataclasses.replace(measure(session, campaign, campaign_runs), entries=[])
+            settled = all((r.ended_at or 0.0) < time.time() - SETTLE_S for r in done)
+            if settled:
+                self._items[key] = (fingerprint, measured)
+                self._items.move_to_end(key)
+                while len(self._items) > self._size:
+                    self._items.popitem(last=False)
+            return measured
+
+
+_summaries = _Summaries()
+
+
+def summarise(session: Session, campaign: Campaign, campaign_runs: list[Run]) -> Measured:
+    """``measure`` without the entries, reused until another run completes."""
+    return _summaries.get(session, campaign, campaign_runs)
+
+
+def run_rows(
+    campaign: Campaign, campaign_runs: list[Run], measured: Measured
+) -> list[dict[str, Any]]:
+    """Per run: state, ψ*, weight, the measured ψ and, once measured, its metrics."""
+    rows = []
+    for index, run in enumerate(campaign_runs):
+        m = measured.run_metrics.get(run.id)
+        error = None if m is None else m.pet_error
+        draw = _draw(campaign, index)
+        rows.append(
+            {
+                "id": run.id,
+                "index": index + 1,
+                "state": run.state,
+                "queue_position": run.queue_position,
+                "started_at": run.started_at,
+                "ended_at": run.ended_at,
+                "abort_reason": run.abort_reason,
+                "psi_target_s": run.psi_target_s,
+                "weight": run.weight,
+                "clipped": None if draw is None else draw.get("clipped"),
+                "signed_pet_s": (run.result or {}).get("signed_pet_s"),
+                "pet_error_s": None if error is None else error.abs_error_s,
+                "risk": None if m is None else m.risk,
+                "severe": None if m is None else m.severe,
+                "vut_max_jerk_mps3": None if m is None else m.max_abs_jerk_mps3,
+                "collision": None if m is None else m.collided,
+                "valid": None if m is None else m.valid,
+                "invalid_reasons": [] if m is None else [text for _, text in m.validity.reasons],
+                "measured": m is not None,
+            }
+        )
+    return rows
+
+
+def report_html(session: Session, campaign: Campaign) -> str:
+    """The campaign's self-contained HTML report (reports/campaign.py) over its completed runs
+    with telemetry; Conflict while there is none."""
+    # matplotlib is needed here only: the API process starts without it.
+    from reports.campaign import render_campaign_report
+
+    measured = measure(session, campaign, runs_of(session, campaign.id))
+    if not measured.entries:
+        raise Conflict(
+            f"campaign {campaign.id} has no completed run with telemetry yet: nothing to report"
+        )
+    return render_campaign_report(campaign_document(campaign, measured))
+
+
+def campaign_document(campaign: Campaign, measured: Measured) -> dict[str, Any]:
+    """The campaign file of docs/metrics.md for the measured runs."""
+    proposal = (
+        NormalProposal(campaign.proposal_mean_s, campaign.proposal_std_s)
+        if campaign.proposal_mean_s is not None and campaign.proposal_std_s is not None
+        else None
+    )
+    return {
+        "campaign_id": f"#{campaign.id}",
+        "method": campaign.method,
+        "mode": campaign.sampling,
+        "scenario": campaign.scenario_key,
+        "seed": campaign.seed,
+        "created": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(campaign.created_at)),
+        "clock": "real time",
+        "synthetic_runs": False,
+        "risk": dict(RISK),
+        "exposure": exposure_record(
+            load_pet_csv(DATA), source=campaign.data_source, proposal=proposal
+        ),
+        "runs": measured.entries,
+    }
+
+
+# -- cancelling --------------------------------------------------------------------------------
+
+
+def cancel_campaign(
+    session: Session, campaign_id: int, *, actor: str
+) -> tuple[Campaign, list[int], list[int]]:
+    """Cancel every queued or armed run of the campaign.  Returns the campaign, the runs
+    cancelled and those still running (a running run is stopped by an instructor)."""
+    campaign = get_campaign(session, campaign_id)
+    cancelled, running = [], []
+    # Ids and states only: each run is re-read under its row lock by ``transition``.
+    rows = session.execute(
+        select(Run.id, Run.state).where(Run.campaign_id == campaign_id).order_by(Run.id)
+    )
+    for run_id, state in rows.all():
+        if state == "running":
+            running.append(run_id)
+        if state not in ("queued", "armed"):
+            continue
+        try:
+            runs.transition(
+                session,
+                run_id,
+                "cancelled",
+                actor=actor,
+                reason=f"campaign {campaign_id} cancelled by {actor}",
+                expect=("queued", "armed"),
+            )
+        except Conflict:  # started meanwhile
+            running.append(run_id)
+            continue
+        cancelled.append(run_id)
+    return campaign, cancelled, running

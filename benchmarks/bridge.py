@@ -1,0 +1,740 @@
+"""Scale benchmark of the bridge: N simulated participants at 20 Hz through a real broker and the
+bridge into Postgres, with the live stream listening beside it.
+
+    python -m benchmarks.bridge --participants 1000 --seconds 60 --json bench/bridge.json
+
+Processes, as in production: publishers (``--publishers`` processes, each participant a stream
+of ``state`` messages at QoS 0; ``PARTICIPANTS_PER_CONNECTION`` of them share one connection to
+keep the load generator cheap), the bridge (``mqtt_bridge.recorder.run_bridge``) and the live
+stream (a ``LiveHub`` as the API runs it, fed by the fast subscriber and codec, with one consumer
+standing in for a WebSocket).  Measured:
+
+- ``lost``: states sent minus rows in ``telemetry`` for the run's field (counted in SQL);
+- ``db_lag_ms``: commit time minus the sender's ``t``, per row, in the bridge;
+- ``stream_lag_ms``: time the consumer got the frame minus the sender's ``t``;
+- ``max_sustained_msgs_per_s``: the highest rate found at which the bridge loses nothing and
+  keeps p99 database lag ≤ 1 s (a short search of ``--step-seconds`` runs around N);
+- ``bare_subscriber_msgs_per_s``: the same search with a plain paho client that only counts
+  (zero loss, everything in within 2 s of the end), the ceiling the bridge is compared with.
+
+Broker: ``mqtt_url`` if given, else Debian's ``/usr/sbin/mosquitto`` on a free loopback port
+with a generated configuration (broker defaults, as deploy/mosquitto.conf), else the embedded
+amqtt broker — far too slow for 20,000 msg/s, and the JSON says so.  Database: a new database
+on ``database_url``'s server (else the embedded Postgres), migrated, dropped afterwards.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import math
+import multiprocessing as mp
+import os
+import platform
+import queue
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+RATE_HZ = 20.0
+PARTICIPANTS_PER_CONNECTION = 50
+DB_LAG_GOAL_MS = 1000.0
+STREAM_LAG_GOAL_MS = 100.0
+MOSQUITTO = "/usr/sbin/mosquitto"
+_CTX = mp.get_context("spawn")
+
+
+# -- infrastructure ----------------------------------------------------------------------------
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def _cpu_s(pid: int) -> float | None:
+    """User + system CPU seconds of a process (Linux /proc)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _machine_cpu() -> tuple[float, float]:
+    """(busy, total) CPU seconds of the whole machine since boot, all cores (/proc/stat)."""
+    fields = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:8]]
+    user, nice, system, idle, iowait, irq, softirq = fields
+    tick = os.sysconf("SC_CLK_TCK")
+    busy = user + nice + system + irq + softirq
+    return busy / tick, (busy + idle + iowait) / tick
+
+
+@dataclass
+class Broker:
+    url: str
+    kind: str
+    pid: int | None = None
+    note: str | None = None
+
+
+@contextlib.contextmanager
+def broker(mqtt_url: str | None, max_queued_messages: int = 1000) -> Iterator[Broker]:
+    """The broker to use.  ``max_queued_messages`` goes into a generated Mosquitto config:
+    Mosquitto's per-client queue, which also bounds QoS 0 messages to a connected subscriber
+    that fell behind (default 1000, as deploy/mosquitto.conf leaves it)."""
+    if mqtt_url:
+        yield Broker(mqtt_url, "given (MQTT_URL)")
+        return
+    if Path(MOSQUITTO).exists():
+        port = _free_port()
+        with tempfile.TemporaryDirectory(prefix="tm-bench-mosquitto-") as tmp:
+            conf = Path(tmp) / "mosquitto.conf"
+            conf.write_text(
+                f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\n"
+                f"log_dest none\nmax_queued_messages {max_queued_messages}\n"
+            )
+            proc = subprocess.Popen([MOSQUITTO, "-c", str(conf)], stdout=subprocess.DEVNULL)
+            try:
+                deadline = time.monotonic() + 10
+                while time.monotonic() < deadline:
+                    with socket.socket() as sock:
+                        if sock.connect_ex(("127.0.0.1", port)) == 0:
+                            break
+                    time.sleep(0.05)
+                else:
+                    raise RuntimeError(f"mosquitto did not listen on 127.0.0.1:{port}")
+                yield Broker(
+                    f"mqtt://127.0.0.1:{port}",
+                    f"mosquitto (started, max_queued_messages {max_queued_messages})",
+                    proc.pid,
+                )
+            finally:
+                proc.terminate()
+                proc.wait(timeout=10)
+        return
+    from troublemaker.services import EmbeddedBroker
+
+    embedded = EmbeddedBroker(_free_port()).start()
+    try:
+        yield Broker(
+            embedded.url,
+            "amqtt (embedded)",
+            note=f"{MOSQUITTO} is not installed: fell back to the embedded amqtt broker, which"
+            " is far too slow for 20,000 msg/s; these figures measure amqtt, not the bridge",
+        )
+    finally:
+        embedded.stop()
+
+
+TELEMETRY_INDEXES = {
+    "migrations": None,
+    # A what-if for the schema (not what the migrations create): a BRIN index on the send time
+    # instead of the btree on (field_id, participant, t_sent), for the run-telemetry query.
+    "brin": (
+        "drop index ix_telemetry_field_participant_t",
+        "create index ix_telemetry_t_sent_brin on telemetry using brin (t_sent)",
+    ),
+}
+
+
+@contextlib.contextmanager
+def database(database_url: str | None, telemetry_index: str = "migrations") -> Iterator[str]:
+    """A new, migrated database on the given server (or the embedded one), dropped afterwards.
+    ``telemetry_index``: a key of ``TELEMETRY_INDEXES``."""
+    import psycopg
+
+    from db import migrate
+    from db.session import libpq_url
+
+    if database_url:
+        server = libpq_url(database_url)
+    else:
+        from troublemaker.services import embedded_database_url
+
+        data_dir = Path(tempfile.mkdtemp(prefix="tm-bench-pg-"))
+        server = embedded_database_url(data_dir, database="postgres")
+    name = f"tm_bench_{uuid.uuid4().hex[:8]}"
+    base, _, query = server.partition("?")
+    url = f"{base.rsplit('/', 1)[0]}/{name}" + (f"?{query}" if query else "")
+    with psycopg.connect(server, autocommit=True) as conn:
+        conn.execute(f'create database "{name}"')
+    try:
+        migrate.upgrade(url)
+        with psycopg.connect(url, autocommit=True) as conn:
+            for statement in TELEMETRY_INDEXES[telemetry_index] or ():
+                conn.execute(statement)
+        yield url
+    finally:
+        with psycopg.connect(server, autocommit=True) as conn:
+            conn.execute(f'drop database if exists "{name}" with (force)')
+
+
+# -- the load: participants publishing states ---------------------------------------------------
+def _remaining_length(n: int) -> bytes:
+    out = bytearray()
+    while True:
+        byte, n = n % 128, n // 128
+        out.append(byte | (0x80 if n else 0))
+        if not n:
+            return bytes(out)
+
+
+def _connect(host: str, port: int, client_id: str) -> socket.socket:
+    from mqtt_bridge.fastsub import connect_packet
+
+    sock = socket.create_connection((host, port), timeout=10)
+    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    sock.sendall(connect_packet(client_id, 0, None, None))  # keepalive 0: no pings needed
+    connack = sock.recv(4)
+    if len(connack) < 4 or connack[3] != 0:
+        raise RuntimeError(f"broker refused publisher {client_id}: {connack!r}")
+    return sock
+
+
+def _publisher(
+    url: str,
+    field_id: str,
+    first: int,
+    count: int,
+    seconds: float,
+    start_at: float,
+    result: Any,
+) -> None:
+    """``count`` participants ``p<first>`` ... at 20 Hz each, phases spread over the period."""
+    from mqtt_bridge.client import BrokerAddress
+
+    address = BrokerAddress.from_url(url)
+    ids = [f"p{first + k}" for k in range(count)]
+    topics = [
+        (lambda raw: struct.pack("!H", len(raw)) + raw)(f"tm/v1/{field_id}/{pid}/state".encode())
+        for pid in ids
+    ]
+    conns = [
+        _connect(address.host, address.port, f"bench-pub-{field_id}-{first}-{k}")
+        for k in range(math.ceil(count / PARTICIPANTS_PER_CONNECTION))
+    ]
+    period = 1.0 / RATE_HZ
+    phases = 10
+    slot = period / phases
+    ticks = round(seconds * RATE_HZ)
+    sent = 0
+    behind_max = 0.0
+    cpu0 = time.process_time()
+    while time.time() < start_at:
+        time.sleep(0.001)
+    for tick in range(ticks):
+        for phase in range(phases):
+            due = start_at + tick * period + phase * slot
+            delay = due - time.time()
+            if delay > 0:
+                time.sleep(delay)
+            else:
+                behind_max = max(behind_max, -delay)
+            now = time.time()
+            batches: dict[int, list[bytes]] = {}
+            for k in range(phase, count, phases):
+                x = 100.0 * math.cos(0.01 * tick + k)
+                payload = (
+                    f'{{"v":1,"type":"state","participant":"{ids[k]}","seq":{tick},'
+                    f'"t":{now:.6f},"x_m":{x:.3f},"y_m":{k * 0.5:.3f},"yaw_rad":0.5,'
+                    f'"speed_mps":8.0,"accel_mps2":0.1,"fix":"rtk_fixed"}}'
+                ).encode()
+                body_len = len(topics[k]) + len(payload)
+                batches.setdefault(k // PARTICIPANTS_PER_CONNECTION, []).append(
+                    b"\x30" + _remaining_length(body_len) + topics[k] + payload
+                )
+                sent += 1
+            for index, packets in batches.items():
+                conns[index].sendall(b"".join(packets))
+    for conn in conns:
+        with contextlib.suppress(OSError):
+            conn.sendall(b"\xe0\x00")
+            conn.close()
+    result.put(
+        {"sent": sent, "behind_max_ms": behind_max * 1e3, "cpu_s": time.process_time() - cpu0}
+    )
+
+
+# -- the systems under test ---------------------------------------------------------------------
+def _bridge_process(
+    database_url: str, mqtt_url: str, field_id: str, stop: Any, ready: Any, result: Any
+) -> None:
+    from mqtt_bridge.recorder import Recorder, run_bridge
+
+    cpu0 = time.process_time()
+    recorder = Recorder(database_url, field_id)
+    run_bridge(recorder, mqtt_url=mqtt_url, stop=stop, on_started=ready.set)
+    result.put({**recorder.snapshot(), "cpu_s": time.process_time() - cpu0})
+
+
+def _live_process(
+    mqtt_url: str, field_id: str, variant: str, stop: Any, ready: Any, result: Any
+) -> None:
+    """The API's live stream with one consumer standing in for a WebSocket.
+
+    ``variant``: ``coalescing`` (fast subscriber, fast codec, ``CoalescingLiveHub``: the
+    proposed path), ``fast`` (the same into today's ``LiveHub``), ``paho`` (today's path:
+    ``MqttLink`` and ``LiveHub.attach``)."""
+    from mqtt_bridge.client import MqttLink
+    from mqtt_bridge.linkstats import LagHistogram
+    from mqtt_bridge.live import LiveHub
+    from mqtt_bridge.livefeed import CoalescingLiveHub, fast_subscriber
+
+    hub = CoalescingLiveHub(field_id) if variant == "coalescing" else LiveHub(field_id)
+    lag = LagHistogram()
+    frames = 0
+
+    async def consume() -> None:
+        nonlocal frames
+        queue = hub.subscribe()
+        ready.set()
+        lags: list[float] = []
+        while not stop.is_set():
+            if queue.empty():  # wait_for costs a task: only when there is nothing to take
+                try:
+                    frame = await asyncio.wait_for(queue.get(), 0.2)
+                except TimeoutError:
+                    continue
+            else:
+                frame = queue.get_nowait()
+            lags.append(time.time() - frame["t"])
+            frames += 1
+            if len(lags) >= 5000:
+                lag.add(lags)
+                lags = []
+        hub.unsubscribe(queue)
+        lag.add(lags)
+
+    cpu0 = time.process_time()
+    if variant == "paho":
+        link = MqttLink(mqtt_url, client_id="bench-live")
+        hub.attach(link)
+        link.connect()
+        close = link.close
+    else:
+        close = fast_subscriber(hub, mqtt_url, client_id="bench-live").start().stop
+    try:
+        asyncio.run(consume())
+    finally:
+        close()
+    result.put(
+        {
+            "frames": frames,
+            "stream_lag_ms": lag.summary(),
+            "seq_lost": sum(link.lost for link in hub.links().values()),
+            "cpu_s": time.process_time() - cpu0,
+            "variant": variant,
+        }
+    )
+
+
+def _bare_process(mqtt_url: str, field_id: str, stop: Any, ready: Any, result: Any) -> None:
+    """The ceiling: a plain paho client that only counts."""
+    import paho.mqtt.client as mqtt
+
+    from mqtt_bridge.client import BrokerAddress
+    from mqtt_bridge.topics import all_participants
+
+    address = BrokerAddress.from_url(mqtt_url)
+    count = 0
+    last = 0.0
+
+    def on_message(client: Any, userdata: Any, message: Any) -> None:
+        nonlocal count, last
+        count += 1
+        last = time.time()
+
+    def on_connect(client: Any, userdata: Any, flags: Any, reason: Any, props: Any) -> None:
+        client.subscribe(all_participants(field_id, "state"), qos=0)
+
+    def on_subscribe(*args: Any) -> None:
+        ready.set()
+
+    client = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=f"bench-bare-{field_id}")
+    client.on_message, client.on_connect, client.on_subscribe = on_message, on_connect, on_subscribe
+    cpu0 = time.process_time()
+    client.connect(address.host, address.port, keepalive=30)
+    client.loop_start()
+    stop.wait()
+    client.disconnect()
+    client.loop_stop()
+    result.put({"received": count, "last_at": last, "cpu_s": time.process_time() - cpu0})
+
+
+def _count_rows(database_url: str, field_id: str) -> int:
+    import psycopg
+
+    with psycopg.connect(database_url) as conn:
+        row = conn.execute("select count(*) from telemetry where field_id = %s", (field_id,))
+        return int(row.fetchone()[0])  # type: ignore[index]
+
+
+def _start_publishers(
+    url: str, field_id: str, participants: int, seconds: float, processes: int, result: Any
+) -> tuple[list[Any], float]:
+    start_at = time.time() + 2.0 + 0.002 * participants
+    share = math.ceil(participants / processes)
+    procs = []
+    for first in range(0, participants, share):
+        proc = _CTX.Process(
+            target=_publisher,
+            args=(
+                url,
+                field_id,
+                first,
+                min(share, participants - first),
+                seconds,
+                start_at,
+                result,
+            ),
+        )
+        proc.start()
+        procs.append(proc)
+    return procs, start_at
+
+
+def _collect(results: Any, count: int, systems: list[Any]) -> list[dict[str, Any]]:
+    """Up to ``count`` results, giving up early once no process that could send one is alive."""
+    parts: list[dict[str, Any]] = []
+    deadline = time.monotonic() + 90
+    while len(parts) < count and time.monotonic() < deadline:
+        try:
+            parts.append(results.get(timeout=1.0))
+        except queue.Empty:
+            if not any(proc.is_alive() for proc in systems):
+                # A process flushes its result before it exits: one last look.
+                with contextlib.suppress(queue.Empty):
+                    parts.append(results.get(timeout=0.5))
+                break
+    return parts
+
+
+def run_once(
+    *,
+    pipeline: str,
+    participants: int,
+    seconds: float,
+    mqtt: Broker,
+    database_url: str,
+    publishers: int = 2,
+    live: str = "coalescing",
+) -> dict[str, Any]:
+    """One load level through one pipeline (``bridge``: bridge + live stream; ``bare``).
+    ``live`` picks the live-stream variant (see ``_live_process``)."""
+    field_id = f"b{uuid.uuid4().hex[:8]}"
+    stop = _CTX.Event()
+    results = _CTX.Queue()
+    systems = []
+    cpu_broker0 = _cpu_s(mqtt.pid) if mqtt.pid else None
+    readies = []
+    if pipeline == "bridge":
+        targets = [
+            (_bridge_process, (database_url, mqtt.url, field_id, stop)),
+            (_live_process, (mqtt.url, field_id, live, stop)),
+        ]
+    else:
+        targets = [(_bare_process, (mqtt.url, field_id, stop))]
+    for target, args in targets:
+        ready = _CTX.Event()
+        readies.append(ready)
+        systems.append(_CTX.Process(target=target, args=(*args, ready, results)))
+    for proc in systems:
+        proc.start()
+    for ready in readies:
+        if not ready.wait(30):
+            raise RuntimeError(f"a {pipeline} subscriber did not come up")
+    pub_results = _CTX.Queue()
+    machine0 = _machine_cpu()
+    pubs, start_at = _start_publishers(
+        mqtt.url, field_id, participants, seconds, publishers, pub_results
+    )
+    pub_stats = [pub_results.get(timeout=seconds + 120) for _ in pubs]
+    for proc in pubs:
+        proc.join(timeout=10)
+    ended_at = time.time()
+    machine1 = _machine_cpu()
+    sent = sum(p["sent"] for p in pub_stats)
+    out: dict[str, Any] = {
+        "pipeline": pipeline,
+        "participants": participants,
+        "seconds": seconds,
+        "offered_msgs_per_s": participants * RATE_HZ,
+        "messages_sent": sent,
+        "publisher_behind_max_ms": max(p["behind_max_ms"] for p in pub_stats),
+        "publisher_cpu_s": sum(p["cpu_s"] for p in pub_stats),
+        "publish_duration_s": ended_at - start_at,
+        # How busy the whole machine was while publishing (1.0 = every core), everything
+        # included: this benchmark, Postgres, and whatever else runs on a shared machine.
+        "machine_cpu_busy": (machine1[0] - machine0[0]) / max(1e-9, machine1[1] - machine0[1]),
+    }
+    if pipeline == "bridge":
+        # Drain: wait until every row is in, or the count stops moving for 3 s (max 30 s).
+        persisted, still_since = -1, time.monotonic()
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            count = _count_rows(database_url, field_id)
+            if count >= sent:
+                break
+            if count != persisted:
+                persisted, still_since = count, time.monotonic()
+            elif time.monotonic() - still_since > 3:
+                break
+            time.sleep(0.25)
+        stop.set()
+        parts = _collect(results, len(systems), systems)
+        bridge = next((p for p in parts if "persisted" in p), None)
+        stream = next((p for p in parts if "frames" in p), None)
+        if bridge is None or stream is None:
+            for proc in systems:
+                proc.join(timeout=10)
+            dead = [p.name for p in systems if p.exitcode not in (0, None)]
+            return {**out, "ok": False, "lost": None, "error": f"process(es) failed: {dead}"}
+        persisted = _count_rows(database_url, field_id)
+        out.update(
+            {
+                "messages_persisted": persisted,
+                "lost": sent - persisted,
+                "bridge_seq_lost": bridge["lost"],
+                "bridge_dropped": bridge["dropped"],
+                "bridge_rejected": bridge["rejected"],
+                "db_lag_ms": bridge["db_lag_ms"],
+                "stream_frames": stream["frames"],
+                "stream_lost": sent - stream["frames"],
+                "stream_seq_lost": stream["seq_lost"],
+                "stream_lag_ms": stream["stream_lag_ms"],
+                "bridge_cpu_s": bridge["cpu_s"],
+                "bridge_cpu_us_per_msg": 1e6 * bridge["cpu_s"] / max(1, sent),
+                "live_cpu_s": stream["cpu_s"],
+                "live_variant": stream["variant"],
+            }
+        )
+        out["ok"] = bool(
+            out["lost"] == 0
+            and out["db_lag_ms"]["p99"] is not None
+            and out["db_lag_ms"]["p99"] <= DB_LAG_GOAL_MS
+        )
+    else:
+        time.sleep(2.0)  # keeping up means everything is in within 2 s of the end
+        stop.set()
+        parts = _collect(results, 1, systems)
+        if not parts:
+            return {**out, "ok": False, "lost": None, "error": "the bare subscriber failed"}
+        (bare,) = parts
+        out.update(
+            {
+                "messages_received": bare["received"],
+                "lost": sent - bare["received"],
+                "bare_cpu_s": bare["cpu_s"],
+                "bare_cpu_us_per_msg": 1e6 * bare["cpu_s"] / max(1, bare["received"]),
+            }
+        )
+        out["ok"] = out["lost"] == 0
+    for proc in systems:
+        proc.join(timeout=30)
+    if cpu_broker0 is not None and mqtt.pid:
+        out["broker_cpu_s"] = (_cpu_s(mqtt.pid) or 0.0) - cpu_broker0
+    return out
+
+
+def search_max(
+    *,
+    pipeline: str,
+    start: int,
+    seconds: float,
+    mqtt: Broker,
+    database_url: str,
+    known: dict[str, Any] | None = None,
+    max_steps: int = 5,
+) -> tuple[float, list[dict[str, Any]]]:
+    """Highest participants × 20 Hz that passes, by ×1.5 steps up or down, then one bisection."""
+    steps: list[dict[str, Any]] = []
+
+    def attempt(n: int) -> bool:
+        result = run_once(
+            pipeline=pipeline, participants=n, seconds=seconds, mqtt=mqtt, database_url=database_url
+        )
+        steps.append(result)
+        print(json.dumps({k: result[k] for k in ("pipeline", "participants", "lost", "ok")}))
+        return bool(result["ok"])
+
+    passed = start if (known["ok"] if known else attempt(start)) else None
+    failed = None if passed else start
+    n = start
+    for _ in range(max_steps - 1):
+        if passed is not None and failed is not None:
+            break
+        n = int(n * 1.5) if failed is None else max(10, int(n / 1.5))
+        if attempt(n):
+            passed = n
+        else:
+            failed = n
+    if passed is not None and failed is not None and failed - passed > 0.1 * passed:
+        middle = (passed + failed) // 2
+        if attempt(middle):
+            passed = middle
+    return (passed or 0) * RATE_HZ, steps
+
+
+def _versions() -> dict[str, Any]:
+    def run(cmd: list[str]) -> str | None:
+        try:
+            out = subprocess.run(cmd, capture_output=True, text=True, timeout=10)
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return (
+            (out.stdout or out.stderr).strip().splitlines()[0]
+            if (out.stdout or out.stderr)
+            else None
+        )
+
+    cpu = next(
+        (
+            line.split(":", 1)[1].strip()
+            for line in Path("/proc/cpuinfo").read_text().splitlines()
+            if line.startswith("model name")
+        ),
+        platform.processor(),
+    )
+    return {
+        "cpus": os.cpu_count(),
+        "cpu_model": cpu,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "mosquitto": run([MOSQUITTO, "-h"]) if Path(MOSQUITTO).exists() else None,
+    }
+
+
+def _p99(summary: dict[str, Any] | None) -> float:
+    return math.inf if not summary or summary.get("p99") is None else float(summary["p99"])
+
+
+def run_bridge_bench(
+    *,
+    participants: int,
+    seconds: float,
+    mqtt_url: str | None,
+    database_url: str | None,
+    search: bool = True,
+    step_seconds: float = 10.0,
+    telemetry_index: str = "migrations",
+    max_queued_messages: int = 1000,
+) -> dict[str, Any]:
+    """The benchmark (see the module docstring); returns the JSON-ready result."""
+    started = time.time()
+    # The machine may be shared: the load average says how much else was running.
+    load_before = os.getloadavg()
+    with (
+        broker(mqtt_url, max_queued_messages) as mqtt,
+        database(database_url, telemetry_index) as db_url,
+    ):
+        main = run_once(
+            pipeline="bridge",
+            participants=participants,
+            seconds=seconds,
+            mqtt=mqtt,
+            database_url=db_url,
+        )
+        print(json.dumps({k: main[k] for k in ("participants", "lost", "ok")}))
+        result: dict[str, Any] = {
+            "participants": participants,
+            "seconds": seconds,
+            "rate_hz": RATE_HZ,
+            "messages_sent": main["messages_sent"],
+            "messages_persisted": main.get("messages_persisted"),
+            "lost": main["lost"],
+            "db_lag_ms": main.get("db_lag_ms"),
+            "stream_lag_ms": main.get("stream_lag_ms"),
+            "stream_lost": main.get("stream_lost"),
+            "goals": {
+                "zero_loss": main["lost"] == 0,
+                "db_lag_p99_le_1000_ms": _p99(main.get("db_lag_ms")) <= DB_LAG_GOAL_MS,
+                "stream_lag_p99_le_100_ms": _p99(main.get("stream_lag_ms")) <= STREAM_LAG_GOAL_MS,
+            },
+            "main_run": main,
+            "broker": mqtt.kind,
+            "broker_note": mqtt.note,
+            "database": "given (DATABASE_URL)" if database_url else "embedded Postgres",
+            "telemetry_index": telemetry_index,
+            "machine": _versions(),
+        }
+        if search:
+            step = min(step_seconds, seconds)
+            max_rate, bridge_steps = search_max(
+                pipeline="bridge",
+                start=participants,
+                seconds=step,
+                mqtt=mqtt,
+                database_url=db_url,
+                known=main if step == seconds else None,
+            )
+            bare_rate, bare_steps = search_max(
+                pipeline="bare", start=participants, seconds=step, mqtt=mqtt, database_url=db_url
+            )
+            result.update(
+                {
+                    "max_sustained_msgs_per_s": max_rate,
+                    "bare_subscriber_msgs_per_s": bare_rate,
+                    "bridge_to_bare_ratio": max_rate / bare_rate if bare_rate else None,
+                    "search_step_seconds": step,
+                    "search_steps": bridge_steps + bare_steps,
+                }
+            )
+        else:
+            result.update({"max_sustained_msgs_per_s": None, "bare_subscriber_msgs_per_s": None})
+    result["wall_s"] = time.time() - started
+    result["machine"]["loadavg_1_5_15_before"] = load_before
+    result["machine"]["loadavg_1_5_15_after"] = os.getloadavg()
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--participants", type=int, default=1000)
+    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--json", type=Path, required=True, help="write the result here")
+    parser.add_argument(
+        "--step-seconds", type=float, default=10.0, help="length of each search step"
+    )
+    parser.add_argument("--no-search", action="store_true", help="only the main run")
+    parser.add_argument(
+        "--telemetry-index",
+        choices=sorted(TELEMETRY_INDEXES),
+        default="migrations",
+        help="index on telemetry: as the migrations make it, or a what-if",
+    )
+    parser.add_argument(
+        "--max-queued-messages",
+        type=int,
+        default=1000,
+        help="per-client queue of the Mosquitto started here (its default: 1000)",
+    )
+    args = parser.parse_args(argv)
+    result = run_bridge_bench(
+        participants=args.participants,
+        seconds=args.seconds,
+        mqtt_url=os.environ.get("MQTT_URL"),
+        database_url=os.environ.get("DATABASE_URL"),
+        search=not args.no_search,
+        telemetry_index=args.telemetry_index,
+        max_queued_messages=args.max_queued_messages,
+        step_seconds=args.step_seconds,
+    )
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(result, indent=2))
+    summary = {k: result[k] for k in ("messages_sent", "lost", "db_lag_ms", "stream_lag_ms")}
+    print(json.dumps(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

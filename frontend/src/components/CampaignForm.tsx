@@ -1,0 +1,292 @@
+import { type FormEvent, useEffect, useState } from "react";
+import { errorText } from "../api/client";
+import {
+  type CampaignDetail,
+  type CreateCampaignRequest,
+  SAMPLINGS,
+  type Sampling,
+  type Scenario,
+} from "../api/types";
+import { roleHint } from "../lib/roles";
+
+interface Props {
+  scenarios: Scenario[] | null;
+  onCreate: (req: CreateCampaignRequest) => Promise<CampaignDetail>;
+  userRole?: string;
+}
+
+/** The backend's bounds (backend/campaigns/schemas.py). */
+export const MAX_CAMPAIGN_RUNS = 200;
+const MAX_SEED = 2 ** 31 - 1;
+const PET_BOUND_S = 30;
+const MIN_PROPOSAL_STD_S = 0.05;
+/** The proposal q the backend uses when mean or std are left empty. */
+export const DEFAULT_PROPOSAL = { mean_s: 0, std_s: 1.4 };
+
+const SAMPLING_HELP: Record<Sampling, string> = {
+  fixed: "every run asks for the same ψ* (accuracy, as in Table II); no weights",
+  naturalistic: "ψ* drawn from the naturalistic PET density p (weight 1)",
+  proposal: "ψ* drawn from a normal proposal q around the severe region, weighted p/q",
+};
+
+export interface CampaignInputs {
+  scenario_key: string;
+  method: string;
+  sampling: Sampling;
+  pet_s: string;
+  proposal_mean_s: string;
+  proposal_std_s: string;
+  runs: string;
+  seed: string;
+}
+
+function number(raw: string): number | null {
+  const t = raw.trim();
+  if (t === "") return null;
+  const v = Number(t);
+  return Number.isFinite(v) ? v : Number.NaN;
+}
+
+/**
+ * The request for the inputs, or the first problem in an operator's words. Only the fields
+ * the sampling mode uses are sent: ψ* for `fixed`, mean and std of q for `proposal`.
+ */
+export function campaignRequest(
+  inputs: CampaignInputs,
+): { request: CreateCampaignRequest } | { error: string } {
+  const runs = number(inputs.runs);
+  if (runs === null || !Number.isInteger(runs) || runs < 1 || runs > MAX_CAMPAIGN_RUNS) {
+    return { error: `Runs: a whole number from 1 to ${MAX_CAMPAIGN_RUNS}` };
+  }
+  const seed = number(inputs.seed);
+  if (seed === null || !Number.isInteger(seed) || seed < 0 || seed > MAX_SEED) {
+    return { error: `Seed: a whole number from 0 to ${MAX_SEED}` };
+  }
+  const request: CreateCampaignRequest = {
+    scenario_key: inputs.scenario_key,
+    method: inputs.method,
+    sampling: inputs.sampling,
+    runs,
+    seed,
+  };
+  const inBounds = (v: number) => Math.abs(v) <= PET_BOUND_S;
+  if (inputs.sampling === "fixed") {
+    const pet = number(inputs.pet_s);
+    if (pet === null) return { error: "ψ*: fixed sampling needs the PET every run asks for" };
+    if (!inBounds(pet)) return { error: `ψ*: a number of seconds within ±${PET_BOUND_S}` };
+    request.pet_s = pet;
+  }
+  if (inputs.sampling === "proposal") {
+    const mean = number(inputs.proposal_mean_s);
+    const std = number(inputs.proposal_std_s);
+    if (mean !== null) {
+      if (!inBounds(mean)) return { error: `Proposal mean: seconds within ±${PET_BOUND_S}` };
+      request.proposal_mean_s = mean;
+    }
+    if (std !== null) {
+      if (!(std >= MIN_PROPOSAL_STD_S && std <= PET_BOUND_S)) {
+        return { error: `Proposal std: from ${MIN_PROPOSAL_STD_S} to ${PET_BOUND_S} s` };
+      }
+      request.proposal_std_s = std;
+    }
+  }
+  return { request };
+}
+
+/**
+ * Scheduling a campaign: one logical scenario, a method, and how the requested PET ψ* of each
+ * run is drawn (docs/exposure.md). The backend draws the concrete scenarios and queues one run
+ * per draw; the same request and seed give the same draws.
+ */
+export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props) {
+  const [inputs, setInputs] = useState<CampaignInputs>({
+    scenario_key: "",
+    method: "",
+    sampling: "proposal",
+    pet_s: "",
+    proposal_mean_s: "",
+    proposal_std_s: "",
+    runs: "20",
+    seed: "0",
+  });
+  const [message, setMessage] = useState<{ ok: boolean; text: string; id?: number } | null>(null);
+  const [busy, setBusy] = useState(false);
+  const hint = roleHint(userRole, "operator");
+  const scenario = scenarios?.find((s) => s.key === inputs.scenario_key) ?? scenarios?.[0] ?? null;
+  const set = (patch: Partial<CampaignInputs>) => setInputs((i) => ({ ...i, ...patch }));
+
+  useEffect(() => {
+    if (!scenario) return;
+    setInputs((i) =>
+      i.scenario_key === scenario.key && scenario.methods.includes(i.method)
+        ? i
+        : { ...i, scenario_key: scenario.key, method: scenario.methods[0] ?? "" },
+    );
+  }, [scenario]);
+
+  async function submit(e: FormEvent) {
+    e.preventDefault();
+    const built = campaignRequest(inputs);
+    if ("error" in built) {
+      setMessage({ ok: false, text: built.error });
+      return;
+    }
+    setBusy(true);
+    try {
+      const campaign = await onCreate(built.request);
+      const ids = campaign.runs.map((r) => r.id);
+      const first = ids[0];
+      const last = ids[ids.length - 1];
+      const runs = ids.length === 1 ? `run #${first}` : `runs #${first}–#${last}`;
+      setMessage({
+        ok: true,
+        text: `Campaign #${campaign.id}: ${runs} queued`,
+        id: campaign.id,
+      });
+    } catch (err) {
+      setMessage({ ok: false, text: errorText(err) });
+    } finally {
+      setBusy(false);
+    }
+  }
+
+  if (!scenarios) return <p className="muted">Loading scenarios…</p>;
+  if (!scenario) return <p className="muted">The backend offers no scenarios.</p>;
+  return (
+    <form onSubmit={submit} noValidate className="schedule-form campaign-form">
+      <label>
+        Logical scenario
+        <select
+          data-testid="campaign-scenario"
+          value={scenario.key}
+          onChange={(e) => set({ scenario_key: e.target.value })}
+        >
+          {scenarios.map((s) => (
+            <option key={s.key} value={s.key}>
+              {s.name}
+            </option>
+          ))}
+        </select>
+      </label>
+      <label>
+        Method
+        <select
+          data-testid="campaign-method"
+          value={inputs.method}
+          onChange={(e) => set({ method: e.target.value })}
+        >
+          {scenario.methods.map((m) => (
+            <option key={m} value={m}>
+              {m}
+            </option>
+          ))}
+        </select>
+      </label>
+      <label>
+        Sampling
+        <select
+          data-testid="campaign-sampling"
+          value={inputs.sampling}
+          onChange={(e) => set({ sampling: e.target.value as Sampling })}
+        >
+          {SAMPLINGS.map((s) => (
+            <option key={s} value={s}>
+              {s}
+            </option>
+          ))}
+        </select>
+      </label>
+      <p className="description">{SAMPLING_HELP[inputs.sampling]}</p>
+      {inputs.sampling === "fixed" && (
+        <label title="signed PET: > 0 when the VUT passes first">
+          ψ* (s)
+          <input
+            data-testid="campaign-pet"
+            type="number"
+            inputMode="decimal"
+            step="any"
+            placeholder="e.g. -1.5"
+            value={inputs.pet_s}
+            onChange={(e) => set({ pet_s: e.target.value })}
+          />
+        </label>
+      )}
+      {inputs.sampling === "proposal" && (
+        <>
+          <label>
+            Proposal mean (s)
+            <input
+              data-testid="campaign-proposal-mean"
+              type="number"
+              inputMode="decimal"
+              step="any"
+              placeholder={String(DEFAULT_PROPOSAL.mean_s)}
+              value={inputs.proposal_mean_s}
+              onChange={(e) => set({ proposal_mean_s: e.target.value })}
+            />
+          </label>
+          <label>
+            Proposal std (s)
+            <input
+              data-testid="campaign-proposal-std"
+              type="number"
+              inputMode="decimal"
+              step="any"
+              placeholder={String(DEFAULT_PROPOSAL.std_s)}
+              value={inputs.proposal_std_s}
+              onChange={(e) => set({ proposal_std_s: e.target.value })}
+            />
+          </label>
+        </>
+      )}
+      <label>
+        Runs
+        <input
+          data-testid="campaign-runs"
+          type="number"
+          min={1}
+          max={MAX_CAMPAIGN_RUNS}
+          step={1}
+          value={inputs.runs}
+          onChange={(e) => set({ runs: e.target.value })}
+        />
+      </label>
+      <label title="the same request and seed give the same draws">
+        Seed
+        <input
+          data-testid="campaign-seed"
+          type="number"
+          min={0}
+          step={1}
+          value={inputs.seed}
+          onChange={(e) => set({ seed: e.target.value })}
+        />
+      </label>
+      <button
+        type="submit"
+        data-testid="campaign-schedule"
+        title={hint}
+        disabled={busy || !inputs.method || hint !== undefined}
+      >
+        Schedule campaign
+      </button>
+      {message && (
+        <p
+          className={message.ok ? "ok" : "error"}
+          role={message.ok ? "status" : "alert"}
+          data-testid="campaign-message"
+        >
+          {message.text}
+          {message.id !== undefined && (
+            <>
+              {" "}
+              <a href={`#/campaigns/${message.id}`} data-testid="campaign-created-link">
+                open
+              </a>
+            </>
+          )}
+        </p>
+      )}
+    </form>
+  );
+}

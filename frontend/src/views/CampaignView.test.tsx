@@ -1,0 +1,137 @@
+import { fireEvent, render, screen, waitFor } from "@testing-library/react";
+import { describe, expect, it, vi } from "vitest";
+import { type ApiClient, ApiError } from "../api/client";
+import type { CampaignDetail } from "../api/types";
+import { makeCampaignDetail, makeCampaignRun, makeCampaignSummary } from "../test/fixtures";
+import { CampaignView } from "./CampaignView";
+
+function fakeApi(detail: CampaignDetail) {
+  const api = {
+    campaign: vi.fn().mockResolvedValue(detail),
+    cancelCampaign: vi.fn().mockResolvedValue({
+      campaign: detail,
+      cancelled_run_ids: [11],
+      still_running_run_ids: [10],
+    }),
+    campaignReport: vi.fn().mockResolvedValue({
+      blob: new Blob(["<html></html>"], { type: "text/html" }),
+      filename: "campaign-3.html",
+    }),
+  };
+  return api as unknown as ApiClient & typeof api;
+}
+
+const completed = makeCampaignDetail({
+  status: "finished",
+  progress: { total: 2, queued: 0, armed: 0, running: 0, completed: 2, aborted: 0, cancelled: 0 },
+  runs: [
+    makeCampaignRun({
+      state: "completed",
+      queue_position: null,
+      signed_pet_s: -1.0,
+      pet_error_s: 0.2,
+      risk: 0.97,
+      severe: true,
+      vut_max_jerk_mps3: 2.0,
+      collision: false,
+      valid: true,
+      measured: true,
+    }),
+    makeCampaignRun({
+      id: 11,
+      index: 2,
+      state: "completed",
+      queue_position: null,
+      clipped: true,
+      signed_pet_s: null,
+      valid: false,
+      measured: true,
+      invalid_reasons: ["the VUT never entered the conflict area"],
+    }),
+  ],
+  summary: makeCampaignSummary({
+    p_severe_under_p: {
+      value: 0.25,
+      std_error: 0.1,
+      ci_low: 0.05,
+      ci_high: 0.45,
+      confidence: 0.95,
+      n: 2,
+      effective_n: 1.6,
+      estimator: "plain",
+      interval: "normal",
+      self_normalised_value: 0.3,
+    },
+  }),
+});
+
+describe("CampaignView", () => {
+  it("shows the Table II summary and every run", async () => {
+    const api = fakeApi(completed);
+    render(<CampaignView api={api} campaignId={3} userRole="operator" />);
+    expect((await screen.findByTestId("summary-pet-error")).textContent).toBe("0.31 ± 0.05 s");
+    expect(screen.getByTestId("summary-jerk").textContent).toBe("2.10 m/s³ (2.40 m/s³)");
+    expect(screen.getByTestId("summary-hausdorff").textContent).toBe("0.123 m/s");
+    expect(screen.getByTestId("summary-severe").textContent).toBe("50.0 % (95 % CI 0.09–0.91)");
+    expect(screen.getByTestId("summary-p-severe").textContent).toContain("0.250 ± 0.100");
+    expect(screen.getByTestId("campaign-progress").textContent).toContain("2 / 2 ended");
+    expect(screen.getByTestId("campaign-provenance").textContent).toContain("simulated");
+    const first = screen.getByTestId("campaign-run-10").textContent ?? "";
+    expect(first).toContain("-1.20");
+    expect(first).toContain("valid");
+    expect(screen.getByTestId("campaign-run-11").textContent).toContain(
+      "the VUT never entered the conflict area",
+    );
+    expect(screen.getByTestId("campaign-run-11").textContent).toContain("✂");
+    expect((screen.getByTestId("campaign-cancel") as HTMLButtonElement).disabled).toBe(true);
+  });
+
+  it("says there is nothing to summarise yet and offers no report", async () => {
+    render(<CampaignView api={fakeApi(makeCampaignDetail())} campaignId={3} userRole="viewer" />);
+    expect(await screen.findByTestId("campaign-summary-none")).toBeTruthy();
+    expect((screen.getByTestId("campaign-report-open") as HTMLButtonElement).disabled).toBe(true);
+    const cancel = screen.getByTestId("campaign-cancel") as HTMLButtonElement;
+    expect(cancel.disabled).toBe(true);
+    expect(cancel.title).toBe("needs the operator role (you are viewer)");
+  });
+
+  it("cancels the queued runs and says which one is still running", async () => {
+    const api = fakeApi(makeCampaignDetail());
+    render(<CampaignView api={api} campaignId={3} userRole="operator" />);
+    fireEvent.click(await screen.findByTestId("campaign-cancel"));
+    expect((await screen.findByRole("status")).textContent).toBe(
+      "Cancelled 1 run(s); still running: #10 (an instructor stops it)",
+    );
+    expect(api.cancelCampaign).toHaveBeenCalledWith(3);
+  });
+
+  it("downloads the report, or opens it in the tab opened by the click", async () => {
+    const api = fakeApi(completed);
+    const save = vi.fn();
+    const tab = { location: { href: "" }, close: vi.fn() };
+    const openTab = vi.fn(() => tab as unknown as Window);
+    const createObjectURL = vi.fn(() => "blob:report");
+    vi.stubGlobal("URL", { ...URL, createObjectURL, revokeObjectURL: vi.fn() });
+    render(
+      <CampaignView api={api} campaignId={3} userRole="viewer" save={save} openTab={openTab} />,
+    );
+    fireEvent.click(await screen.findByTestId("campaign-report-download"));
+    await waitFor(() => expect(save).toHaveBeenCalledTimes(1));
+    fireEvent.click(screen.getByTestId("campaign-report-open"));
+    await waitFor(() => expect(tab.location.href).toBe("blob:report"));
+    expect(screen.getByTestId("campaign-report-status").textContent).toBe(
+      "Report: opened campaign-3.html",
+    );
+    vi.unstubAllGlobals();
+  });
+
+  it("shows why the report was refused", async () => {
+    const api = fakeApi(completed);
+    api.campaignReport.mockRejectedValue(new ApiError(409, "nothing to report"));
+    render(<CampaignView api={api} campaignId={3} userRole="viewer" save={vi.fn()} />);
+    fireEvent.click(await screen.findByTestId("campaign-report-download"));
+    expect((await screen.findByTestId("campaign-report-status")).textContent).toBe(
+      "Report: nothing to report",
+    );
+  });
+});

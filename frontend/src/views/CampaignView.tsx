@@ -1,0 +1,339 @@
+import { useCallback, useState } from "react";
+import { type ApiClient, type Download, errorText, saveDownload } from "../api/client";
+import type { CampaignDetail, CampaignRun, CampaignSummary, PetEstimate } from "../api/types";
+import { describeSampling, ProgressBar } from "../components/CampaignList";
+import { DASH, formatTimestamp, formatValue } from "../lib/format";
+import { usePolling } from "../lib/hooks";
+import { hasRole, roleHint } from "../lib/roles";
+
+interface Props {
+  api: ApiClient;
+  campaignId: number;
+  userRole: string;
+  /** Hands a file to the browser; replaceable in tests. */
+  save?: (d: Download) => void;
+  /** Opens an empty tab (in the click, so pop-up blockers allow it); replaceable in tests. */
+  openTab?: () => Window | null;
+}
+
+/** While runs are still to come the page follows them; afterwards it rarely changes. */
+const POLL_MS = 3000;
+/** The report is handed to its tab as a blob URL, revoked once the tab has surely read it. */
+const REVOKE_AFTER_MS = 60_000;
+
+function estimate(e: PetEstimate | null | undefined): string {
+  if (!e) return `${DASH} (needs at least two valid weighted runs)`;
+  return (
+    `${e.value.toFixed(3)} ± ${e.std_error.toFixed(3)} ` +
+    `(${Math.round(e.confidence * 100)} % CI ${e.ci_low.toFixed(3)}–${e.ci_high.toFixed(3)}, ` +
+    `${e.interval}; n = ${e.n}, ESS = ${e.effective_n.toFixed(1)})`
+  );
+}
+
+function rate(r: number | null, ci: number[] | null): string {
+  if (r === null) return DASH;
+  const interval =
+    ci && ci.length === 2 ? ` (95 % CI ${ci[0]?.toFixed(2)}–${ci[1]?.toFixed(2)})` : "";
+  return `${(r * 100).toFixed(1)} %${interval}`;
+}
+
+/** Table II's rows for the campaign (docs/metrics.md, "Per campaign"). */
+export function summaryRows(s: CampaignSummary): Array<[string, string, string]> {
+  const invalid = Object.entries(s.invalid_by_reason)
+    .map(([k, n]) => `${k}: ${n}`)
+    .join(", ");
+  const pm = s.mean_min_pet_error_se_s === null ? "" : ` ± ${s.mean_min_pet_error_se_s.toFixed(2)}`;
+  return [
+    ["runs measured (valid / all)", `${s.valid_runs} / ${s.runs}`, "runs"],
+    ["invalid runs by reason", invalid || "none", "invalid"],
+    [
+      "mean error of minimum PET |ψ − ψ*|",
+      s.mean_min_pet_error_s === null ? DASH : `${s.mean_min_pet_error_s.toFixed(2)}${pm} s`,
+      "pet-error",
+    ],
+    [
+      "VUT max |jerk|, mean over runs (largest)",
+      `${formatValue(s.vut_max_jerk_mps3, 2, "m/s³")} (${formatValue(s.vut_max_jerk_max_mps3, 2, "m/s³")})`,
+      "jerk",
+    ],
+    [
+      "targets' velocity Hausdorff distance (mean pairwise)",
+      formatValue(s.velocity_hausdorff, 3, "m/s"),
+      "hausdorff",
+    ],
+    [
+      "severe-conflict rate (r > 0.85), valid runs",
+      rate(s.severe_conflict_rate, s.severe_conflict_ci),
+      "severe",
+    ],
+    ["collisions (all runs)", String(s.collisions), "collisions"],
+    ["P(severe) under p (importance sampling)", estimate(s.p_severe_under_p), "p-severe"],
+  ];
+}
+
+function yesNo(v: boolean | null): string {
+  return v === null ? DASH : v ? "yes" : "no";
+}
+
+function RunRow({ run }: { run: CampaignRun }) {
+  const validity = run.measured
+    ? run.valid
+      ? "valid"
+      : run.invalid_reasons.join("; ")
+    : run.state === "completed"
+      ? "no telemetry: not measured"
+      : DASH;
+  return (
+    <tr data-testid={`campaign-run-${run.id}`}>
+      <td className="num">{run.index}</td>
+      <td className="num">
+        <a href={`#/runs/${run.id}`}>#{run.id}</a>
+      </td>
+      <td>
+        <span className={`badge run-${run.state}`}>{run.state}</span>
+      </td>
+      <td className="num">{run.queue_position ?? DASH}</td>
+      <td className="num" title={run.clipped ? "start distance clipped to its range" : undefined}>
+        {formatValue(run.psi_target_s)}
+        {run.clipped ? " ✂" : ""}
+      </td>
+      <td className="num">{formatValue(run.weight, 3)}</td>
+      <td className="num">{formatValue(run.signed_pet_s)}</td>
+      <td className="num">{formatValue(run.pet_error_s)}</td>
+      <td className="num">{formatValue(run.risk)}</td>
+      <td>{yesNo(run.severe)}</td>
+      <td className="num">{formatValue(run.vut_max_jerk_mps3)}</td>
+      <td>{yesNo(run.collision)}</td>
+      <td className={run.measured && !run.valid ? "error" : undefined}>{validity}</td>
+      <td className={run.abort_reason ? "error" : undefined}>{run.abort_reason ?? DASH}</td>
+    </tr>
+  );
+}
+
+function Report({
+  api,
+  campaign,
+  save,
+  openTab,
+}: {
+  api: ApiClient;
+  campaign: CampaignDetail;
+  save: (d: Download) => void;
+  openTab: () => Window | null;
+}) {
+  const [status, setStatus] = useState<{ ok: boolean; text: string } | null>(null);
+  const [busy, setBusy] = useState(false);
+  const ready = campaign.summary !== null;
+
+  async function get(tab: Window | null) {
+    setBusy(true);
+    setStatus({ ok: true, text: "Report: preparing…" });
+    try {
+      const file = await api.campaignReport(campaign.id);
+      if (tab) {
+        const url = URL.createObjectURL(file.blob);
+        tab.location.href = url;
+        setTimeout(() => URL.revokeObjectURL(url), REVOKE_AFTER_MS);
+        setStatus({ ok: true, text: `Report: opened ${file.filename}` });
+      } else {
+        save(file);
+        setStatus({ ok: true, text: `Report: saved ${file.filename}` });
+      }
+    } catch (e) {
+      tab?.close();
+      setStatus({ ok: false, text: `Report: ${errorText(e)}` });
+    } finally {
+      setBusy(false);
+    }
+  }
+
+  return (
+    <div className="downloads">
+      <button
+        type="button"
+        data-testid="campaign-report-open"
+        disabled={busy || !ready}
+        title={ready ? "the HTML report, in a new tab" : "no run has completed yet"}
+        onClick={() => {
+          const tab = openTab();
+          if (tab === null) {
+            setStatus({ ok: false, text: "Report: the browser blocked the new tab; download it" });
+            return;
+          }
+          void get(tab);
+        }}
+      >
+        Open report
+      </button>
+      <button
+        type="button"
+        data-testid="campaign-report-download"
+        disabled={busy || !ready}
+        title={ready ? "the self-contained HTML file" : "no run has completed yet"}
+        onClick={() => void get(null)}
+      >
+        Download report
+      </button>
+      {status && (
+        <span className={status.ok ? "muted" : "error"} data-testid="campaign-report-status">
+          {status.text}
+        </span>
+      )}
+    </div>
+  );
+}
+
+/** One campaign: what was asked, how far it is, Table II over its completed runs, each run. */
+export function CampaignView({
+  api,
+  campaignId,
+  userRole,
+  save = saveDownload,
+  openTab = () => window.open("", "_blank"),
+}: Props) {
+  const detail = usePolling(
+    useCallback(() => api.campaign(campaignId), [api, campaignId]),
+    POLL_MS,
+  );
+  const [cancelStatus, setCancelStatus] = useState<{ ok: boolean; text: string } | null>(null);
+  const campaign = detail.data?.id === campaignId ? detail.data : null;
+  const hint = roleHint(userRole, "operator");
+
+  async function cancel() {
+    setCancelStatus(null);
+    try {
+      const out = await api.cancelCampaign(campaignId);
+      const running = out.still_running_run_ids;
+      setCancelStatus({
+        ok: true,
+        text:
+          `Cancelled ${out.cancelled_run_ids.length} run(s)` +
+          (running.length
+            ? `; still running: #${running.join(", #")} (an instructor stops it)`
+            : ""),
+      });
+    } catch (e) {
+      setCancelStatus({ ok: false, text: `Cancel: ${errorText(e)}` });
+    } finally {
+      detail.refresh();
+    }
+  }
+
+  return (
+    <main className="page campaign-page" data-testid={`campaign-page-${campaignId}`}>
+      <p>
+        <a href="#/campaigns">← campaigns</a>
+      </p>
+      {detail.error && (
+        <p className="error">
+          Campaign #{campaignId}: {detail.error}
+        </p>
+      )}
+      {!campaign ? (
+        <p className="muted">Loading campaign #{campaignId}…</p>
+      ) : (
+        <>
+          <section className="panel" aria-label="Campaign">
+            <h2>
+              Campaign #{campaign.id}{" "}
+              <span className={`badge campaign-${campaign.status}`} data-testid="campaign-status">
+                {campaign.status}
+              </span>
+            </h2>
+            <p data-testid="campaign-spec">
+              {campaign.spec.scenario_key}, {campaign.spec.method}, {campaign.spec.sampling}{" "}
+              sampling ({describeSampling(campaign.spec)}), {campaign.spec.runs} runs, seed{" "}
+              {campaign.spec.seed}; created {formatTimestamp(campaign.created_at)} by{" "}
+              {campaign.created_by ?? DASH}
+            </p>
+            {campaign.data_provenance !== "observed" && (
+              <p className="late" data-testid="campaign-provenance">
+                Naturalistic PET data ({campaign.data_source}): {campaign.data_provenance}, not
+                observed on real roads.
+              </p>
+            )}
+            <ProgressBar progress={campaign.progress} testId="campaign-progress" />
+            <div className="buttons">
+              <button
+                type="button"
+                data-testid="campaign-cancel"
+                title={hint ?? "cancel every queued or armed run of this campaign"}
+                disabled={
+                  !hasRole(userRole, "operator") ||
+                  campaign.progress.queued + campaign.progress.armed === 0
+                }
+                onClick={() => void cancel()}
+              >
+                Cancel queued runs
+              </button>
+            </div>
+            {cancelStatus && (
+              <p className={cancelStatus.ok ? "ok" : "error"} role="status">
+                {cancelStatus.text}
+              </p>
+            )}
+            <Report api={api} campaign={campaign} save={save} openTab={openTab} />
+          </section>
+          <section className="panel" aria-label="Summary">
+            <h2>Summary (Table II)</h2>
+            {campaign.summary === null ? (
+              <p className="muted" data-testid="campaign-summary-none">
+                No run has completed with telemetry yet: nothing to summarise.
+              </p>
+            ) : (
+              <>
+                <table className="dense kv" data-testid="campaign-summary">
+                  <tbody>
+                    {summaryRows(campaign.summary).map(([label, value, key]) => (
+                      <tr key={key}>
+                        <th scope="row">{label}</th>
+                        <td data-testid={`summary-${key}`}>{value}</td>
+                      </tr>
+                    ))}
+                  </tbody>
+                </table>
+                {campaign.summary.unmeasured_run_ids.length > 0 && (
+                  <p className="late">
+                    Completed but not measured (telemetry missing): #
+                    {campaign.summary.unmeasured_run_ids.join(", #")}
+                  </p>
+                )}
+                <p className="muted">
+                  Over the completed runs' persisted telemetry; definitions in docs/metrics.md.
+                </p>
+              </>
+            )}
+          </section>
+          <section className="panel" aria-label="Runs">
+            <h2>Runs</h2>
+            <table className="dense">
+              <thead>
+                <tr>
+                  <th>#</th>
+                  <th>run</th>
+                  <th>state</th>
+                  <th>queue</th>
+                  <th title="requested signed PET; ✂: start distance clipped">ψ* (s)</th>
+                  <th title="p(ψ*)/q(ψ*)">weight</th>
+                  <th title="measured signed PET">ψ (s)</th>
+                  <th>|ψ − ψ*| (s)</th>
+                  <th>r</th>
+                  <th>severe</th>
+                  <th>max |jerk| (m/s³)</th>
+                  <th>collision</th>
+                  <th>validity</th>
+                  <th>abort reason</th>
+                </tr>
+              </thead>
+              <tbody>
+                {campaign.runs.map((run) => (
+                  <RunRow key={run.id} run={run} />
+                ))}
+              </tbody>
+            </table>
+          </section>
+        </>
+      )}
+    </main>
+  );
+}

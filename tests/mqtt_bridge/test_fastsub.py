@@ -1,0 +1,160 @@
+import contextlib
+import socket
+import threading
+import time
+
+import pytest
+
+from mqtt_bridge.client import BrokerAddress, LinkError, MqttLink
+from mqtt_bridge.fastsub import FastSubscriber, connect_packet, subscribe_packet
+from tests.mqtt_bridge.helpers import wait_until
+from troublemaker.services import free_port
+
+
+def test_packets_follow_mqtt_3_1_1() -> None:
+    assert connect_packet("c", 10, None, None) == b"\x10\x0d\x00\x04MQTT\x04\x02\x00\x0a\x00\x01c"
+    with_user = connect_packet("c", 10, "u", "p")
+    assert with_user[9] == 0xC2 and with_user.endswith(b"\x00\x01u\x00\x01p")
+    assert subscribe_packet(1, {"a/#": 1}) == b"\x82\x08\x00\x01\x00\x03a/#\x01"
+
+
+def test_only_qos_0_and_1() -> None:
+    with pytest.raises(ValueError, match="QoS 0 or 1"):
+        FastSubscriber("mqtt://127.0.0.1:1", client_id="x", filters={"#": 2}, on_publish=print)
+
+
+def test_no_broker_is_a_link_error() -> None:
+    sub = FastSubscriber(
+        f"mqtt://127.0.0.1:{free_port()}", client_id="x", filters={"#": 0}, on_publish=print
+    )
+    with pytest.raises(LinkError, match="no MQTT broker"):
+        sub.start(timeout_s=0.5)
+
+
+@pytest.mark.broker
+def test_receives_in_order_and_survives_handler_errors(mqtt_url: str, field_id: str) -> None:
+    got: list[tuple[str, bytes]] = []
+
+    def handler(topic: str, payload: bytes, received: float) -> None:
+        assert received > 1e9
+        if payload == b"boom":
+            raise RuntimeError("handler bug")
+        got.append((topic, payload))
+
+    sub = FastSubscriber(
+        mqtt_url, client_id="test-fast", filters={f"x/{field_id}/#": 1}, on_publish=handler
+    ).start()
+    pub = MqttLink(mqtt_url, client_id="test-pub").connect()
+    try:
+        for k in range(300):
+            pub.publish_raw(f"x/{field_id}/{k % 3}", str(k).encode() * (k % 50 + 1), qos=k % 2)
+        pub.publish_raw(f"x/{field_id}/z", b"boom", qos=1)
+        pub.publish_raw(f"x/{field_id}/big", b"b" * 60_000, qos=1)
+        wait_until(lambda: len(got) >= 301)
+    finally:
+        pub.close()
+        sub.stop()
+    sent = [str(k).encode() * (k % 50 + 1) for k in range(300)]
+    payloads = [p for _, p in got]
+    # MQTT keeps order within one QoS level, not across them.
+    for qos in (0, 1):
+        assert [p for p in payloads if p in sent[qos::2]] == sent[qos::2]
+    assert (f"x/{field_id}/big", b"b" * 60_000) in got and len(got) == 301
+    assert sub.handler_errors == 1 and sub.received == 302
+
+
+class DroppingProxy:
+    """A TCP proxy to the broker whose connections the test can cut, as a flaky link would."""
+
+    def __init__(self, target: tuple[str, int]) -> None:
+        self.target = target
+        self.server = socket.create_server(("127.0.0.1", 0))
+        self.port = self.server.getsockname()[1]
+        self.sockets: list[socket.socket] = []
+        threading.Thread(target=self._accept, daemon=True).start()
+
+    def _accept(self) -> None:
+        while True:
+            try:
+                client, _ = self.server.accept()
+            except OSError:
+                return
+            upstream = socket.create_connection(self.target)
+            self.sockets += [client, upstream]
+            for a, b in ((client, upstream), (upstream, client)):
+                threading.Thread(target=self._pump, args=(a, b), daemon=True).start()
+
+    @staticmethod
+    def _pump(src: socket.socket, dst: socket.socket) -> None:
+        with contextlib.suppress(OSError):
+            while data := src.recv(65536):
+                dst.sendall(data)
+        for s in (src, dst):
+            with contextlib.suppress(OSError):
+                s.shutdown(socket.SHUT_RDWR)
+
+    def drop(self) -> None:
+        for s in self.sockets:
+            with contextlib.suppress(OSError):
+                s.shutdown(socket.SHUT_RDWR)
+
+    def close(self) -> None:
+        self.drop()
+        self.server.close()
+        for s in self.sockets:
+            s.close()
+
+
+@pytest.mark.broker
+def test_reconnects_after_the_link_drops(mqtt_url: str, field_id: str) -> None:
+    address = BrokerAddress.from_url(mqtt_url)
+    proxy = DroppingProxy((address.host, address.port))
+    got: list[bytes] = []
+    sub = FastSubscriber(
+        f"mqtt://127.0.0.1:{proxy.port}",
+        client_id="test-fast",
+        filters={f"r/{field_id}/#": 1},
+        on_publish=lambda t, p, r: got.append(p),
+    ).start()
+    pub = MqttLink(mqtt_url, client_id="test-pub").connect()
+    try:
+        proxy.drop()
+        wait_until(lambda: sub.reconnects >= 1 and sub.connected)
+        assert sub.connected and sub.reconnects >= 1
+        pub.publish_raw(f"r/{field_id}/1", b"after", qos=1)
+        wait_until(lambda: got == [b"after"])
+    finally:
+        pub.close()
+        sub.stop()
+        proxy.close()
+    assert got == [b"after"]
+
+
+def test_pings_while_busy_receiving() -> None:
+    """Keepalive counts what the client sends: a QoS 0 stream must not starve the PINGREQ."""
+    got: list[bytes] = []
+    sub = FastSubscriber(
+        "mqtt://127.0.0.1:1",
+        client_id="x",
+        filters={"#": 0},
+        on_publish=lambda t, p, r: got.append(p),
+        keepalive_s=1,
+    )
+    client, broker = socket.socketpair()
+    client.setblocking(False)
+    reader = threading.Thread(target=sub._read_loop, args=(client,), daemon=True)
+    reader.start()
+    publish = b"\x30\x05\x00\x01a" + b"xy"  # QoS 0 on topic "a", payload "xy"
+    from_client = b""
+    deadline = time.monotonic() + 2.0
+    broker.settimeout(0.005)
+    while time.monotonic() < deadline:
+        broker.sendall(publish * 20)
+        with contextlib.suppress(TimeoutError):
+            from_client += broker.recv(100)
+    sub._stop.set()
+    reader.join(5)
+    client.close()
+    broker.close()
+    assert from_client.count(b"\xc0\x00") >= 2
+    assert got and set(got) == {b"xy"}
