@@ -65,11 +65,9 @@ def test_a_proposal_campaign_queues_one_run_per_draw(client: TestClient) -> None
         assert run["state"] == "queued" and run["campaign_id"] == campaign["id"]
         assert run["psi_target_s"] == pytest.approx(sample.psi_target_s)
         assert run["weight"] == pytest.approx(sample.weight) and run["weight"] > 0
-        assert run["params"]["target_start_distance_m"] == pytest.approx(
-            sample.params["target_start_distance_m"]
-        )
-        # The baseline does not aim at a PET, so ψ* is not one of its parameters.
-        assert "target_pet_s" not in run["params"]
+        # The draw's start distance; the baseline does not aim at a PET, so ψ* is not passed on.
+        assert run["params"] == pytest.approx(sample.params)
+        assert run["params"]["target_start_distance_m"] != 14.0  # not the catalogue's default
     positions = [queue[i]["queue_position"] for i in ids]
     assert positions == sorted(positions) and len(set(positions)) == 3
 
