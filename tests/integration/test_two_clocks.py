@@ -1,5 +1,10 @@
 """One scenario, both clocks: lockstep (simulated clock, in-memory bus) and real time (wall
-clock, a real broker, the field in its own thread) give the same minimum PET within 0.2 s."""
+clock, a real broker, the field in its own thread) give the same minimum PET within 0.2 s.
+
+The scenario is one where the VUT clearly has to yield (target 8 m from the conflict point):
+with the default 14 m the baseline puts the VUT right at its decision boundary, where a shift
+of 30 ms in the 10 Hz cycle's phase alone moves the lockstep PET by 0.2 s or flips the order,
+so no two runs on any clock could be expected to agree there."""
 
 from __future__ import annotations
 
@@ -12,15 +17,17 @@ from backend.campaigns.lockstep import run_lockstep
 from backend.worker.cloudloop import CloudLoop
 from backend.worker.executor import drive_realtime
 from mqtt_bridge.client import MqttLink
+from mqtt_bridge.protocol import Pose as WirePose
 from sim import field as sim_field
 from solver import catalog
 from solver.closedloop import RunLoop
 
 pytestmark = [pytest.mark.broker, pytest.mark.slow]
+PARAMS = {"target_start_distance_m": 8.0}
 
 
 def _realtime_pet(mqtt_url: str, field_id: str) -> dict:
-    concrete = catalog.get("left-turn").concrete({})
+    concrete = catalog.get("left-turn").concrete(PARAMS)
     stop = threading.Event()
     field = threading.Thread(
         target=sim_field.run,
@@ -41,6 +48,15 @@ def _realtime_pet(mqtt_url: str, field_id: str) -> dict:
     link.connect()
     try:
         time.sleep(3.0)  # the field is up and every participant publishes
+        for pid in concrete.start_s:  # to this concrete scenario's start poses
+            pose = concrete.start_pose(pid)
+            cloud.commander.control(
+                pid,
+                "reset",
+                place=True,
+                pose=WirePose(x_m=pose.x_m, y_m=pose.y_m, yaw_rad=pose.yaw_rad),
+            )
+        time.sleep(1.0)
         loop.t_start_s = time.time()
         cloud.start(cruise_speed_mps=concrete.params["vut_cruise_speed_mps"])
         outcome = drive_realtime(cloud, {"ms": 0.0}, 1)
@@ -54,7 +70,7 @@ def _realtime_pet(mqtt_url: str, field_id: str) -> dict:
 
 
 def test_lockstep_and_real_time_agree_on_the_pet(mqtt_url: str, field_id: str) -> None:
-    lockstep = run_lockstep(catalog.get("left-turn").concrete({}), method="baseline").result
+    lockstep = run_lockstep(catalog.get("left-turn").concrete(PARAMS), method="baseline").result
     realtime = _realtime_pet(mqtt_url, field_id)
     assert lockstep["signed_pet_s"] is not None and realtime["signed_pet_s"] is not None
     assert abs(lockstep["signed_pet_s"] - realtime["signed_pet_s"]) <= 0.2, (lockstep, realtime)
