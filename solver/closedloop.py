@@ -44,6 +44,8 @@ DEFAULT_TARGET_PET_S = -1.5
 DEFAULT_VUT_CRUISE_MPS = 8.0
 TARGET_L_MAX_M = 0.5
 """Largest lateral offset a target plan may use (m), within its lane."""
+ACCEL_WINDOW_S = 0.3
+"""A participant's acceleration is the slope of its speed over this last stretch (s)."""
 
 
 @dataclass
@@ -58,6 +60,17 @@ class Track:
     @property
     def latest(self) -> tuple[float, float, float] | None:
         return (self.t[-1], self.s[-1], self.speed[-1]) if self.t else None
+
+    def accel(self, window_s: float = ACCEL_WINDOW_S) -> float:
+        """Least-squares slope of the speed over the last ``window_s`` (m/s²; 0 if too few)."""
+        if len(self.t) < 3:
+            return 0.0
+        t = np.asarray(self.t[-64:])
+        keep = t >= t[-1] - window_s
+        if keep.sum() < 3:
+            return 0.0
+        tt, v = t[keep] - t[-1], np.asarray(self.speed[-64:])[keep]
+        return float(np.polyfit(tt, v, 1)[0])
 
 
 @dataclass(frozen=True)
@@ -228,8 +241,7 @@ class RunLoop:
             if leader is None or vut is None:
                 continue
             started = time.perf_counter()
-            self._mark_interaction(t_s, vut, game)
-            elapsed = 0.0 if log.interaction_start_s is None else t_s - log.interaction_start_s
+            elapsed = self._interaction_elapsed(t_s, game)
             plan: GamePlan | None = None
             reason: str | None = None
             try:
@@ -242,6 +254,7 @@ class RunLoop:
                     interaction_elapsed_s=elapsed,
                     follower_v_ref_mps=self.vut_cruise_mps,
                     follower_route=game.route,
+                    follower_accel_mps2=self.tracks[self.scenario.vut.id].accel(),
                 )
             except GameSolveError as err:
                 log.failed_solves += 1
@@ -292,18 +305,30 @@ class RunLoop:
             fallback=fallback,
         )
 
-    def _mark_interaction(self, t_s: float, vut: FrenetState, game: _TargetGame) -> None:
-        """The interaction (Algorithm 1's game duration, checked against δ) starts when the VUT,
-        at its cruise speed or faster, would reach the conflict area within the game's
-        horizon."""
-        log = self._log
-        if log.interaction_start_s is not None:
-            return
-        cfg = game.planner.config
-        speed = max(vut.s_dot_mps, self.vut_cruise_mps)
-        distance = game.geometry.follower_in_m - vut.s_m
-        if distance <= speed * cfg.horizon * cfg.dt_s:
+    def _interaction_elapsed(self, t_s: float, game: _TargetGame) -> float:
+        """Algorithm 1's game duration, checked against δ: from the first cycle whose plan had
+        the VUT cross its threshold inside the game's horizon, until a vehicle has left the
+        conflict area (after that the two cannot deadlock any more)."""
+        log, cfg = self._log, game.planner.config
+        plan = game.last_plan
+        if (
+            log.interaction_start_s is None
+            and plan is not None
+            and plan.chosen.follower_crossing_s <= cfg.horizon * cfg.dt_s
+        ):
             log.interaction_start_s = t_s
+        if log.interaction_start_s is None:
+            return 0.0
+        exits = [
+            e
+            for e in (
+                self.passage_of(self.scenario.vut.id, game.target.id).t_out_s,
+                self.passage_of(game.target.id).t_out_s,
+            )
+            if e is not None
+        ]
+        until = min([t_s, *exits])
+        return max(until - log.interaction_start_s, 0.0)
 
     @staticmethod
     def _planned_accel(traj: Trajectory | None, t_s: float) -> float:

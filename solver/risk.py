@@ -6,8 +6,9 @@
   belongs to the choice of scenarios, not to the per-run cost).
 * Smoothness J_s (Eq. 11) and compliance J_c (Eq. 12), combined by Eq. 5 with Table I's weights.
 
-Pure numpy; the CasADi versions of the same terms live in ``solver.game.nlp`` and are checked
-against these in the tests.
+Pure numpy; the game's leader QP (``solver.game.leader``, with its lateral part in
+``solver.game.lateral``) uses the same terms condensed over its controls, and its tests check
+that they agree with these.
 """
 
 from __future__ import annotations

@@ -18,9 +18,10 @@ s_N + c'·v_N against w(t_N + c'): the VUT continued at its terminal speed for c
 wall would open, at most the time c = v̄/(2|a_min|) in which it could stop, v̄ = max(v_0, v_ref),
 since v_N²/(2|a_min|) <= c·v_N for v_N <= v̄; yield: until the wall reaches the area's exit).
 Without it the model races to its stop point and brakes beyond the horizon, or is not pushed by a
-gate that closes just after it.  The VUT model is a driver, not a robot: for its reaction time it
-continues its current acceleration a_now (a_-1 = a_now in the jerk term), and R_j smooths its
-changes of acceleration; s_ref, v_ref are its route's speed profile (solver.game.reference).
+gate that closes just after it.  The VUT model is a driver, not a robot: for its
+reaction time it continues its current acceleration a_now (a_-1 = a_now in the jerk term), and
+R_j smooths its changes of acceleration; s_ref, v_ref are its route's speed profile
+(solver.game.reference).
 
 The bounds are affine in the follower's variables for a given gate time, so the problem is a
 strictly convex QP: its KKT conditions are necessary and sufficient and its solution is unique.
@@ -174,7 +175,7 @@ class FollowerQP:
 
     # -- the safety rows --------------------------------------------------------------------
     def _rows(self, c: float) -> FloatArray:
-        """P: the constrained positions s_1..s_N, s_N + c·v_N are P·a_free + drift."""
+        """P: the constrained s_1..s_N and s_N + c'·v_N are P·a_free + drift."""
         return np.vstack([self._G, self._G[-1:] + c * self._D[-1:]])
 
     def _positions(self, states: FloatArray, c: float) -> FloatArray:

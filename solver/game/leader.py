@@ -58,7 +58,7 @@ class LeaderQP:
         self._w_grad = 2.0 / n * w.w_compliance * (q_s * G.T @ t + q_v * D.T @ np.ones(n))
         self._h_inv = np.linalg.inv(self._h)
         self._u_unit = self._h_inv @ self._w_grad
-        # Rows: the speeds v_1..v_N, the crossing s(T) = θ, and s(T_in) <= θ_in (not entered yet).
+        # Rows: the speeds v_1..v_N, the crossing s(T) = θ, and s(T - Δ) <= θ_s (the standoff).
         self._a = np.vstack([D, np.zeros((2, n))])
         self._qp = DenseQP("leader", n, n + 2, h=self._h, a=self._a)
         lim = config.leader
@@ -125,31 +125,46 @@ class LeaderQP:
         v_mps: float,
         theta_m: float,
         T_s: float,
-        enter_by: tuple[float, float] | None = None,
+        standoff: tuple[float, float] | None = None,
     ) -> LeaderPlan:
-        """The cheapest plan that reaches θ at time T (s from t_0; T may lie beyond the horizon,
-        the plan then continuing at its terminal speed, which is then at least the speed floor so
-        that it does not stand short of θ).  ``enter_by`` = (θ_in, T_in) adds s(T_in) <= θ_in:
-        the plan has not yet passed θ_in at T_in."""
+        """The cheapest plan that reaches θ at time T (s from t_0).
+
+        ``standoff`` = (θ_s, Δ): the plan is not past θ_s before T - Δ (it covers θ_s..θ in at
+        most Δ).  When T - Δ lies beyond the horizon the plan only has to stay behind θ_s until
+        the horizon's end (it waits there; the crossing itself is planned once it comes into
+        the horizon), and dC/dT = 0.  Otherwise T may still lie beyond the horizon, the plan
+        then continuing at its terminal speed (at least the speed floor, so that it does not
+        stand short of θ), or at ``leader_approach_accel_mps2`` when it launches from the
+        standoff inside the horizon.
+        """
         v0 = max(v_mps, 0.0)
-        lim = self.config.leader
-        beyond = T_s > self.config.horizon * self.config.dt_s + 1e-9
-        v_end_min = self.config.solver.speed_floor_mps if beyond else 0.0
+        cfg, lim = self.config, self.config.leader
+        t_end = cfg.horizon * cfg.dt_s
+        if standoff is not None and T_s - standoff[1] > t_end:
+            return self._behind(s_m, v0, standoff[0])
         g, g_dot = self._c.g(T_s)
         rhs = theta_m - s_m - v0 * T_s
+        # Past the horizon the plan continues at its terminal speed, or, when it launches from
+        # the standoff inside the horizon, at the approach acceleration (as Δ assumes).
+        tau = max(T_s - t_end, 0.0)
+        launch = standoff is not None and tau > 0.0
+        accel = cfg.leader_approach_accel_mps2 if launch else 0.0
+        rhs -= 0.5 * accel * tau * tau
+        v_end_min = cfg.solver.speed_floor_mps if tau > 1e-9 and not launch else 0.0
         u_c = (lim.v_ref_mps - v0) * self._u_unit
         hg = self._h_inv @ g
         ghg = float(g @ hg)
         g_in = None
-        if enter_by is not None:
-            g_in, _ = self._c.g(enter_by[1])
-            rhs_in = enter_by[0] - s_m - v0 * enter_by[1]
+        if standoff is not None and T_s - standoff[1] > 0.0:
+            t_in = T_s - standoff[1]
+            g_in, g_in_dot = self._c.g(t_in)
+            rhs_in = standoff[0] - s_m - v0 * t_in
         if ghg > 1e-12:
             lam = (float(g @ u_c) - rhs) / ghg
             u = u_c - lam * hg
             entered = g_in is not None and float(g_in @ u) > rhs_in + 1e-9
             if not entered and self._feasible(v0, u, v_end_min):
-                return self._plan(s_m, v0, u, lam * (v0 + float(g_dot @ u)), True)
+                return self._plan(s_m, v0, u, lam * (v0 + float(g_dot @ u) + accel * tau), True)
         cross, enter = self._cross, self._enter
         self._a[cross] = g
         self._set_speed_rows(v0, v_end_min)
@@ -170,13 +185,43 @@ class LeaderQP:
             a=self._a,
         )
         u = sol.x
-        # The envelope theorem; the entry row moves with T too (T_in = T - Δ in the planner).
-        lam = float(sol.lam_a[cross])
-        dcost = lam * (v0 + float(g_dot @ u))
-        if g_in is not None and enter_by is not None:
-            _, g_in_dot = self._c.g(enter_by[1])
+        # The envelope theorem; the standoff row moves with T too.
+        dcost = float(sol.lam_a[cross]) * (v0 + float(g_dot @ u) + accel * tau)
+        if g_in is not None:
             dcost += float(sol.lam_a[enter]) * (v0 + float(g_in_dot @ u))
         return self._plan(s_m, v0, u, dcost, sol.success)
+
+    def _behind(self, s_m: float, v0: float, theta_s: float) -> LeaderPlan:
+        """The cheapest plan that is still behind θ_s at the horizon's end."""
+        n, lim = self._c.n, self.config.leader
+        u = (lim.v_ref_mps - v0) * self._u_unit
+        s_end = s_m + v0 * self._c.t[-1] + float(self._c.G[-1] @ u)
+        if s_end <= theta_s + 1e-9 and self._feasible(v0, u):
+            return self._plan(s_m, v0, u, 0.0, True)
+        cross, enter = self._cross, self._enter
+        self._a[cross] = 0.0
+        self._a[enter] = self._c.G[-1]
+        self._set_speed_rows(v0, 0.0)
+        self._lba[cross], self._uba[cross] = -np.inf, np.inf
+        self._lba[enter], self._uba[enter] = -np.inf, theta_s - s_m - v0 * self._c.t[-1]
+        sol = self._qp.solve(
+            g=(v0 - lim.v_ref_mps) * self._w_grad,
+            lbx=self._lbx,
+            ubx=self._ubx,
+            lba=self._lba,
+            uba=self._uba,
+            a=self._a,
+        )
+        assert n == len(sol.x)
+        return self._plan(s_m, v0, sol.x, 0.0, sol.success)
+
+    def stop_position(self, *, s_m: float, v_mps: float) -> float:
+        """Where braking at a_min from now brings the leader to a standstill (m), on the grid."""
+        dt, a_min = self.config.dt_s, self.config.leader.a_min_mps2
+        v0 = max(v_mps, 0.0)
+        steps = int(np.ceil(v0 / (abs(a_min) * dt))) + 1
+        v = np.maximum(v0 + a_min * dt * np.arange(steps + 1), 0.0)
+        return float(s_m + np.sum(0.5 * (v[:-1] + v[1:])) * dt)
 
     def crossing_time(self, plan: LeaderPlan, theta_m: float) -> float:
         """When the plan reaches θ (s from t_0): exact inside the horizon, at the terminal speed

@@ -109,6 +109,30 @@ class _Eval:
     """C(T) + hazard against this strategy's goal (inf when a plan is unusable)."""
 
 
+def leader_standoff(
+    config: GameConfig,
+    strategy: Strategy,
+    leader: FrenetState,
+    geometry: ConflictGeometry,
+    stop_at_m: float,
+) -> tuple[float, float] | None:
+    """(θ_s, Δ) for ``LeaderQP.crossing``: the target covers θ_s..θ (the last
+    ``leader_approach_m`` before the area, and in rush the area) within the time a start from
+    rest at ``leader_approach_accel_mps2`` needs, i.e. it waits at the standoff θ_s rather than
+    creeping (docs/method.md §4).  Inside the approach θ_s is where it can still stop; None once
+    it cannot stop before the area any more.  ``stop_at_m``: where braking now would stop it."""
+    g, rush = geometry, strategy == "rush"
+    theta = g.leader_out_m if rush else g.leader_in_m
+    if leader.s_m >= g.leader_in_m:
+        return None
+    # Inside the approach already: wait where it can still stop (if that is before the area).
+    theta_s = max(g.leader_in_m - config.leader_approach_m, stop_at_m)
+    if theta_s >= g.leader_in_m:
+        return None
+    distance = theta - theta_s
+    return theta_s, float(np.sqrt(2.0 * distance / config.leader_approach_accel_mps2))
+
+
 class _Strategy:
     """One strategy's search in one cycle (holds the cycle's inputs; evaluations are counted)."""
 
@@ -134,6 +158,8 @@ class _Strategy:
         self.theta_l = geometry.leader_out_m if self.rush else geometry.leader_in_m
         self.theta_f = geometry.follower_in_m if self.rush else geometry.follower_out_m
         self.evaluations = 0
+        stop_at = planner._leader.stop_position(s_m=leader.s_m, v_mps=leader.s_dot_mps)
+        self.standoff = leader_standoff(planner.config, strategy, leader, geometry, stop_at)
 
     # -- one point ------------------------------------------------------------------------
     def evaluate(self, T: float, leader_plan: LeaderPlan | None = None) -> _Eval:
@@ -144,7 +170,7 @@ class _Strategy:
                 v_mps=self.leader_state.s_dot_mps,
                 theta_m=self.theta_l,
                 T_s=T,
-                enter_by=self._enter_by(T),
+                standoff=self.standoff,
             )
         if self.tau_follower is not None:
             response, t_f = self.free, self.tau_follower
@@ -164,14 +190,6 @@ class _Strategy:
         ok = leader_plan.success and response.success and np.isfinite(psi)
         value = leader_plan.cost + self.kappa * (psi - self.psi_goal) ** 2 if ok else np.inf
         return _Eval(T, leader_plan, response, t_f, psi, value)
-
-    def _enter_by(self, T: float) -> tuple[float, float] | None:
-        """Rush: not in the area before T - (L_out - L_in)/v_pass (no lingering in it)."""
-        g = self.geometry
-        if not self.rush or self.leader_state.s_m >= g.leader_in_m:
-            return None
-        T_in = T - (g.leader_out_m - g.leader_in_m) / self.p.config.leader_pass_speed_mps
-        return (g.leader_in_m, T_in) if T_in > 0.0 else None
 
     # -- the ranges ------------------------------------------------------------------------
     def free_boundary(self) -> float:

@@ -90,6 +90,10 @@ class DenseQP:
         """The constraint matrix A currently set (read it, do not write it)."""
         return self._a
 
+    def set_a(self, a: FloatArray) -> None:
+        """Replace the constraint matrix A (kept for the following solves)."""
+        self._set_matrix("a", a)
+
     def set_a_row(self, i: int, row: FloatArray) -> None:
         """Replace row i of the constraint matrix A (kept for the following solves)."""
         self._a[i] = row

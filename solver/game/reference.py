@@ -6,7 +6,7 @@ v <= sqrt(a_lat/|κ|), with the braking to those caps anticipated at a comfortab
 (a backward pass), and reached from the current speed at a comfortable acceleration (forward).
 The time-based reference s_ref,k, v_ref,k of the follower's QP follows from it, re-anchored at the
 current state every cycle, and so does the extrapolation of the VUT model beyond the horizon.
-Without a route the reference is the constant set speed.
+Without a route the reference is the set speed, reached likewise from the current speed.
 """
 
 from __future__ import annotations
@@ -91,7 +91,13 @@ class FollowerReference:
         t: FloatArray = dt * np.arange(1, n + 1, dtype=float)
         accel = config.follower_comfort_accel_mps2
         if route is None:
-            return cls(s0_m + cruise_mps * t, np.full(n, cruise_mps), None, cruise_mps, accel)
+            # The set speed, reached from v0 at the comfortable acceleration (or deceleration).
+            v0 = max(v0_mps, 0.0)
+            rate = accel if v0 <= cruise_mps else -config.follower_comfort_decel_mps2
+            t_reach = (cruise_mps - v0) / rate
+            tt = np.minimum(t, t_reach)
+            s = s0_m + v0 * tt + 0.5 * rate * tt * tt + cruise_mps * (t - tt)
+            return cls(s, v0 + rate * tt, None, cruise_mps, accel)
         reach = s0_m + (max(v0_mps, cruise_mps) + accel * t[-1]) * t[-1] + 1.0
         s, v, tt = route.profile(s0_m, v0_mps, accel, reach)
         if tt[-1] < t[-1]:  # the route ends inside the horizon: stand at its end

@@ -168,10 +168,12 @@ class GameConfig:
         default_factory=lambda: PlayerLimits(v_max_mps=15.0, v_ref_mps=8.0)
     )
     """The planner's model of the VUT (its reference speed is its cruise speed)."""
-    leader_pass_speed_mps: float = 3.0
-    """In rush the target crosses the conflict area at no less than this average speed: it
-    times its exit by waiting before the area, not by lingering in it (where a VUT yields to
-    it); Table I's target velocity."""
+    leader_approach_m: float = 3.0
+    leader_approach_accel_mps2: float = 2.0
+    """The target covers the last ``leader_approach_m`` before the conflict area (and in rush the
+    area itself) no slower than a start from rest at ``leader_approach_accel_mps2`` would: it
+    times its crossing by waiting at that standoff, not by creeping up to or through the area,
+    which a chassis cannot track precisely and which makes a VUT yield to it."""
     follower_lat_accel_mps2: float = 2.0
     """The VUT model's comfortable lateral acceleration: its reference speed on the route is
     capped by sqrt(a_lat/|κ|) (solver.game.reference)."""
@@ -180,7 +182,7 @@ class GameConfig:
     """How the VUT model's reference reaches its speed and anticipates the route's caps."""
     follower_reaction_s: float = 0.4
     """The VUT model continues its current acceleration this long (rounded to steps of dt)."""
-    follower_jerk_weight: float = 5.0
+    follower_jerk_weight: float = 300.0
     """R_j on the VUT model's changes of acceleration (a_k - a_k-1)², like R on a² (s²)."""
     s_safe_m: float = 1.0
     """The follower's safety margin of Eq. 14 (m): in rush it waits s_safe before the area, in
@@ -228,8 +230,8 @@ class GameConfig:
             raise GameError("game config: the VUT model's comfort accelerations must be positive")
         if self.follower_reaction_s < 0.0 or self.follower_jerk_weight < 0.0:
             raise GameError("game config: follower reaction time and jerk weight must be >= 0")
-        if self.leader_pass_speed_mps <= 0.0:
-            raise GameError("game config: leader_pass_speed_mps must be positive")
+        if self.leader_approach_accel_mps2 <= 0.0 or self.leader_approach_m < 0.0:
+            raise GameError("game config: need leader_approach_accel > 0, leader_approach_m >= 0")
         if self.psi_min_s < 0.0:
             raise GameError(f"game config: psi_min_s = {self.psi_min_s} < 0")
         if self.slack_linear <= 0.0 or self.slack_quadratic <= 0.0:

@@ -3,8 +3,8 @@
 ST (longitudinal): quartic s(t) candidates from the current [s, v, a] to end speeds sampled
 around the game's state points at a few horizon times, held at constant speed afterwards; the
 cost is the time-weighted squared distance to the game's s(t) plus jerk; a candidate is kept only
-inside the limits and if the target is never in the conflict area while the VUT's predicted
-passage is.
+inside the limits and if it keeps the target clear of the conflict area around the VUT's
+predicted passage.
 SL (lateral): quintic l(t) candidates back to the lane centre over sampled durations.
 All candidates are evaluated at once (arrays over candidates x time) on the output grid.
 """
@@ -70,7 +70,9 @@ class MotionPlanner:
     """Turns a ``GamePlan`` into a validated ``Trajectory`` (raises ``TrajectoryError``).
 
     ``output_dt_s`` is the spacing of the trajectory's points (the game's dt if None); it spans
-    the game's horizon.
+    the game's horizon.  A candidate keeps the target ``clearance_m`` out of the conflict area
+    from ``clearance_s`` before until ``clearance_s`` after the VUT's predicted passage (its
+    occupancy, from the game's prediction of the VUT).
     """
 
     def __init__(
@@ -79,10 +81,13 @@ class MotionPlanner:
         *,
         jerk_weight: float = 0.01,
         output_dt_s: float | None = None,
+        clearance_m: float = 1.0,
+        clearance_s: float = 1.0,
     ) -> None:
         self.limits = limits
         self._jerk_weight = jerk_weight
         self._output_dt_s = output_dt_s
+        self._clearance_m, self._clearance_s = clearance_m, clearance_s
 
     def plan(
         self, game: GamePlan, geometry: ConflictGeometry, *, a0_mps2: float = 0.0
@@ -110,9 +115,12 @@ class MotionPlanner:
         )
         window = self._vut_window(game, geometry)
         if window is not None:
-            in_area = (s >= geometry.leader_in_m) & (s <= geometry.leader_out_m)
-            during = (t_rel >= window[0]) & (t_rel <= window[1])
-            ok &= ~np.any(in_area & during[None, :], axis=1)
+            margin, wait = self._clearance_m, self._clearance_s
+            in_area = (s >= geometry.leader_in_m - margin) & (s <= geometry.leader_out_m)
+            during = (t_rel >= window[0] - wait) & (t_rel <= window[1] + wait)
+            # Already in the area when the passage begins: it may only leave it.
+            inside_now = geometry.leader_in_m - margin <= s0 <= geometry.leader_out_m
+            ok &= ~np.any(in_area & during[None, :], axis=1) | inside_now
         if not ok.any():
             raise TrajectoryError(
                 f"motion planner at t = {game.t_s:.2f} s: no feasible ST candidate"

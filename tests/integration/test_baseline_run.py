@@ -43,14 +43,23 @@ def test_baseline_run_completes_and_is_recorded(
         field = stack.get("/api/field")
         assert field["state"] == "armed"
         assert {p["id"] for p in field["participants"]} >= {"vut", "t1"}
-        assert all(p["rate_hz"] > 15 for p in field["participants"] if p["id"] in ("vut", "t1"))
+        # Link health as the operator sees it (the rate is measured over the last 2 s).
+        stack.wait_for(
+            "20 Hz links",
+            lambda: all(
+                p["rate_hz"] > 15
+                for p in stack.get("/api/field")["participants"]
+                if p["id"] in ("vut", "t1")
+            ),
+            timeout_s=10,
+        )
 
         started = stack.post(f"/api/runs/{run['id']}/start")
         assert started["state"] == "running"
         done = stack.wait_run_end(run["id"])
         assert done["state"] == "completed", (done["abort_reason"], stack.tail())
         result = done["result"]
-        assert result["min_pet_s"] is not None, result
+        assert result["min_pet_s"] is not None, (result, stack.tail())
         assert result["trigger_t_s"] is not None  # the baseline trigger fired
         assert [e["to_state"] for e in done["events"]] == [
             "queued",

@@ -12,7 +12,7 @@ def test_defaults_give_start_poses_on_the_routes() -> None:
     assert vut.x_m == pytest.approx(1.75) and vut.y_m < -50
     assert target.x_m == pytest.approx(-5.25)
     # The target starts its configured distance before the conflict point.
-    assert target.y_m - scenario.conflict("t1").point[1] == pytest.approx(14.0, abs=0.01)
+    assert target.y_m - scenario.conflict("t1").point[1] == pytest.approx(8.0, abs=0.01)
 
 
 def test_target_start_distance_parameter_moves_the_target() -> None:

@@ -65,3 +65,22 @@ def test_window_brackets_the_reachable_crossing_times(qp: LeaderQP) -> None:
     # Too close to stop: the latest crossing is finite.
     _, t_hi = qp.window(s_m=0.0, v_mps=6.0, theta_m=4.0)
     assert t_hi < 2.0
+
+
+def test_plan_cost_is_the_utility_of_eq_5_without_the_hazard(
+    qp: LeaderQP, config: GameConfig
+) -> None:
+    from solver.risk import compliance_cost, smoothness_cost
+
+    plan = qp.crossing(s_m=2.0, v_mps=2.0, theta_m=20.0, T_s=5.0)
+    n, dt, w = config.horizon, config.dt_s, config.weights
+    t = dt * np.arange(1, n + 1)
+    states = np.column_stack([plan.states[1:], np.zeros((n, 2))])
+    reference = np.column_stack(
+        [2.0 + config.leader.v_ref_mps * t, np.full(n, 3.0), np.zeros((n, 2))]
+    )
+    controls = np.column_stack([plan.controls, np.zeros(n)])
+    expected = w.w_smooth * smoothness_cost(controls) + w.w_compliance * compliance_cost(
+        states, reference, np.asarray(w.q_diag)
+    )
+    assert plan.cost == pytest.approx(expected, rel=1e-9)

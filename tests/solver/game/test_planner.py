@@ -17,6 +17,7 @@ from solver.game import (
     gate_time,
 )
 from solver.game.kinematics import plan_crossing_time
+from solver.game.planner import leader_standoff
 from solver.game.reference import FollowerReference
 from solver.pet import passage, pet
 
@@ -37,13 +38,17 @@ def closed_loop(
 
     The VUT is the planner's model: it reads the announced strategy and the target's planned
     crossing time (the recorded one once it has happened), solves its QP for that gate and
-    applies its first control; the target applies its first planned control.
+    applies its decision after its reaction time (the model's first free control, k steps
+    later); the target applies its first planned control.
     Returns the measured signed PET and the strategies chosen.
     """
     planner.reset()
     dt = config.dt_s
     xl, xf = np.array([0.0, v_leader]), np.array([0.0, v_follower])
     t_hist, sl_hist, sf_hist, chosen = [], [], [], []
+    k_react = planner.follower.reaction_steps
+    decisions = [0.0] * k_react
+    a_f = 0.0
     for k in range(max_steps):
         t = k * dt
         t_hist.append(t)
@@ -56,6 +61,7 @@ def closed_loop(
             psi_target_s=psi_target,
             t_s=t,
             interaction_elapsed_s=0.0,
+            follower_accel_mps2=a_f,
         )
         strategy: Strategy = plan.strategy
         chosen.append(strategy)
@@ -67,17 +73,20 @@ def closed_loop(
             if key in times
             else plan_crossing_time(plan.leader_states, plan.leader_controls[:, 0], dt, theta)
         )
-        response = planner.follower.respond(
-            strategy,
+        fq = planner.follower
+        situation = fq.situation(
             s_m=xf[0],
             v_mps=xf[1],
-            gate_s=gate_time(strategy, T, config),
-            geometry=geo,
+            accel_mps2=a_f,
             reference=FollowerReference.build(
                 s0_m=xf[0], v0_mps=xf[1], cruise_mps=config.follower.v_ref_mps, config=config
             ),
         )
-        a_f = response.controls[0]
+        response = fq.respond(
+            strategy, situation, gate_s=gate_time(strategy, T, config), geometry=geo
+        )
+        decisions.append(float(response.controls[k_react]))
+        a_f = decisions.pop(0)
         a_l = plan.leader_controls[0, 0]
         xl = np.array([xl[0] + dt * xl[1] + 0.5 * dt * dt * a_l, xl[1] + dt * a_l])
         xf = np.array([xf[0] + dt * xf[1] + 0.5 * dt * dt * a_f, xf[1] + dt * a_f])
@@ -135,14 +144,10 @@ def _value(
     ref = FollowerReference.build(
         s0_m=follower.s_m, v0_mps=follower.s_dot_mps, cruise_mps=cfg.follower.v_ref_mps, config=cfg
     )
-    r = fq.respond(
-        strategy,
-        s_m=follower.s_m,
-        v_mps=follower.s_dot_mps,
-        gate_s=gate,
-        geometry=geo,
-        reference=ref,
+    situation = fq.situation(
+        s_m=follower.s_m, v_mps=follower.s_dot_mps, accel_mps2=0.0, reference=ref
     )
+    r = fq.respond(strategy, situation, gate_s=gate, geometry=geo)
     theta_f = geo.follower_in_m if strategy == "rush" else geo.follower_out_m
     t_f = fq.crossing_time(
         r, theta_f, reference=ref, release_s=gate if strategy == "rush" else None
@@ -172,9 +177,11 @@ def test_search_finds_the_minimum_over_crossing_times_and_plans(
     theta_l = geo.leader_out_m if strategy == "rush" else geo.leader_in_m
     goal = min(psi_target, -1.0) if strategy == "rush" else max(psi_target, 1.0)
     t_lo, t_hi = lq.window(s_m=0.0, v_mps=3.0, theta_m=theta_l)
+    stop_at = lq.stop_position(s_m=0.0, v_mps=3.0)
+    standoff = leader_standoff(planner.config, strategy, leader, geo, stop_at)
     # 1-D: no crossing time on a fine grid does better than the search.
     for T in np.linspace(t_lo + 0.05, min(t_hi, 15.0), 150):
-        c = lq.crossing(s_m=0.0, v_mps=3.0, theta_m=theta_l, T_s=T)
+        c = lq.crossing(s_m=0.0, v_mps=3.0, theta_m=theta_l, T_s=T, standoff=standoff)
         if c.success:
             assert _value(planner, strategy, geo, T, leader, follower, goal, c.cost) >= (
                 stats.cost - 1e-3

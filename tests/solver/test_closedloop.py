@@ -1,0 +1,152 @@
+"""RunLoop with method "troublemaker" on the simulated field in lockstep (sim.lockstep): the game,
+motion planning and the safe output against the built-in ``nominal`` VUT, a gap-acceptance driver
+that is not the planner's model of the VUT."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import pytest
+
+from mqtt_bridge.commands import Commander
+from mqtt_bridge.protocol import Message, StateMsg, TrajectoryPoint
+from mqtt_bridge.topics import Topic, all_participants
+from sim.lockstep import Lockstep
+from sim.vut import DriverCommand, DriverModel, Observation
+from solver import catalog
+from solver.closedloop import RunLoop, StepOutput
+
+CYCLE_S = 0.1
+FIELD = "cl"
+
+
+@dataclass
+class Run:
+    result: dict[str, Any]
+    outputs: list[StepOutput]
+    loop: RunLoop
+
+
+def lockstep_run(method: str, params: dict[str, float], vut: str | DriverModel = "nominal") -> Run:
+    """One run on the lockstep field, the cloud's loop cycling at 10 Hz of simulated time."""
+    ls = Lockstep(field_id=FIELD, vut=vut)
+    concrete = ls.scenario.concrete(params)
+    for pid in concrete.start_s:
+        ls.field.participants[pid].place(concrete.start_pose(pid))
+    ls.run_for(0.3)
+    loop = RunLoop(concrete, method=method, t_start_s=ls.t_s)
+    link = ls.client("worker")
+    commander = Commander(link, FIELD)  # type: ignore[arg-type]
+
+    def on_state(topic: Topic, m: Message, received: float) -> None:
+        assert isinstance(m, StateMsg)
+        loop.observe(m.participant, t_s=m.t, x_m=m.x_m, y_m=m.y_m, speed_mps=m.speed_mps)
+
+    link.subscribe(all_participants(FIELD, "state"), on_state)
+    ls.run_for(0.2)
+    cruise = concrete.params.get("vut_cruise_speed_mps")
+    for p in ls.scenario.participants:
+        commander.control(
+            p.id, "start", run_id=1, cruise_speed_mps=cruise if p.role == "vut" else None
+        )
+    outputs: list[StepOutput] = []
+    next_cycle = [ls.t_s]
+
+    def cycle(t: float) -> None:
+        if (outputs and outputs[-1].done) or t < next_cycle[0] - 1e-9:
+            return
+        next_cycle[0] += CYCLE_S
+        out = loop.step(t)
+        outputs.append(out)
+        for pid, traj in out.trajectories.items():
+            xs, ys, yaws = traj.cartesian(ls.scenario.path(pid))
+            points = [
+                TrajectoryPoint(x_m=x, y_m=y, yaw_rad=h, speed_mps=v, accel_mps2=a)
+                for x, y, h, v, a in zip(xs, ys, yaws, traj.speed_mps, traj.accel_mps2, strict=True)
+            ]
+            commander.trajectory(pid, run_id=1, t0=traj.t0_s, dt_s=traj.dt_s, points=points)
+
+    ls.on_tick(cycle)
+    assert ls.run_until(lambda: bool(outputs) and outputs[-1].done, timeout_s=45.0)
+    assert ls.field.participants["t1"].watchdog == "ok"
+    return Run(loop.result(), outputs, loop)
+
+
+@pytest.fixture(scope="module")
+def baseline() -> dict[str, Any]:
+    return lockstep_run("baseline", {}).result
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("psi_target", [-4.0, -3.0, 2.0, 3.0])
+def test_troublemaker_realises_the_requested_pet_far_better_than_the_baseline(
+    baseline: dict[str, Any], psi_target: float
+) -> None:
+    run = lockstep_run("troublemaker", {"target_pet_s": psi_target})
+    r = run.result
+    assert r["valid"], r
+    assert r["target_pet_s"] == psi_target
+    error = abs(r["signed_pet_s"] - psi_target)
+    baseline_error = abs(baseline["signed_pet_s"] - psi_target)
+    assert error <= 0.3, r
+    assert error < baseline_error / 2.0, (error, baseline_error)
+    assert r["first"] == ("vut" if psi_target > 0 else "target")
+    planner = r["planner"]
+    assert planner["failed_solves"] == 0 and planner["fallbacks"] == 0, planner
+    assert planner["cycles"] == len(run.outputs)
+    assert planner["final_strategy"] == ("yield" if psi_target > 0 else "rush")
+    # Every cycle sent a trajectory for the target and said what the game decided.
+    assert all(
+        "t1" in out.trajectories and out.strategy in ("rush", "yield") for out in run.outputs
+    )
+    assert all(out.predicted_signed_pet_s is not None for out in run.outputs)
+    assert not r["rationality_check_fired"]
+
+
+class _NeverEnters:
+    """A VUT that drives up to the conflict area and then waits before it for good."""
+
+    default_cruise_speed_mps = 6.0
+
+    def __init__(self) -> None:
+        occupancy = catalog.get("left-turn").occupancy("vut", "t1")
+        self._stop_at_m = occupancy.s_in_m - 8.0
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, obs: Observation) -> DriverCommand:
+        gap = self._stop_at_m - obs.own_s_m
+        v = obs.own.speed_mps
+        if gap <= 0.5:
+            return DriverCommand(-3.0 if v > 0.05 else 0.0, decision="waiting")
+        wanted = min(obs.cruise_speed_mps, (2.0 * 2.0 * gap) ** 0.5)
+        return DriverCommand(max(-3.0, min(1.5, 1.5 * (wanted - v))), decision="approaching")
+
+
+@pytest.mark.slow
+def test_rationality_check_ends_a_deadlock_and_the_target_drives_on() -> None:
+    # The target yields (ψ* > 0) to a VUT that never comes: after δ of interaction the game
+    # stops, the target returns to its reference speed and passes.
+    run = lockstep_run("troublemaker", {"target_pet_s": 2.0}, vut=_NeverEnters())
+    r = run.result
+    assert r["rationality_check_fired"], r
+    assert run.loop.passage_of("t1").t_out_s is not None  # the target went through
+    assert run.loop.passage_of("vut").t_in_s is None
+    assert run.outputs[-1].done_reason is not None and "time limit" in run.outputs[-1].done_reason
+    assert not r["valid"]
+    assert r["planner"]["failed_solves"] == 0
+
+
+def test_an_unknown_method_is_refused() -> None:
+    concrete = catalog.get("left-turn").concrete({})
+    with pytest.raises(ValueError, match="not one of"):
+        RunLoop(concrete, method="worst-case", t_start_s=0.0)
+
+
+def test_a_troublemaker_loop_without_states_sends_nothing() -> None:
+    loop = RunLoop(catalog.get("left-turn").concrete({}), method="troublemaker", t_start_s=0.0)
+    out = loop.step(0.5)
+    assert out.trajectories == {} and out.strategy is None and not out.done
+    assert loop.result()["planner"]["cycles"] == 0  # type: ignore[index]
