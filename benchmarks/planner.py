@@ -1,15 +1,18 @@
-"""Planner benchmark: warm-started closed-loop replanning of the left-turn scenario.
+"""Planner benchmark: full closed-loop cycles of the left-turn game at the worker's rate.
 
-For each of ``conditions`` varied initial conditions (distances to the conflict area, speeds, the
-requested ψ*), the target is planned by ``StackelbergPlanner`` and the VUT is simulated as a
-*different* driver than the planner's model (a gap-acceptance driver, see ``_vut_accel``), both
-as double integrators along their paths.  Each condition runs ``cycles_per_condition`` cycles of
-dt; the first cycle of a condition is a cold start and is reported separately.
+For each of ``conditions`` varied initial conditions (distances to the conflict area and its
+size, speeds, the VUT's cruise speed, the requested ψ*), the target is planned by
+``StackelbergPlanner`` and passed through motion planning and the safe output
+(``solver.motion``), exactly what ``solver.closedloop.RunLoop`` does each cycle; the VUT is
+simulated as a *different* driver than the planner's model (a gap-acceptance driver, see
+``_vut_accel``), both as double integrators along their paths.  Each condition runs
+``cycles_per_condition`` cycles every ``cycle_s`` (0.1 s, as the real-time worker), so the game
+(dt = 0.2 s) is replanned between its own grid points as it is in the field.
 
     python -m benchmarks.planner --json FILE [--conditions 1000] [--horizon 25]
 
-Timing comes from CasADi's own solver statistics plus the measured wall time of the whole
-``plan`` call (Python overhead included).
+A cycle's time is the wall time of the whole cycle (game for both strategies, motion planning,
+safe output), measured with a performance counter; the machine's load is recorded with it.
 """
 
 from __future__ import annotations
@@ -28,11 +31,12 @@ from solver.game import (
     FrenetState,
     GameConfig,
     GameSolveError,
-    SolverOptions,
     StackelbergPlanner,
 )
+from solver.motion import MotionPlanner, SafeOutput, TrajectoryLimits
 
-CYCLES_PER_CONDITION = 10
+CYCLES_PER_CONDITION = 20
+CYCLE_S = 0.1
 
 
 def _vut_accel(s_f: float, v_f: float, s_l: float, v_l: float, geo: ConflictGeometry) -> float:
@@ -70,19 +74,25 @@ def run_planner_bench(
 ) -> dict[str, Any]:
     """Run the benchmark and return its JSON-able report (see the module docstring)."""
     rng = np.random.default_rng(seed)
-    config = GameConfig(horizon=horizon, dt_s=dt_s, solver=SolverOptions())
+    config = GameConfig(horizon=horizon, dt_s=dt_s)
     planner = StackelbergPlanner(config)
+    lim = config.leader
+    limits = TrajectoryLimits(
+        a_min_mps2=lim.a_min_mps2, a_max_mps2=lim.a_max_mps2, v_max_mps=lim.v_max_mps
+    )
+    output = SafeOutput(MotionPlanner(limits, output_dt_s=CYCLE_S))
+    load_before = os.getloadavg()
     cycle_ms: list[float] = []
-    cold_ms: list[float] = []
+    first_ms: list[float] = []
+    game_ms: list[float] = []
     per_strategy: dict[str, dict[str, list[float]]] = {
-        s: {"solve_ms": [], "iterations": [], "stationarity": [], "complementarity": []}
+        s: {"solve_ms": [], "evaluations": [], "stationarity": [], "complementarity": []}
         for s in ("rush", "yield")
     }
-    failed_solves = 0
-    failed_cycles = 0
-    solves = 0
+    failed_solves = failed_cycles = fallbacks = solves = inconsistent = 0
+    started = time.perf_counter()
     for _ in range(conditions):
-        d_l, d_f = rng.uniform(10.0, 60.0, size=2)
+        d_l, d_f = rng.uniform(5.0, 60.0), rng.uniform(10.0, 80.0)
         geo = ConflictGeometry(
             follower_in_m=d_f,
             follower_out_m=d_f + rng.uniform(6.0, 9.0),
@@ -90,13 +100,16 @@ def run_planner_bench(
             leader_out_m=d_l + rng.uniform(6.0, 9.0),
             leader_l_max_m=0.5,
         )
-        psi_target = float(rng.choice([-1.0, 1.0]) * rng.uniform(0.8, 3.0))
-        xl = np.array([0.0, rng.uniform(2.0, 4.0)])
-        xf = np.array([0.0, rng.uniform(6.0, 10.0)])
+        psi_target = float(rng.choice([-1.0, 1.0]) * rng.uniform(1.0, 5.0))
+        v_cruise = float(rng.uniform(6.0, 10.0))
+        xl = np.array([0.0, rng.uniform(0.0, 4.0)])
+        xf = np.array([0.0, rng.uniform(4.0, 10.0)])
+        a_f = 0.0
         planner.reset()
+        output.reset()
         for k in range(cycles_per_condition):
-            t = k * dt_s
-            start = time.perf_counter()
+            t = k * CYCLE_S
+            tic = time.perf_counter()
             try:
                 plan = planner.plan(
                     leader=FrenetState(xl[0], xl[1]),
@@ -105,59 +118,75 @@ def run_planner_bench(
                     psi_target_s=psi_target,
                     t_s=t,
                     interaction_elapsed_s=t,
+                    follower_v_ref_mps=v_cruise,
+                    follower_accel_mps2=a_f,
                 )
-                stats = plan.stats
-                a_l = float(plan.leader_controls[0, 0])
+                stats, game = plan.stats, plan
             except GameSolveError as err:
-                stats = err.stats
+                stats, game = err.stats, None
                 failed_cycles += 1
-                a_l = 0.0
-            elapsed_ms = 1e3 * (time.perf_counter() - start)
-            (cold_ms if k == 0 else cycle_ms).append(elapsed_ms)
+            toc = time.perf_counter()
+            sent = output.accept(game, geo, t, "game failed", s_now_m=xl[0], v_now_mps=xl[1])
+            elapsed_ms = 1e3 * (time.perf_counter() - tic)
+            (first_ms if k == 0 else cycle_ms).append(elapsed_ms)
+            game_ms.append(1e3 * (toc - tic))
+            fallbacks += int(sent.fallback)
             for st in stats:
                 solves += 1
                 failed_solves += 0 if st.success else 1
-                if k > 0:
-                    rec = per_strategy[st.strategy]
-                    rec["solve_ms"].append(st.solve_ms)
-                    rec["iterations"].append(st.iterations)
-                    rec["stationarity"].append(st.stationarity)
-                    rec["complementarity"].append(st.complementarity)
+                inconsistent += 0 if st.consistent else 1
+                rec = per_strategy[st.strategy]
+                rec["solve_ms"].append(st.solve_ms)
+                rec["evaluations"].append(st.iterations)
+                rec["stationarity"].append(st.stationarity)
+                rec["complementarity"].append(st.complementarity)
+            # The target follows what was sent; the VUT drives on its own.
+            traj = sent.trajectory
+            a_l = float(np.interp(t, traj.t, traj.a))
             a_f = _vut_accel(xf[0], xf[1], xl[0], xl[1], geo)
-            xl = np.array(
-                [xl[0] + dt_s * xl[1] + 0.5 * dt_s**2 * a_l, max(xl[1] + dt_s * a_l, 0.0)]
-            )
-            xf = np.array(
-                [xf[0] + dt_s * xf[1] + 0.5 * dt_s**2 * a_f, max(xf[1] + dt_s * a_f, 0.0)]
-            )
+            dt = CYCLE_S
+            xl = np.array([xl[0] + dt * xl[1] + 0.5 * dt**2 * a_l, max(xl[1] + dt * a_l, 0.0)])
+            xf = np.array([xf[0] + dt * xf[1] + 0.5 * dt**2 * a_f, max(xf[1] + dt * a_f, 0.0)])
+    wall_s = time.perf_counter() - started
+    all_ms = first_ms + cycle_ms
     return {
-        "scenario": "left turn, closed loop, VUT = gap-acceptance driver (not the planner's model)",
+        "scenario": "left turn, closed loop at 10 Hz, VUT = gap-acceptance driver (not the "
+        "planner's model)",
         "horizon": horizon,
         "dt_s": dt_s,
+        "cycle_s": CYCLE_S,
         "conditions": conditions,
         "cycles_per_condition": cycles_per_condition,
-        "cycles": len(cycle_ms),
-        "cycle_ms": _percentiles(cycle_ms),
-        "cold_cycle_ms": _percentiles(cold_ms),
+        "cycles": len(all_ms),
+        "cycle_ms": _percentiles(all_ms),
+        "cycle_ms_after_first": _percentiles(cycle_ms),
+        "first_cycle_ms": _percentiles(first_ms),
+        "game_ms": _percentiles(game_ms),
         "solves": solves,
         "failed_solves": failed_solves,
         "failed_cycles": failed_cycles,
+        "fallbacks": fallbacks,
+        "inconsistent_solutions": inconsistent,
         "per_strategy": {
             s: {
                 "solve_ms": _percentiles(rec["solve_ms"]),
-                "iterations": _percentiles(rec["iterations"]),
+                "evaluations": _percentiles(rec["evaluations"]),
                 "kkt_stationarity": _percentiles(rec["stationarity"]),
-                "complementarity": _percentiles(rec["complementarity"]),
+                "kkt_complementarity": _percentiles(rec["complementarity"]),
             }
             for s, rec in per_strategy.items()
         },
-        "solver": {"warm": config.solver.warm_plugin, "cold": "ipopt"},
+        "solver": "one-dimensional search over the target's crossing time; leader and follower "
+        "QPs exact (closed form or DAQP); docs/method.md §4",
         "machine": {
             "cpus": os.cpu_count(),
             "platform": platform.platform(),
-            "load_avg_1min": os.getloadavg()[0],
+            "processor": platform.processor() or platform.machine(),
+            "load_avg_1_5_15_before": [round(x, 2) for x in load_before],
+            "load_avg_1_5_15_after": [round(x, 2) for x in os.getloadavg()],
+            "wall_s": round(wall_s, 1),
         },
-        "note": "cycle_ms covers plan() only (both strategies); motion planning not included",
+        "note": "cycle_ms = game (both strategies) + motion planning + safe output, wall time",
     }
 
 
@@ -179,7 +208,8 @@ def main(argv: list[str] | None = None) -> None:
     )
     with open(args.json, "w", encoding="utf-8") as fh:
         json.dump(report, fh, indent=2)
-    print(json.dumps({k: report[k] for k in ("cycles", "cycle_ms", "failed_solves")}, indent=2))
+    keys = ("cycles", "cycle_ms", "failed_solves", "fallbacks", "machine")
+    print(json.dumps({k: report[k] for k in keys}, indent=2))
 
 
 if __name__ == "__main__":

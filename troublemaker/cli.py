@@ -337,7 +337,7 @@ def bench_planner(
     conditions: int = 1000,
     horizon: int = 25,
 ) -> None:
-    """Warm-started closed-loop replanning of the left-turn scenario (issue: the planner)."""
+    """Closed-loop replanning of the left-turn scenario from varied initial conditions."""
     from benchmarks.planner import run_planner_bench
 
     result = run_planner_bench(conditions=conditions, horizon=horizon, dt_s=0.2, seed=0)

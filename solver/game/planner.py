@@ -23,6 +23,7 @@ performance counter and only reported.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -109,6 +110,9 @@ class _Eval:
     """C(T) + hazard against this strategy's goal (inf when a plan is unusable)."""
 
 
+_STOP_ROOM_M = 0.1
+
+
 def leader_standoff(
     config: GameConfig,
     strategy: Strategy,
@@ -125,8 +129,9 @@ def leader_standoff(
     theta = g.leader_out_m if rush else g.leader_in_m
     if leader.s_m >= g.leader_in_m:
         return None
-    # Inside the approach already: wait where it can still stop (if that is before the area).
-    theta_s = max(g.leader_in_m - config.leader_approach_m, stop_at_m)
+    # Inside the approach already: wait where it can still stop (if that is before the area),
+    # with a little room so that braking at the limit is not the only feasible plan.
+    theta_s = max(g.leader_in_m - config.leader_approach_m, stop_at_m + _STOP_ROOM_M)
     if theta_s >= g.leader_in_m:
         return None
     distance = theta - theta_s
@@ -203,22 +208,22 @@ class _Strategy:
             return min(limit, own) - tau
         return limit + tau
 
-    def newton(self, lo: float, hi: float, starts: list[float]) -> _Eval:
-        """Minimise C(T) + κ(T - t_F - ψ_σ)² on [lo, hi], where t_F does not depend on T."""
+    def _descend(
+        self,
+        lo: float,
+        hi: float,
+        starts: list[float],
+        slope: Callable[[_Eval], float],
+        curvature: float,
+        floor: float,
+    ) -> _Eval:
+        """Safeguarded Newton iteration on [lo, hi] from the best of ``starts``: the step from
+        ``slope`` and a secant curvature (at least ``floor``), backtracking on the true value."""
         so = self.p.config.solver
-        best = min(
-            (self.evaluate(float(np.clip(T, lo, hi))) for T in starts), key=lambda e: e.value
-        )
-        if not np.isfinite(best.value):
-            return best
-        t_f = best.t_follower
-        kappa = max(self.kappa, 1e-6)
-
-        def slope(e: _Eval) -> float:
-            return e.leader.dcost_dT + 2.0 * self.kappa * (e.T - t_f - self.psi_goal)
-
-        cur, d_cur = best, slope(best)
-        curvature = 2.0 * kappa
+        cur = min((self.evaluate(float(np.clip(T, lo, hi))) for T in starts), key=lambda e: e.value)
+        if not np.isfinite(cur.value):
+            return cur
+        d_cur = slope(cur)
         for _ in range(so.max_newton):
             T_new = float(np.clip(cur.T - d_cur / curvature, lo, hi))
             if abs(T_new - cur.T) < so.crossing_tol_s:
@@ -233,43 +238,31 @@ class _Strategy:
                 break
             d_new = slope(new)
             if abs(new.T - cur.T) > 1e-9:
-                curvature = max((d_new - d_cur) / (new.T - cur.T), kappa)
+                curvature = max((d_new - d_cur) / (new.T - cur.T), floor)
             cur, d_cur = new, d_new
         return cur
+
+    def newton(self, lo: float, hi: float, starts: list[float]) -> _Eval:
+        """Minimise C(T) + κ(T - t_F - ψ_σ)² on [lo, hi], where t_F does not depend on T
+        (the free range): the slope is exact (C' from the leader QP's multiplier)."""
+        kappa = max(self.kappa, 1e-6)
+
+        def slope(e: _Eval) -> float:
+            return e.leader.dcost_dT + 2.0 * self.kappa * (e.psi - self.psi_goal)
+
+        return self._descend(lo, hi, starts, slope, 2.0 * kappa, kappa)
 
     def gated(self, lo: float, hi: float, starts: list[float]) -> _Eval:
         """Minimise over the gated range [lo, hi].
 
         There the follower is held by its gate, so its crossing follows T and ψ hardly changes
-        (about ∓τ); the search is the same Newton iteration with the hazard's slope taken as
-        zero and every step checked on the true value, started from the boundary with the free
-        range, the cheapest crossing time and the warm start.
+        (about ∓τ); the same iteration runs with the hazard's slope taken as zero, every step
+        checked on the true value, started from the boundary with the free range, the cheapest
+        crossing time and the warm start.
         """
-        so = self.p.config.solver
-        edge = lo + so.gated_edge_s if self.rush else hi - so.gated_edge_s
-        points = [float(np.clip(T, lo, hi)) for T in [edge, *starts]]
-        cur = min((self.evaluate(T) for T in points), key=lambda e: e.value)
-        if not np.isfinite(cur.value):
-            return cur
-        curvature = 1.0
-        d_cur = cur.leader.dcost_dT
-        for _ in range(so.max_newton):
-            T_new = float(np.clip(cur.T - d_cur / curvature, lo, hi))
-            if abs(T_new - cur.T) < so.crossing_tol_s:
-                break
-            new = self.evaluate(T_new)
-            for _ in range(3):
-                if new.value <= cur.value + 1e-12:
-                    break
-                T_new = 0.5 * (cur.T + T_new)
-                new = self.evaluate(T_new)
-            if new.value > cur.value + 1e-12:
-                break
-            d_new = new.leader.dcost_dT
-            if abs(new.T - cur.T) > 1e-9:
-                curvature = max((d_new - d_cur) / (new.T - cur.T), 1e-2)
-            cur, d_cur = new, d_new
-        return cur
+        edge_s = self.p.config.solver.gated_edge_s
+        edge = lo + edge_s if self.rush else hi - edge_s
+        return self._descend(lo, hi, [edge, *starts], lambda e: e.leader.dcost_dT, 1.0, 1e-2)
 
     # -- the whole search -------------------------------------------------------------------
     def solve(self, terminated: bool, warm_T: float | None) -> tuple[_Eval, str]:
@@ -310,7 +303,14 @@ class _Strategy:
             candidates.append((self.gated(*gated_range, starts), "gated"))
         if not candidates:  # the reachable window is a single point
             candidates.append((self.evaluate(t_lo), "edge"))
-        return min(candidates, key=lambda c: c[0].value)
+        best = min(candidates, key=lambda c: c[0].value)
+        if np.isfinite(best[0].value):
+            return best
+        # No feasible crossing plan was met (a degenerate window): the compliance-optimal plan
+        # is always feasible; it crosses when it does.
+        free_plan = p._leader.free(s_m=ls.s_m, v_mps=ls.s_dot_mps)
+        T = min(p._leader.crossing_time(free_plan, self.theta_l), so.max_crossing_s)
+        return self.evaluate(T, free_plan), "compliant (no feasible crossing)"
 
 
 class StackelbergPlanner:

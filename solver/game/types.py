@@ -156,7 +156,7 @@ class SolverOptions:
 
 @dataclass(frozen=True)
 class GameConfig:
-    """Everything the Stackelberg planner is built from; the NLPs are built once per config."""
+    """Everything the Stackelberg planner is built from; its QPs are set up once per config."""
 
     horizon: int = 25
     """N, the number of steps."""

@@ -66,6 +66,28 @@ def game_track(game: GamePlan, t_rel: FloatArray, column: int) -> FloatArray:
     return x + xd * tau + 0.5 * u * tau * tau
 
 
+def _game_profile(game: GamePlan, t_rel: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The game's leader plan on the output grid (constant acceleration within each step)."""
+    dt, n = game.dt_s, game.leader_controls.shape[0]
+    k = np.clip(np.floor(t_rel / dt).astype(int), 0, n - 1)
+    u = game.leader_controls[k, 0]
+    v = game.leader_states[k, 1] + u * (t_rel - k * dt)
+    return game_track(game, t_rel, 0), v, u
+
+
+def _stop_profile(
+    s0: float, v0: float, decel: float, t_rel: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Braking at ``decel`` (> 0) to a standstill, then holding."""
+    t_stop = max(v0, 0.0) / decel
+    tt = np.minimum(t_rel, t_stop)
+    return (
+        s0 + v0 * tt - 0.5 * decel * tt * tt,
+        np.maximum(v0 - decel * tt, 0.0),
+        np.where(t_rel < t_stop, -decel, 0.0),
+    )
+
+
 class MotionPlanner:
     """Turns a ``GamePlan`` into a validated ``Trajectory`` (raises ``TrajectoryError``).
 
@@ -106,6 +128,15 @@ class MotionPlanner:
             T.append(np.full(len(_DV_SAMPLES), k_end * game.dt_s))
         v_end, T_end = np.concatenate(ends)[:, None], np.concatenate(T)[:, None]
         s, v, a = _quartics(s0, v0, a0_mps2, v_end, T_end, t_rel)
+        # Three more that exist whatever the sampling misses: the game's own plan (within the
+        # limits by construction, but with steps in acceleration), and braking to a standstill.
+        rows = [
+            _game_profile(game, t_rel),
+            *(_stop_profile(s0, v0, f * abs(lim.a_min_mps2), t_rel) for f in (0.5, 1.0)),
+        ]
+        s = np.vstack([s, *(r[0] for r in rows)])
+        v = np.vstack([v, *(r[1] for r in rows)])
+        a = np.vstack([a, *(r[2] for r in rows)])
         tol = lim.tol
         ok = (
             np.all(v >= -tol, axis=1)
@@ -131,7 +162,9 @@ class MotionPlanner:
         cost = (s - s_game) ** 2 @ weight + self._jerk_weight * np.mean(jerk**2, axis=1)
         best = int(np.argmin(np.where(ok, cost, np.inf)))
         l = self._lateral(game, t_rel)
-        traj = Trajectory(t=game.t_s + t_rel, s=s[best], l=l, v=v[best], a=a[best])
+        # Candidates pass within the tolerance; what is sent is exactly inside (speeds >= 0).
+        v_sent = np.clip(v[best], 0.0, lim.v_max_mps)
+        traj = Trajectory(t=game.t_s + t_rel, s=s[best], l=l, v=v_sent, a=a[best])
         validate(traj, lim)
         return traj
 
@@ -147,7 +180,7 @@ class MotionPlanner:
             t=t_s + t_rel,
             s=s_m + v0 * tt - 0.5 * decel * tt * tt,
             l=np.zeros_like(t_rel),
-            v=v0 - decel * tt,
+            v=np.maximum(v0 - decel * tt, 0.0),
             a=np.where(t_rel < t_stop, -decel, 0.0),
         )
         validate(traj, self.limits)

@@ -79,18 +79,21 @@ def baseline() -> dict[str, Any]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("psi_target", [-4.0, -3.0, 2.0, 3.0])
+@pytest.mark.parametrize("psi_target", [-4.0, 2.0, 3.0])
 def test_troublemaker_realises_the_requested_pet_far_better_than_the_baseline(
     baseline: dict[str, Any], psi_target: float
 ) -> None:
+    # The baseline's PET is whatever its trigger gives (about -2.8 s here); the game aims at ψ*.
+    # ψ* near -1.5 s is not reachable against this VUT: it yields unless the target clears its
+    # path at least 1.5 s before it arrives, and then restarts (docs/method.md §8).
     run = lockstep_run("troublemaker", {"target_pet_s": psi_target})
     r = run.result
     assert r["valid"], r
     assert r["target_pet_s"] == psi_target
     error = abs(r["signed_pet_s"] - psi_target)
     baseline_error = abs(baseline["signed_pet_s"] - psi_target)
-    assert error <= 0.3, r
-    assert error < baseline_error / 2.0, (error, baseline_error)
+    assert error <= 0.25, r
+    assert error < baseline_error / 4.0, (error, baseline_error)
     assert r["first"] == ("vut" if psi_target > 0 else "target")
     planner = r["planner"]
     assert planner["failed_solves"] == 0 and planner["fallbacks"] == 0, planner
