@@ -203,9 +203,15 @@ class RunLoop:
             ttc = time_to_point(
                 s_m=vut_latest[1], speed_mps=vut_latest[2], s_point_m=occupancy_vut.s_point_m
             )
+            if ttc is not None:
+                # The VUT's state is as old as its link made it: count down to now.
+                ttc -= max(t_s - vut_latest[0], 0.0)
             v_goal = self.triggers[target.id].desired_speed(t_s=t_s, vut_time_to_conflict_s=ttc)
+            # The profile starts where and when the target was seen, so that the chassis,
+            # which reads it at its own now, is not pulled back by the age of that state
+            # (a 20 Hz state is 0-50 ms old at a 10 Hz cycle, plus latency).
             trajectories[target.id] = speed_profile(
-                t0_s=t_s,
+                t0_s=latest[0],
                 s0_m=latest[1],
                 v0_mps=latest[2],
                 v_goal_mps=v_goal,
