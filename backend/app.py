@@ -18,8 +18,9 @@ from backend.audit.router import router as audit_router
 from backend.auth import service as auth_service
 from backend.auth.router import router as auth_router
 from backend.campaigns.router import router as campaigns_router
-from backend.context import AppContext, ContextDep
-from backend.deps import CallerDep
+from backend.context import AppContext
+from backend.dashboards import service as dashboards
+from backend.dashboards.router import router as dashboards_router
 from backend.errors import (
     DomainError,
     NotFound,
@@ -93,17 +94,10 @@ def create_app(settings: Settings) -> FastAPI:
         app.state.ctx = AppContext(
             link=link, hub=hub, commander=commander, supervisor=supervisor, queue=queue
         )
-        scene = None
-        if settings.viser_port:
-            from mqtt_bridge.viser_scene import serve_field_scene
-
-            scene = await asyncio.to_thread(
-                serve_field_scene,
-                next(iter(catalog.scenarios().values())),
-                hub,
-                port=settings.viser_port,
-            )
-            app.state.ctx.viser_url = scene.url
+        viewers = contextlib.AsyncExitStack()
+        app.state.ctx.viewers = await viewers.enter_async_context(
+            dashboards.serve(settings, hub=hub, view=supervisor.view)
+        )
         task = asyncio.create_task(supervisor.run())
         with queue.open():
             try:
@@ -111,8 +105,7 @@ def create_app(settings: Settings) -> FastAPI:
             finally:
                 supervisor.stop()
                 await task
-                if scene is not None:
-                    scene.close()
+                await viewers.aclose()
                 link.close()
                 engine_for(settings.database_url).dispose()  # type: ignore[arg-type]
 
@@ -126,17 +119,13 @@ def create_app(settings: Settings) -> FastAPI:
         scenarios_router,
         runs_router,
         campaigns_router,
+        dashboards_router,
         field_router,
         live_router,
         audit_router,
     )
     for router in routers:
         app.include_router(router)
-
-    @app.get("/api/dashboards", tags=["dashboards"])
-    def dashboards(ctx: ContextDep, caller: CallerDep) -> dict[str, str | None]:
-        """Where the live 3D scene (viser) and the Rerun viewer are, when they run."""
-        return {"viser_url": ctx.viser_url, "rerun_url": None}
 
     @app.get("/api/health", tags=["health"])
     def health() -> dict[str, str]:

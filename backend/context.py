@@ -3,12 +3,13 @@ and the job queue.  Built in the app's lifespan; routes reach it through ``Conte
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Annotated
 
 import procrastinate
 from fastapi import Depends, Request
 
+from backend.dashboards.service import Viewers
 from backend.field.supervisor import FieldSupervisor
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.commands import Commander
@@ -22,7 +23,7 @@ class AppContext:
     commander: Commander
     supervisor: FieldSupervisor
     queue: procrastinate.App
-    viser_url: str | None = None
+    viewers: Viewers = field(default_factory=Viewers)
 
 
 async def get_context(request: Request) -> AppContext:

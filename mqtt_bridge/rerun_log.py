@@ -23,10 +23,15 @@ The SDK used in-process here writes files and streams without touching that conf
 Network: ``RecordingStream.serve_grpc`` (rerun-sdk 0.41) listens on 0.0.0.0 whatever URL it
 returns, so nothing here calls it.  The live stream *connects out* (``LiveRecording``) to a
 ``RerunServer``: the CLI's gRPC server and web viewer, started with ``--bind 127.0.0.1``.
+The web viewer itself (the page and its wasm, as the CLI serves them) calls out to Rerun's
+analytics, GitHub and Google Fonts from the browser that opens it, whatever the server's
+configuration says; ``backend/dashboards`` serves it to browsers under a Content-Security-Policy
+that allows no other host than the command centre and this server.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -43,9 +48,8 @@ from urllib.parse import quote
 
 import numpy as np
 
-from mqtt_bridge.protocol import Message, PlannerMsg, StateMsg
+from mqtt_bridge.protocol import PlannerMsg
 from mqtt_bridge.scene_geometry import dashes, flat, polygon_mesh
-from mqtt_bridge.topics import Topic
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -348,7 +352,10 @@ class RerunServer:
         return f"http://{self.bind}:{self.web_viewer_port}/?url={quote(self.url, safe='')}"
 
     def start(self, timeout_s: float = 20.0) -> RerunServer:
-        """Start the server; raises ``RuntimeError`` if it does not listen within the time."""
+        """Start the server; raises ``RuntimeError`` if it does not listen within the time.
+
+        Call it from a thread that lives as long as the server should (the main thread): the
+        server is stopped when the thread that started it ends."""
         cli = rerun_cli()
         if cli is None:
             raise RuntimeError("the rerun CLI is not installed (it ships with rerun-sdk)")
@@ -358,7 +365,11 @@ class RerunServer:
             cmd += ["--web-viewer-port", str(self.web_viewer_port)]
         cmd += ["--server-memory-limit", self.memory_limit]
         self._proc = subprocess.Popen(
-            cmd, env=rerun_env(self.home), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+            cmd,
+            env=rerun_env(self.home),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            preexec_fn=_die_with_parent,
         )
         ports = [self.grpc_port] + ([self.web_viewer_port] if self.web_viewer_port else [])
         deadline = time.monotonic() + timeout_s
@@ -380,59 +391,86 @@ class RerunServer:
         self._proc = None
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the parent thread ends (Linux), so a crashed API
+    leaves no server holding the ports."""
+    import ctypes
+    import signal
+
+    PR_SET_PDEATHSIG = 1
+    with contextlib.suppress(OSError):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
 def _listening(host: str, port: int) -> bool:
     with socket.socket() as sock:
         sock.settimeout(0.2)
         return sock.connect_ex((host, port)) == 0
 
 
-class LiveRecording:
-    """A live Rerun stream of the running run to ``connect_url`` (a ``RerunServer.url`` or a
-    viewer the operator runs), fed with decoded messages: ``on_message(topic, message,
-    received)`` is an ``MqttLink`` handler.  Only states and planner output are drawn.
+class StateLike(Protocol):
+    """A participant's state (``StateMsg``, or the fast path's ``StateWire``)."""
 
+    participant: str
+    t: float
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    speed_mps: float
+
+
+class LiveRecording:
+    """A live Rerun stream of one run to ``connect_url`` (a ``RerunServer.url`` or a viewer the
+    operator runs): ``log_state`` and ``log_planner`` as the cloud receives them.
+
+    ``t0`` (unix s) is the zero of ``run_time``: the run's start, or the first sample's time.
     No socket listens here: ``RecordingStream.serve_grpc`` (rerun-sdk 0.41) would listen on
     0.0.0.0 whatever URL it returns, so serving is left to ``RerunServer``."""
 
     def __init__(
-        self, scenario: Scenario | None, *, connect_url: str, run_id: int | None = None
+        self,
+        scenario: Scenario | None,
+        *,
+        connect_url: str,
+        run_id: int,
+        t0: float | None = None,
     ) -> None:
         import rerun as rr
 
-        self.rec = rr.RecordingStream(
-            APPLICATION_ID,
-            recording_id=f"run-{run_id}-live" if run_id is not None else None,
-        )
+        self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"run-{run_id}-live")
         self.rec.connect_grpc(connect_url, default_blueprint=blueprint())
-        self.url = connect_url
+        self.rec.send_recording_name(f"run {run_id} (live)")
+        self.url, self.run_id, self.t0 = connect_url, run_id, t0
         self.roles = _roles(scenario)
-        self.t0: float | None = None
         if scenario is not None:
             log_static_scene(self.rec, scenario)
 
-    def on_message(self, topic: Topic, message: Message, received: float) -> None:
+    def _zero(self, t: float) -> float:
+        if self.t0 is None:
+            self.t0 = t
+        return self.t0
+
+    def log_state(self, state: StateLike, received: float) -> None:
+        """One state; ``received`` (unix s) is when the cloud had it, for the latency plot."""
         import rerun as rr
 
-        if not isinstance(message, StateMsg | PlannerMsg):
-            return
-        if self.t0 is None:
-            self.t0 = message.t
-        if isinstance(message, PlannerMsg):
-            _log_planner(self.rec, message.model_dump(), self.t0)
-            return
-        rec = self.rec
-        rec.set_time("run_time", duration=message.t - self.t0)
-        rec.set_time("unix_time", timestamp=message.t)
-        pid = message.participant
+        rec, pid, t = self.rec, state.participant, state.t
+        rec.set_time("run_time", duration=t - self._zero(t))
+        rec.set_time("unix_time", timestamp=t)
         rec.log(
             entity_of(pid, self.roles.get(pid)),
             rr.Transform3D(
-                translation=(message.x_m, message.y_m, 0.0),
-                rotation_axis_angle=rr.RotationAxisAngle(axis=(0, 0, 1), radians=message.yaw_rad),
+                translation=(state.x_m, state.y_m, 0.0),
+                rotation_axis_angle=rr.RotationAxisAngle(axis=(0, 0, 1), radians=state.yaw_rad),
             ),
         )
-        rec.log(f"plots/speed_mps/{pid}", rr.Scalars(message.speed_mps))
-        rec.log(f"links/latency_ms/{pid}", rr.Scalars((received - message.t) * 1e3))
+        rec.log(f"plots/speed_mps/{pid}", rr.Scalars(state.speed_mps))
+        rec.log(f"links/latency_ms/{pid}", rr.Scalars((received - t) * 1e3))
+
+    def log_planner(self, message: PlannerMsg) -> None:
+        """One planner cycle; those of other runs are ignored."""
+        if message.run_id == self.run_id:
+            _log_planner(self.rec, message.model_dump(), self._zero(message.t))
 
     def close(self, timeout_s: float = 2.0) -> None:
         """Send what is buffered (waiting at most ``timeout_s``) and disconnect."""

@@ -54,6 +54,10 @@ class Settings(BaseSettings):
     reset_mode: Literal["place", "drive"] = "place"
     # The live 3D scene (viser), on loopback; 0 turns it off.
     viser_port: int = 8081
+    # The live Rerun stream of the running run: Rerun's web viewer (served to browsers through
+    # the API at /rerun/) and its gRPC server, both on loopback; TM_RERUN_WEB_PORT=0 turns it off.
+    rerun_web_port: int = 8082
+    rerun_grpc_port: int = 8083
     frontend_dist: Path = Field(default=Path("frontend/dist"))
 
     @model_validator(mode="after")

@@ -18,6 +18,7 @@ def settings(database_url: str, mqtt_url: str, field_id: str, tmp_path: Path) ->
         field_id=field_id,
         frontend_dist=tmp_path / "no-frontend",
         viser_port=0,
+        rerun_web_port=0,  # tests/backend/test_dashboards.py starts it
         data_dir=tmp_path,
     )
 

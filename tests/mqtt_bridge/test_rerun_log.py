@@ -17,7 +17,6 @@ from mqtt_bridge.rerun_log import (
     verify_rrd,
     write_run_recording,
 )
-from mqtt_bridge.topics import Topic
 from solver import catalog
 from tests.mqtt_bridge.helpers import listening_addresses
 from troublemaker.services import free_port
@@ -127,10 +126,39 @@ def test_a_broken_file_fails_verification(tmp_path: Path) -> None:
         verify_rrd(bad, tmp_path / "rerun")
 
 
+def stream_entities(url: str, home: Path, out: Path, *, seconds: float = 3.0) -> set[str]:
+    """Entity paths a Rerun server at ``url`` holds: a late viewer's copy of its buffer
+    (``rerun download``, which follows a live stream until it is stopped), as ``rrd stats``
+    lists them."""
+    out.mkdir(parents=True, exist_ok=True)
+    with subprocess.Popen(
+        [str(rerun_cli()), "download", url, "-o", str(out)],
+        env=rerun_env(home),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    ) as download:
+        try:
+            download.wait(timeout=seconds)
+        except subprocess.TimeoutExpired:
+            download.terminate()
+    entities: set[str] = set()
+    for rrd in out.glob("*.rrd"):
+        stats = subprocess.run(
+            [str(rerun_cli()), "rrd", "stats", str(rrd)],
+            env=rerun_env(home),
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        entities |= set(re.findall(r"^/(\S+): \d+", stats, re.MULTILINE))
+    return entities
+
+
 @needs_cli
 def test_live_stream_goes_to_a_loopback_server_and_its_web_viewer(tmp_path: Path) -> None:
     grpc_port, web_port = free_port(), free_port()
-    server = RerunServer(tmp_path / "rerun", grpc_port=grpc_port, web_viewer_port=web_port)
+    home = tmp_path / "rerun"
+    server = RerunServer(home, grpc_port=grpc_port, web_viewer_port=web_port)
     server.start()
     try:
         assert listening_addresses(grpc_port) == {"127.0.0.1"}
@@ -140,7 +168,6 @@ def test_live_stream_goes_to_a_loopback_server_and_its_web_viewer(tmp_path: Path
             assert response.status == 200
         scenario = catalog.get("left-turn")
         live = LiveRecording(scenario, connect_url=server.url, run_id=3)
-        topic = Topic(field="field1", participant="vut", channel="state")
         for k in range(50):
             state = StateMsg(
                 participant="vut",
@@ -152,12 +179,32 @@ def test_live_stream_goes_to_a_loopback_server_and_its_web_viewer(tmp_path: Path
                 speed_mps=8.0,
                 accel_mps2=0.0,
             )
-            live.on_message(topic, state, state.t + 0.01)
-        plan = PlannerMsg(
-            participant="t1", seq=0, t=1.8e9, run_id=3, plan_xy=[(0.0, 0.0), (1.0, 1.0)]
-        )
-        live.on_message(Topic(field="field1", channel="planner"), plan, 1.8e9)
+            live.log_state(state, state.t + 0.01)
+        for run_id, target in ((3, "t1"), (4, "t9")):  # run 4's output is not this run's
+            plan = PlannerMsg(
+                participant=target,
+                seq=0,
+                t=1.8e9,
+                run_id=run_id,
+                plan_xy=[(0.0, 0.0), (1.0, 1.0)],
+                predicted_pet_s=1.2,
+                strategy="yield",
+            )
+            live.log_planner(plan)
         live.close()
+        entities = stream_entities(server.url, home, tmp_path / "download")
     finally:
         server.stop()
     assert not listening_addresses(grpc_port)
+    for expected in (
+        "world/vut",
+        "world/targets/t1",
+        "world/map/road/0",
+        "world/plans/t1",
+        "planner/predicted_pet_s/t1",
+        "planner/strategy",
+        "plots/speed_mps/vut",
+        "links/latency_ms/vut",
+    ):
+        assert expected in entities, (expected, sorted(entities))
+    assert "world/plans/t9" not in entities

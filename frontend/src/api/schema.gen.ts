@@ -146,7 +146,7 @@ export interface paths {
         };
         /**
          * Dashboards
-         * @description Where the live 3D scene (viser) and the Rerun viewer are, when they run.
+         * @description Where the live 3D scene (viser) and the Rerun viewer of the running run are.
          */
         get: operations["dashboards_api_dashboards_get"];
         put?: never;
@@ -701,6 +701,16 @@ export interface components {
             vut_max_jerk_max_mps3: number | null;
             /** Vut Max Jerk Mps3 */
             vut_max_jerk_mps3: number | null;
+        };
+        /**
+         * Dashboards
+         * @description Where the viewers of the live field are; None when one is not running.
+         */
+        Dashboards: {
+            /** Rerun Url */
+            rerun_url: string | null;
+            /** Viser Url */
+            viser_url: string | null;
         };
         /**
          * EstimateOut
@@ -1330,9 +1340,7 @@ export interface operations {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": {
-                        [key: string]: string | null;
-                    };
+                    "application/json": components["schemas"]["Dashboards"];
                 };
             };
         };

@@ -167,13 +167,8 @@ export interface ErrorBody {
   detail: string | Array<{ loc?: Array<string | number>; msg: string; type?: string }>;
 }
 
-// --- Announced, not served yet: not in the OpenAPI schema (see `capabilities` in client.ts).
-
 /** `GET /api/dashboards`: where the viser and Rerun viewers of this field are. */
-export interface Dashboards {
-  viser_url: string | null;
-  rerun_url: string | null;
-}
+export type Dashboards = Schemas["Dashboards"];
 
 // --- WebSocket /api/live frames (not in OpenAPI; mqtt_bridge/live.py, backend/live).
 
