@@ -1,13 +1,15 @@
 """The command centre in a real browser (Debian chromium through Playwright), against the whole
-stack: schedule -> start -> watch -> complete -> replay, an emergency stop during a run (and the
-instructor's reset), and the queue, history and audit views."""
+stack: schedule -> start -> watch -> complete -> replay, the live Rerun viewer of the run, an
+emergency stop during a run (and the instructor's reset), and the queue, history and audit views."""
 
 from __future__ import annotations
 
 import re
+import time
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
+from urllib.parse import unquote, urlsplit
 
 import httpx
 import pytest
@@ -15,7 +17,9 @@ from playwright.sync_api import Browser, Page, expect, sync_playwright
 
 from db import migrate
 from tests.conftest import new_database
+from tests.mqtt_bridge.test_rerun_log import stream_entities
 from tests.stack import Stack, running_stack
+from troublemaker.services import free_port
 
 pytestmark = [pytest.mark.browser, pytest.mark.database, pytest.mark.broker, pytest.mark.slow]
 
@@ -42,6 +46,10 @@ def stack(
             mqtt_url=mqtt_url,
             field_id=f"e2e{uuid.uuid4().hex[:6]}",
             workdir=tmp_path_factory.mktemp("stack"),
+            extra_env={
+                "TM_RERUN_WEB_PORT": str(free_port()),
+                "TM_RERUN_GRPC_PORT": str(free_port()),
+            },
         ) as running:
             yield running
 
@@ -78,7 +86,9 @@ def _schedule_and_arm(page: Page, stack: Stack) -> int:
     return run_id
 
 
-def test_schedule_start_watch_complete(page: Page, stack: Stack, artifacts: Path) -> None:
+def test_schedule_start_watch_complete(
+    page: Page, stack: Stack, artifacts: Path, tmp_path: Path
+) -> None:
     run_id = _schedule_and_arm(page, stack)
     expect(page.get_by_test_id("link-status")).to_have_attribute("data-state", "live")
     page.get_by_test_id(f"start-{run_id}").click()
@@ -94,7 +104,44 @@ def test_schedule_start_watch_complete(page: Page, stack: Stack, artifacts: Path
     run = stack.get(f"/api/runs/{run_id}")
     assert run["state"] == "completed"
     assert f"{run['result']['min_pet_s']:.2f}" in result.inner_text()
+    _rerun_viewer(page, stack, artifacts, tmp_path)
     _replay(page, stack, run, artifacts)
+
+
+def _rerun_viewer(page: Page, stack: Stack, artifacts: Path, tmp_path: Path) -> None:
+    """The header's Rerun link opens the viewer on the run's live stream, and the viewer talks
+    to nobody but the command centre and the loopback stream."""
+    link = page.get_by_test_id("viewer-links").get_by_role("link", name=re.compile("Rerun"))
+    href = link.get_attribute("href")
+    assert href is not None and href.startswith("/rerun/?url=")
+    stream = unquote(href.split("url=", 1)[1])
+    grpc_origin = stream.replace("rerun+http://", "http://").removesuffix("/proxy")
+    # Every request the viewer's tab makes, with how it failed (None: it was answered).
+    sent: dict[str, str | None] = {}
+    page.context.on("request", lambda r: sent.setdefault(r.url, None))
+    page.context.on("requestfailed", lambda r: sent.__setitem__(r.url, r.failure))
+    with page.context.expect_page() as opened:
+        link.click()
+    viewer = opened.value
+    expect(viewer.locator("canvas")).to_be_visible(timeout=60_000)
+    # The viewer reads the stream over gRPC-web: requests to the stream's own port.
+    deadline = time.monotonic() + 60
+    while not any(u.startswith(grpc_origin) for u in sent) and time.monotonic() < deadline:
+        viewer.wait_for_timeout(200)  # lets Playwright deliver the request events
+    assert any(u.startswith(grpc_origin) for u in sent), f"the viewer never read {grpc_origin}"
+    viewer.wait_for_timeout(3_000)  # let the viewer draw, for the screenshot
+    viewer.screenshot(path=str(artifacts / "e2e-rerun-viewer.png"))
+    viewer.close()
+    # Rerun's analytics, its release check and web fonts are refused by the page's policy
+    # before anything leaves the machine.
+    ours = {urlsplit(stack.url).netloc, urlsplit(grpc_origin).netloc}
+    foreign = {u: why for u, why in sent.items() if urlsplit(u).netloc not in ours}
+    assert all(why and "csp" in why.lower() for why in foreign.values()), foreign
+    # What the viewer is shown: the run, as the stream holds it.
+    entities = stream_entities(stream, tmp_path / "rerun", tmp_path / "download")
+    vut = next(p["id"] for p in stack.get("/api/field")["participants"] if p["role"] == "vut")
+    for expected in ("world/map/road/0", "world/vut", f"plots/speed_mps/{vut}"):
+        assert expected in entities, (expected, sorted(entities))
 
 
 def _scrub(page: Page, fraction: float) -> float:
