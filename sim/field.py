@@ -38,7 +38,7 @@ from mqtt_bridge.topics import Topic, participant_topic
 from sim.chassis import ObjectTarget
 from sim.errors import CommandRejected
 from sim.participant import Participant, StatusView
-from sim.transport import ImpairedLink, Impairment, Link, ThreadScheduler
+from sim.transport import ImpairedLink, Impairment, Link, LinkOutage, ThreadScheduler
 from sim.vut import DriverModel, SimulatedVut, load_driver, vut_plant
 from sim.world import SharedZone, World
 from solver import catalog
@@ -267,6 +267,7 @@ def run(
     impairment: Impairment | None = None,
     seed: int = 0,
     credentials: Mapping[str, tuple[str | None, str | None]] | None = None,
+    outages: Mapping[str, LinkOutage] | None = None,
 ) -> None:
     """Simulate every participant of ``scenario_key`` over MQTT in real time until ``stop``.
 
@@ -274,7 +275,8 @@ def run(
     has its own account on an authenticated broker.
 
     ``vut``: the VUT's driver model, ``cautious | nominal | assertive | PATH.py:Class |
-    module:Class``.  ``impairment``: latency and loss on every participant's link.
+    module:Class``.  ``impairment``: latency and loss on every participant's link, skewed
+    clocks.  ``outages``: per participant, a switch that cuts its link (on the wall clock).
     Raises LinkError if the broker cannot be reached, DriverModelError for a bad ``vut``.
     """
     from mqtt_bridge.client import MqttLink
@@ -283,7 +285,8 @@ def run(
     scenario.concrete({})  # computes the conflict areas (~1 s) before the clock starts
     driver = load_driver(vut)
     raw: dict[str, MqttLink] = {}
-    scheduler = ThreadScheduler() if impairment is not None and impairment.active else None
+    impaired = impairment is not None and impairment.active
+    scheduler = ThreadScheduler() if impaired or outages else None
     try:
         for spec in scenario.participants:
             username, password = (credentials or {}).get(spec.id, (None, None))
@@ -295,11 +298,17 @@ def run(
                 password=password,
             ).connect()
         links: dict[str, Link] = dict(raw)
-        if scheduler is not None and impairment is not None:
-            links = {
-                pid: ImpairedLink(link, impairment, scheduler, seed=seed + i)
-                for i, (pid, link) in enumerate(raw.items())
-            }
+        for i, (pid, link) in enumerate(raw.items()):
+            outage = (outages or {}).get(pid)
+            if scheduler is not None and (impaired or outage is not None):
+                links[pid] = ImpairedLink(
+                    link,
+                    impairment or Impairment(),
+                    scheduler,
+                    seed=seed + i,
+                    participant=pid,
+                    outage=outage,
+                )
         field = SimField(
             scenario=scenario,
             field_id=field_id,

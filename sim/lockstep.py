@@ -8,10 +8,18 @@ before the next one).  Injected latency and loss apply per participant link, as 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 from sim.field import PHYSICS_HZ, SimField
-from sim.transport import ImpairedLink, Impairment, Link, ManualScheduler, MemoryBus, MemoryLink
+from sim.transport import (
+    ImpairedLink,
+    Impairment,
+    Link,
+    LinkOutage,
+    ManualScheduler,
+    MemoryBus,
+    MemoryLink,
+)
 from sim.vut import DriverModel, load_driver
 from solver import catalog
 
@@ -36,7 +44,10 @@ class Lockstep:
         rate_hz: float = 20.0,
         t0_s: float = DEFAULT_T0_S,
         seed: int = 0,
+        outages: Mapping[str, LinkOutage] | None = None,
     ) -> None:
+        """``impairment``: latency, loss and skewed clocks on the participants' links;
+        ``outages``: per participant, a switch that cuts its link (``LinkOutage.cut``)."""
         self.scheduler = ManualScheduler(t0_s)
         self.bus = MemoryBus(self.scheduler)
         self.scenario = catalog.get(scenario_key)
@@ -44,8 +55,16 @@ class Lockstep:
         links: dict[str, Link] = {}
         for i, spec in enumerate(self.scenario.participants):
             link: Link = self.bus.link(f"sim-{field_id}-{spec.id}")
-            if impairment is not None and impairment.active:
-                link = ImpairedLink(link, impairment, self.scheduler, seed=seed + i)
+            outage = (outages or {}).get(spec.id)
+            if (impairment is not None and impairment.active) or outage is not None:
+                link = ImpairedLink(
+                    link,
+                    impairment or Impairment(),
+                    self.scheduler,
+                    seed=seed + i,
+                    participant=spec.id,
+                    outage=outage,
+                )
             links[spec.id] = link
         self.field = SimField(
             scenario=self.scenario,

@@ -4,7 +4,8 @@
 hands out links with the same interface that deliver on a caller-driven clock (lockstep: no
 network, one process, as fast as the CPU allows).  Messages on the bus go through the protocol
 codec (``encode`` / ``decode_for_topic``), so lockstep runs validate exactly what MQTT would.
-``ImpairedLink`` wraps either kind with Gamma-distributed latency and packet loss.
+``ImpairedLink`` wraps either kind with Gamma-distributed latency, packet loss, a skewed
+sender clock and outages of one participant's link.
 """
 
 from __future__ import annotations
@@ -17,12 +18,12 @@ import math
 import random
 import threading
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Protocol
 
 from mqtt_bridge.link import Link
-from mqtt_bridge.protocol import Message, decode_for_topic, encode
+from mqtt_bridge.protocol import Message, TrajectoryMsg, decode_for_topic, encode
 from mqtt_bridge.topics import Topic
 
 log = logging.getLogger(__name__)
@@ -194,7 +195,7 @@ QOS0_TYPES = frozenset({"state", "trajectory", "planner"})
 
 @dataclass(frozen=True)
 class Impairment:
-    """One-way latency and loss applied to a link, in both directions.
+    """One-way latency and loss applied to a link, in both directions, and skewed clocks.
 
     Latency is Gamma-distributed with the given mean and standard deviation (``jitter_s``);
     delivery stays in order per direction, as over one TCP connection (a late message holds up
@@ -202,12 +203,19 @@ class Impairment:
     message rates).  Loss drops QoS 0 messages (states, trajectories) with probability
     ``loss``; QoS 1 messages (control, ack, status) are never lost, MQTT retransmits them, but
     such a message arrives ``retransmit_s`` later and holds up what follows it.
+
+    ``clock_offsets_s``: per participant, how far its clock is ahead of the true time (s; a
+    VBOX or chassis PC that is not synchronised).  Added to the ``t`` of everything it sends;
+    the times in what it receives (``t``, a trajectory's ``t0``) are read on its clock, i.e.
+    the offset is taken off them before the participant, which lives on the true time, sees
+    them.
     """
 
     mean_latency_s: float = 0.0
     jitter_s: float = 0.0
     loss: float = 0.0
     retransmit_s: float = 0.2
+    clock_offsets_s: Mapping[str, float] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         if self.mean_latency_s < 0.0 or self.jitter_s < 0.0:
@@ -216,10 +224,17 @@ class Impairment:
             raise ValueError("jitter needs a positive mean latency")
         if not 0.0 <= self.loss < 1.0:
             raise ValueError(f"loss must be in [0, 1), got {self.loss}")
+        if not all(math.isfinite(v) for v in self.clock_offsets_s.values()):
+            raise ValueError("clock offsets must be finite")
+
+    @property
+    def delays(self) -> bool:
+        """Whether messages are held back or dropped (latency or loss)."""
+        return self.mean_latency_s > 0.0 or self.loss > 0.0
 
     @property
     def active(self) -> bool:
-        return self.mean_latency_s > 0.0 or self.loss > 0.0
+        return self.delays or any(v != 0.0 for v in self.clock_offsets_s.values())
 
     def sample_latency_s(self, rng: random.Random) -> float:
         if self.mean_latency_s == 0.0:
@@ -230,13 +245,50 @@ class Impairment:
         return rng.gammavariate(shape, self.mean_latency_s / shape)
 
 
+class LinkOutage:
+    """One participant's radio gone for a while, under a TCP connection that survives it.
+
+    Nothing sent in either direction during an outage is lost: TCP holds it and delivers it,
+    in order, in a burst when the link returns, late by the outage.  That is a short outage on
+    a real field (a cellular handover, a shadowed antenna); one longer than the MQTT keep-alive
+    (1.5 x 5 s) would end in the broker dropping the connection and publishing the last will,
+    which this does not model.  Thread-safe: a test cuts the link while the field runs.
+    """
+
+    def __init__(self) -> None:
+        self._spans: list[tuple[float, float]] = []
+        self._lock = threading.Lock()
+
+    def cut(self, start_s: float, duration_s: float) -> None:
+        """The link is down from ``start_s`` for ``duration_s`` (s, on the link's clock)."""
+        if duration_s <= 0.0:
+            raise ValueError(f"an outage needs a positive duration, got {duration_s}")
+        with self._lock:
+            self._spans.append((start_s, start_s + duration_s))
+
+    def held_until(self, t_s: float) -> float:
+        """When a message sent at ``t_s`` can leave: ``t_s``, or the end of its outage."""
+        with self._lock:
+            return max([end for start, end in self._spans if start <= t_s < end], default=t_s)
+
+    def down(self, t_s: float) -> bool:
+        return self.held_until(t_s) > t_s
+
+
 class _Direction:
     """Delay and loss for one direction of one link, keeping order."""
 
-    def __init__(self, impairment: Impairment, scheduler: Scheduler, rng: random.Random) -> None:
+    def __init__(
+        self,
+        impairment: Impairment,
+        scheduler: Scheduler,
+        rng: random.Random,
+        outage: LinkOutage | None,
+    ) -> None:
         self.impairment = impairment
         self.scheduler = scheduler
         self.rng = rng
+        self.outage = outage
         self._last_due = -math.inf
         self._lock = threading.Lock()
         self.dropped = 0
@@ -250,28 +302,53 @@ class _Direction:
                 self.dropped += 1
                 return
             delay = imp.sample_latency_s(self.rng) + (imp.retransmit_s if lost else 0.0)
-            due = max(self.scheduler.now() + delay, self._last_due)
+            now = self.scheduler.now()
+            leaves = now if self.outage is None else self.outage.held_until(now)
+            due = max(leaves + delay, self._last_due)
             self._last_due = due
         self.scheduler.call_at(due, lambda: deliver(due))
 
 
 class ImpairedLink:
-    """A Link with latency and loss on what it publishes and on what it receives."""
+    """A Link with latency, loss and outages on what it publishes and on what it receives, and
+    the clock of the participant it belongs to (``participant``) skewed as ``impairment`` says.
+    """
 
     def __init__(
-        self, inner: Link, impairment: Impairment, scheduler: Scheduler, *, seed: int = 0
+        self,
+        inner: Link,
+        impairment: Impairment,
+        scheduler: Scheduler,
+        *,
+        seed: int = 0,
+        participant: str | None = None,
+        outage: LinkOutage | None = None,
     ) -> None:
         self.inner = inner
         self.impairment = impairment
+        self.clock_offset_s = (
+            impairment.clock_offsets_s.get(participant, 0.0) if participant else 0.0
+        )
+        # Without delays, messages go straight through: a skewed clock alone must not change
+        # when anything arrives.
+        self._direct = not impairment.delays and outage is None
         rng = random.Random(seed)
-        self.uplink = _Direction(impairment, scheduler, random.Random(rng.random()))
-        self.downlink = _Direction(impairment, scheduler, random.Random(rng.random()))
+        self.uplink = _Direction(impairment, scheduler, random.Random(rng.random()), outage)
+        self.downlink = _Direction(impairment, scheduler, random.Random(rng.random()), outage)
 
     def publish(self, topic: str, message: Message, *, qos: int = 0, retain: bool = False) -> None:
+        message = _shift_times(message, self.clock_offset_s)
+        if self._direct:
+            self.inner.publish(topic, message, qos=qos, retain=retain)
+            return
         self.uplink.send(qos, lambda _t: self.inner.publish(topic, message, qos=qos, retain=retain))
 
     def subscribe(self, topic_filter: str, handler: Handler, *, qos: int = 0) -> None:
         def delayed(topic: Topic, message: Message, t_recv: float) -> None:
+            message = _shift_times(message, -self.clock_offset_s)
+            if self._direct:
+                handler(topic, message, t_recv)
+                return
             # The delivery QoS is the lower of publisher's and subscriber's; the handler does
             # not see the publisher's, but protocol v1 fixes it per message type.
             effective = 0 if message.type in QOS0_TYPES else min(qos, 1)
@@ -284,3 +361,13 @@ class ImpairedLink:
 
     def close(self) -> None:
         self.inner.close()
+
+
+def _shift_times(message: Message, offset_s: float) -> Message:
+    """``message`` with its clock readings moved by ``offset_s``."""
+    if offset_s == 0.0:
+        return message
+    update = {"t": message.t + offset_s}
+    if isinstance(message, TrajectoryMsg):
+        update["t0"] = message.t0 + offset_s
+    return message.model_copy(update=update)

@@ -19,17 +19,35 @@ class Tolerances:
 
 
 def presence_problem(
-    pid: str, link: ParticipantLink | None, now: float, tol: Tolerances
+    pid: str,
+    link: ParticipantLink | None,
+    now: float,
+    tol: Tolerances,
+    *,
+    clock_offset_s: float = 0.0,
 ) -> str | None:
-    """Why a participant cannot take part at all right now (None when it can)."""
-    if link is None or link.state is None:
+    """Why a participant cannot take part at all right now (None when it can).
+
+    A state must have arrived recently (our clock only) *and* be recent: its send time, moved
+    onto our clock with the link's ``clock_offset_s`` (``mqtt_bridge.clocksync``; 0 takes the
+    participant's clock as ours), is no older than ``tol.fresh_state_s``.  The second check
+    catches states that arrive steadily but late (a queue, a burst after an outage) without
+    mistaking a skewed clock for either.
+    """
+    if link is None or link.state is None or link.state_received_at is None:
         return f"{pid}: no state received yet"
     if link.status is None or not link.status.online:
         return f"{pid}: offline"
-    age = link.age_s(now)
-    assert age is not None
+    age = now - link.state_received_at
     if age > tol.fresh_state_s:
         return f"{pid}: no state for {age * 1000:.0f} ms"
+    state_age = now - (link.state.t + clock_offset_s)
+    if state_age > tol.fresh_state_s:
+        held = link.state_received_at - (link.state.t + clock_offset_s)
+        return (
+            f"{pid}: its latest state is {state_age * 1000:.0f} ms old (it arrived "
+            f"{held * 1000:.0f} ms later than its link's fastest)"
+        )
     if link.state.fix in ("none", "gps"):
         return f"{pid}: positioning fix is {link.state.fix}"
     return None

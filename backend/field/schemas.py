@@ -1,6 +1,6 @@
 from __future__ import annotations
 
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 
 
 class ParticipantOut(BaseModel):
@@ -15,6 +15,16 @@ class ParticipantOut(BaseModel):
     mode: str | None
     watchdog: str | None
     fix: str | None
+    clock_offset_s: float | None = Field(
+        default=None,
+        description="Add to the participant's timestamps to get the cloud's clock (s): the "
+        "minimum of receive minus send time over the last 10 s.  None before any state.",
+    )
+    clock_offset_uncertainty_s: float | None = Field(
+        default=None,
+        description="How much that minimum moved over the window (s): latency jitter, drift, "
+        "a clock step in progress.  None until the window holds two of its 2 s buckets.",
+    )
 
 
 class ServiceOut(BaseModel):

@@ -26,8 +26,22 @@ def status(ctx: AppContext) -> FieldStatus:
         active_run_id=view.active_run_id,
         estop_latched=ctx.supervisor.estop_latched,
         database_ok=ctx.supervisor.database_ok,
-        participants=[ParticipantOut(**p) for p in ctx.hub.snapshot(view.participants)],
+        participants=[
+            _with_clock(ctx, ParticipantOut(**p)) for p in ctx.hub.snapshot(view.participants)
+        ],
         services=[ServiceOut(**s) for s in ctx.hub.services()],
+    )
+
+
+def _with_clock(ctx: AppContext, participant: ParticipantOut) -> ParticipantOut:
+    estimate = ctx.supervisor.clocks.estimate(participant.id)
+    if estimate is None:
+        return participant
+    return participant.model_copy(
+        update={
+            "clock_offset_s": estimate.offset_s,
+            "clock_offset_uncertainty_s": estimate.uncertainty_s,
+        }
     )
 
 

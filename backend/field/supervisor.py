@@ -21,6 +21,7 @@ from backend.runs.states import TERMINAL
 from backend.scenarios.service import get_scenario
 from db.models import Run
 from db.session import session_scope
+from mqtt_bridge.clocksync import ClockBook
 from mqtt_bridge.commands import Commander
 from mqtt_bridge.live import LiveHub
 from mqtt_bridge.protocol import Pose as WirePose
@@ -69,6 +70,9 @@ class FieldSupervisor:
         self._reset_sent_at = 0.0
         self._restop_sent_at = 0.0
         self._stopping = asyncio.Event()
+        self.clocks = ClockBook()
+        """Every participant's clock offset, from the hub's latest state at each tick."""
+        self._clocked: dict[str, tuple[int, float]] = {}
 
     # -- the loop --------------------------------------------------------------------------
     async def run(self) -> None:
@@ -100,7 +104,9 @@ class FieldSupervisor:
         presence, placement = [], []
         for pid, pose in poses.items():
             link = self.hub.link(pid)
-            problem = presence_problem(pid, link, now, self.tol)
+            problem = presence_problem(
+                pid, link, now, self.tol, clock_offset_s=self.clocks.offset_s(pid)
+            )
             if problem:
                 presence.append(problem)
                 continue
@@ -110,8 +116,23 @@ class FieldSupervisor:
                 placement.append(problem)
         return presence, placement
 
+    def observe_clocks(self) -> None:
+        """Feed each participant's latest state into its clock-offset estimate.
+
+        A sample of the 20 Hz stream, one per tick: the hub keeps only the latest state.  Each
+        is still a true (send, receive) pair, so the minimum over the window holds; it is
+        merely found among fewer candidates.
+        """
+        for pid, link in self.hub.links().items():
+            state, received = link.state, link.state_received_at
+            if state is None or received is None or self._clocked.get(pid) == (state.seq, state.t):
+                continue
+            self._clocked[pid] = (state.seq, state.t)
+            self.clocks.observe(pid, state.t, received)
+
     def tick(self) -> None:
         now = time.time()
+        self.observe_clocks()
         with session_scope(self.database_url) as session:
             active = runs.queue(session, field_id=self.field_id)
             running = next((r for r in active if r.state == "running"), None)

@@ -4,6 +4,12 @@ It starts the participants, feeds their states into ``solver.closedloop.RunLoop`
 targets' trajectories every cycle, watches for stale links and for stop / e-stop from the
 backend, and stops everyone at the end.  The real-time worker calls ``cycle(time.time())`` at
 10 Hz; a lockstep campaign calls it from the simulated clock's tick.
+
+Every participant stamps its states with its own clock.  The loop moves those times onto its
+own clock with a per-link offset estimate (``mqtt_bridge.clocksync``) before the closed loop
+sees them, and sends each target its trajectory's ``t0`` on the target's clock, so a VBOX or
+chassis PC that is seconds off neither shifts the measured PET nor looks fresh or stale
+wrongly.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from mqtt_bridge.clocksync import ClockBook
 from mqtt_bridge.commands import Commander
 from mqtt_bridge.link import Link
 from mqtt_bridge.protocol import Message, RunControlMsg, StateMsg, TrajectoryPoint
@@ -69,7 +76,9 @@ class CloudLoop:
         self.commander = Commander(link, field_id, clock)
         self.participants = [p.id for p in loop.scenario.participants]
         self._lock = threading.Lock()
+        self.clocks = ClockBook()
         self._last_seen: dict[str, float] = {}
+        """When each participant's latest state was sent, on our clock (s)."""
         self._stop: Outcome | None = None
         self._t_start: float | None = None
         self._cycle_ms = cycle_ms
@@ -81,15 +90,16 @@ class CloudLoop:
 
     def _on_state(self, topic: Topic, message: Message, received: float) -> None:
         assert isinstance(message, StateMsg)
+        pid = message.participant
+        self.clocks.observe(pid, message.t, received)
+        t_s = self.clocks.to_local(pid, message.t)
         with self._lock:
             self.loop.observe(
-                message.participant,
-                t_s=message.t,
-                x_m=message.x_m,
-                y_m=message.y_m,
-                speed_mps=message.speed_mps,
+                pid, t_s=t_s, x_m=message.x_m, y_m=message.y_m, speed_mps=message.speed_mps
             )
-            self._last_seen[message.participant] = received
+            # The send time, not the receive time: a state held up in a queue or a burst after
+            # an outage is as old as it is, not as fresh as its arrival.
+            self._last_seen[pid] = max(t_s, self._last_seen.get(pid, t_s))
 
     def _on_run_control(self, topic: Topic, message: Message, received: float) -> None:
         assert isinstance(message, RunControlMsg)
@@ -130,7 +140,11 @@ class CloudLoop:
         for pid, trajectory in out.trajectories.items():
             points = trajectory_points(trajectory, scenario.path(pid))
             self.commander.trajectory(
-                pid, run_id=self.run_id, t0=trajectory.t0_s, dt_s=trajectory.dt_s, points=points
+                pid,
+                run_id=self.run_id,
+                t0=self.clocks.to_sender(pid, trajectory.t0_s),
+                dt_s=trajectory.dt_s,
+                points=points,
             )
             self.commander.planner(
                 pid,

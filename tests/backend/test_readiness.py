@@ -1,6 +1,9 @@
 import math
 
+import pytest
+
 from backend.field.readiness import Tolerances, pose_problem, presence_problem
+from mqtt_bridge.clocksync import ClockBook
 from mqtt_bridge.live import ParticipantLink
 from mqtt_bridge.protocol import StateMsg, StatusMsg
 from solver.scenario import Pose
@@ -73,3 +76,42 @@ def test_pose_problems_say_how_far_off() -> None:
     )
     # Heading wraps: -pi and +pi are the same direction.
     assert pose_problem("t1", _link(yaw=math.pi - 0.05), Pose(0, 0, -math.pi + 0.05), TOL) is None
+
+
+def _skewed_link(skew_s: float, *, sent_ago_s: float, received_ago_s: float) -> ParticipantLink:
+    """A participant whose clock is ``skew_s`` ahead, its latest state sent ``sent_ago_s`` and
+    received ``received_ago_s`` before NOW (true time)."""
+    link = _link(age=received_ago_s)
+    assert link.state is not None
+    link.state = link.state.model_copy(update={"t": NOW - sent_ago_s + skew_s})
+    return link
+
+
+def _clock_of(skew_s: float) -> ClockBook:
+    """10 s of 20 Hz states over a 4 ms link, as the supervisor would have seen them."""
+    book = ClockBook()
+    for k in range(200):
+        t_true = NOW - 10.0 + k * 0.05
+        book.observe("t1", t_true + skew_s, t_true + 0.004)
+    return book
+
+
+@pytest.mark.parametrize("skew_s", [-3.0, 3.0])
+def test_a_skewed_clock_is_neither_stale_nor_fresh_by_mistake(skew_s: float) -> None:
+    offset = _clock_of(skew_s).offset_s("t1")
+    fresh = _skewed_link(skew_s, sent_ago_s=0.054, received_ago_s=0.05)
+    assert presence_problem("t1", fresh, NOW, TOL, clock_offset_s=offset) is None
+    # Held up for a second on its way (a queue): it arrived 50 ms ago, but it is 1.05 s old,
+    # of which the cloud sees all but the link's 4 ms minimum latency.
+    held = _skewed_link(skew_s, sent_ago_s=1.05, received_ago_s=0.05)
+    problem = presence_problem("t1", held, NOW, TOL, clock_offset_s=offset) or ""
+    assert "1046 ms old (it arrived 996 ms later than its link's fastest)" in problem
+
+
+def test_without_the_offset_the_skew_itself_would_decide() -> None:
+    """Why the offset is needed: read on the participant's own clock, a clock 3 s behind makes
+    a fresh state 3 s stale, and one 3 s ahead makes a held-up state look fresh."""
+    behind = _skewed_link(-3.0, sent_ago_s=0.054, received_ago_s=0.05)
+    assert "3054 ms old" in (presence_problem("t1", behind, NOW, TOL) or "")
+    ahead = _skewed_link(3.0, sent_ago_s=1.05, received_ago_s=0.05)
+    assert presence_problem("t1", ahead, NOW, TOL) is None

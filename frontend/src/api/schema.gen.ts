@@ -833,6 +833,16 @@ export interface components {
         ParticipantOut: {
             /** Age S */
             age_s: number | null;
+            /**
+             * Clock Offset S
+             * @description Add to the participant's timestamps to get the cloud's clock (s): the minimum of receive minus send time over the last 10 s.  None before any state.
+             */
+            clock_offset_s?: number | null;
+            /**
+             * Clock Offset Uncertainty S
+             * @description How much that minimum moved over the window (s): latency jitter, drift, a clock step in progress.  None until the window holds two of its 2 s buckets.
+             */
+            clock_offset_uncertainty_s?: number | null;
             /** Fix */
             fix: string | null;
             /** Id */
