@@ -78,3 +78,62 @@ def test_bad_impairments_are_refused():
         Impairment(loss=1.0)
     with pytest.raises(ValueError):
         Impairment(jitter_s=0.1)
+
+
+def test_a_skewed_clock_stamps_what_it_sends_and_reads_what_it_receives() -> None:
+    from mqtt_bridge.protocol import TrajectoryMsg, TrajectoryPoint
+
+    sched = ManualScheduler(T0)
+    bus = MemoryBus(sched)
+    imp = Impairment(clock_offsets_s={"t1": 3.0})
+    t1 = ImpairedLink(bus.link("t1"), imp, sched, participant="t1")
+    cloud = bus.link("cloud")
+    heard, got = [], []
+    cloud.subscribe("tm/v1/f/+/status", lambda t, m, tr: heard.append((m.t, tr)))
+    t1.subscribe("tm/v1/f/t1/cmd", lambda t, m, tr: got.append(m))
+    t1.publish("tm/v1/f/t1/status", status(1, T0), qos=1)
+    point = TrajectoryPoint(x_m=0.0, y_m=0.0, yaw_rad=0.0, speed_mps=1.0, accel_mps2=0.0)
+    cloud.publish(
+        "tm/v1/f/t1/cmd",
+        TrajectoryMsg(
+            participant="t1", seq=0, t=T0 + 3.0, cmd_id="c", t0=T0 + 3.1, dt_s=0.1, points=[point]
+        ),
+    )
+    sched.advance(T0 + 0.01)
+    # On the wire the participant's clock; arrival is not delayed by a skew alone.
+    assert heard == [(T0 + 3.0, T0)]
+    # What it receives is read on its clock: on the true time, 3 s earlier.
+    assert len(got) == 1 and got[0].t == T0 and got[0].t0 == pytest.approx(T0 + 0.1)
+
+
+def test_an_outage_holds_both_directions_and_loses_nothing() -> None:
+    from mqtt_bridge.protocol import ControlMsg
+    from sim.transport import LinkOutage
+
+    sched = ManualScheduler(T0)
+    bus = MemoryBus(sched)
+    outage = LinkOutage()
+    t1 = ImpairedLink(bus.link("t1"), Impairment(), sched, outage=outage)
+    cloud = bus.link("cloud")
+    up, down = [], []
+    cloud.subscribe("tm/v1/f/+/status", lambda t, m, tr: up.append((m.seq, tr)))
+    t1.subscribe("tm/v1/f/t1/cmd", lambda t, m, tr: down.append(tr))
+    outage.cut(T0 + 1.0, 2.0)
+    t = T0
+    for k in range(400):  # 4 s at 100 Hz, QoS 0 like a state
+        t = T0 + k * 0.01
+        sched.advance(t)
+        assert outage.down(t) == (T0 + 1.0 <= t < T0 + 3.0)
+        t1.publish("tm/v1/f/t1/status", status(k, t), qos=0)
+        if k == 150:
+            stop = ControlMsg(participant="t1", seq=0, t=t, cmd_id="s", action="stop")
+            cloud.publish("tm/v1/f/t1/cmd", stop, qos=1)
+    sched.advance(t + 0.1)
+    assert [s for s, _ in up] == list(range(400)), "in order, none lost"
+    arrivals = dict(up)
+    assert arrivals[99] < T0 + 1.0 + 1e-9
+    assert all(arrivals[k] == pytest.approx(T0 + 3.0) for k in range(100, 300)), "one burst"
+    assert arrivals[300] == pytest.approx(T0 + 3.0)
+    with pytest.raises(ValueError):
+        outage.cut(T0, 0.0)
+    assert down == [pytest.approx(T0 + 3.0)], "a command sent meanwhile arrives when it is back"
