@@ -8,6 +8,7 @@ import {
   type Scenario,
 } from "../api/types";
 import { roleHint } from "../lib/roles";
+import { SelectField } from "./SelectField";
 
 interface Props {
   scenarios: Scenario[] | null;
@@ -154,48 +155,27 @@ export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props)
   if (!scenario) return <p className="muted">The backend offers no scenarios.</p>;
   return (
     <form onSubmit={submit} noValidate className="schedule-form campaign-form">
-      <label>
-        Logical scenario
-        <select
-          data-testid="campaign-scenario"
-          value={scenario.key}
-          onChange={(e) => set({ scenario_key: e.target.value })}
-        >
-          {scenarios.map((s) => (
-            <option key={s.key} value={s.key}>
-              {s.name}
-            </option>
-          ))}
-        </select>
-      </label>
-      <label>
-        Method
-        <select
-          data-testid="campaign-method"
-          value={inputs.method}
-          onChange={(e) => set({ method: e.target.value })}
-        >
-          {scenario.methods.map((m) => (
-            <option key={m} value={m}>
-              {m}
-            </option>
-          ))}
-        </select>
-      </label>
-      <label>
-        Sampling
-        <select
-          data-testid="campaign-sampling"
-          value={inputs.sampling}
-          onChange={(e) => set({ sampling: e.target.value as Sampling })}
-        >
-          {SAMPLINGS.map((s) => (
-            <option key={s} value={s}>
-              {s}
-            </option>
-          ))}
-        </select>
-      </label>
+      <SelectField
+        label="Logical scenario"
+        testId="campaign-scenario"
+        value={scenario.key}
+        options={scenarios.map((s) => ({ value: s.key, label: s.name }))}
+        onChange={(v) => set({ scenario_key: v })}
+      />
+      <SelectField
+        label="Method"
+        testId="campaign-method"
+        value={inputs.method}
+        options={scenario.methods}
+        onChange={(v) => set({ method: v })}
+      />
+      <SelectField
+        label="Sampling"
+        testId="campaign-sampling"
+        value={inputs.sampling}
+        options={SAMPLINGS}
+        onChange={(v) => set({ sampling: v as Sampling })}
+      />
       <p className="description">{SAMPLING_HELP[inputs.sampling]}</p>
       {inputs.sampling === "fixed" && (
         <label title="signed PET: > 0 when the VUT passes first">

@@ -2,6 +2,7 @@ import { type FormEvent, useEffect, useState } from "react";
 import { errorText } from "../api/client";
 import type { CreateRunRequest, Run, Scenario, ScenarioParameter } from "../api/types";
 import { roleHint } from "../lib/roles";
+import { SelectField } from "./SelectField";
 
 interface Props {
   scenarios: Scenario[] | null;
@@ -107,33 +108,23 @@ export function SchedulePanel({
         <p className="muted">The backend offers no scenarios.</p>
       ) : (
         <form onSubmit={submit} noValidate className="schedule-form">
-          <label>
-            Logical scenario
-            <select
-              name="scenario"
-              value={selectedKey ?? ""}
-              onChange={(e) => onSelect(e.target.value)}
-            >
-              {scenarios.map((s) => (
-                <option key={s.key} value={s.key}>
-                  {s.name}
-                </option>
-              ))}
-            </select>
-          </label>
+          <SelectField
+            label="Logical scenario"
+            name="scenario"
+            value={selectedKey ?? ""}
+            options={scenarios.map((s) => ({ value: s.key, label: s.name }))}
+            onChange={onSelect}
+          />
           {scenario && (
             <>
               <p className="description">{scenario.description}</p>
-              <label>
-                Method
-                <select name="method" value={method} onChange={(e) => setMethod(e.target.value)}>
-                  {scenario.methods.map((m) => (
-                    <option key={m} value={m}>
-                      {m}
-                    </option>
-                  ))}
-                </select>
-              </label>
+              <SelectField
+                label="Method"
+                name="method"
+                value={method}
+                options={scenario.methods}
+                onChange={setMethod}
+              />
               {scenario.parameters.length > 0 && (
                 <table className="dense params">
                   <thead>

@@ -8,6 +8,7 @@ import {
 } from "../api/types";
 import { CampaignForm } from "../components/CampaignForm";
 import { CampaignList } from "../components/CampaignList";
+import { SelectField } from "../components/SelectField";
 import { usePolling } from "../lib/hooks";
 
 interface Props {
@@ -54,12 +55,10 @@ export function CampaignsView({ api, userRole }: Props) {
     },
     [api, refresh],
   );
-  const filter =
-    <T,>(set: (v: T) => void) =>
-    (v: T) => {
-      set(v);
-      setOffset(0);
-    };
+  const filter = (set: (v: string) => void) => (v: string) => {
+    set(v);
+    setOffset(0);
+  };
   const page = campaigns.data ?? [];
 
   return (
@@ -71,51 +70,30 @@ export function CampaignsView({ api, userRole }: Props) {
       <section className="panel" aria-label="Campaigns">
         <h2>Campaigns</h2>
         <form className="filters" onSubmit={(e) => e.preventDefault()}>
-          <label>
-            Scenario
-            <select
-              data-testid="campaign-filter-scenario"
-              value={scenario}
-              onChange={(e) => filter(setScenario)(e.target.value)}
-            >
-              <option value="">any</option>
-              {(scenarios.data ?? []).map((s) => (
-                <option key={s.key} value={s.key}>
-                  {s.name}
-                </option>
-              ))}
-            </select>
-          </label>
-          <label>
-            Method
-            <select
-              data-testid="campaign-filter-method"
-              value={method}
-              onChange={(e) => filter(setMethod)(e.target.value)}
-            >
-              <option value="">any</option>
-              {methods.map((m) => (
-                <option key={m} value={m}>
-                  {m}
-                </option>
-              ))}
-            </select>
-          </label>
-          <label>
-            Sampling
-            <select
-              data-testid="campaign-filter-sampling"
-              value={sampling}
-              onChange={(e) => filter(setSampling)(e.target.value as Sampling | "")}
-            >
-              <option value="">any</option>
-              {SAMPLINGS.map((s) => (
-                <option key={s} value={s}>
-                  {s}
-                </option>
-              ))}
-            </select>
-          </label>
+          <SelectField
+            label="Scenario"
+            testId="campaign-filter-scenario"
+            value={scenario}
+            options={(scenarios.data ?? []).map((s) => ({ value: s.key, label: s.name }))}
+            onChange={filter(setScenario)}
+            any="any"
+          />
+          <SelectField
+            label="Method"
+            testId="campaign-filter-method"
+            value={method}
+            options={methods}
+            onChange={filter(setMethod)}
+            any="any"
+          />
+          <SelectField
+            label="Sampling"
+            testId="campaign-filter-sampling"
+            value={sampling}
+            options={SAMPLINGS}
+            onChange={filter((v) => setSampling(v as Sampling | ""))}
+            any="any"
+          />
         </form>
         {campaigns.error && <p className="error">Campaigns not updated: {campaigns.error}</p>}
         {!campaigns.data ? (

@@ -2,6 +2,7 @@ import { useCallback, useState } from "react";
 import type { ApiClient } from "../api/client";
 import type { RunFilters, RunState } from "../api/types";
 import { RunsTable } from "../components/RunsHistory";
+import { SelectField } from "../components/SelectField";
 import { usePolling } from "../lib/hooks";
 
 interface Props {
@@ -46,12 +47,10 @@ export function HistoryView({ api }: Props) {
     POLL_MS,
   );
 
-  const filter =
-    <T,>(set: (v: T) => void) =>
-    (v: T) => {
-      set(v);
-      setOffset(0);
-    };
+  const filter = (set: (v: string) => void) => (v: string) => {
+    set(v);
+    setOffset(0);
+  };
   const page = runs.data ?? [];
 
   return (
@@ -59,76 +58,47 @@ export function HistoryView({ api }: Props) {
       <section className="panel" aria-label="History">
         <h2>History</h2>
         <form className="filters" onSubmit={(e) => e.preventDefault()}>
-          <label>
-            State
-            <select
-              data-testid="filter-state"
-              value={state}
-              onChange={(e) => filter(setState)(e.target.value as RunState | "")}
-            >
-              <option value="">any</option>
-              {STATES.map((s) => (
-                <option key={s} value={s}>
-                  {s}
-                </option>
-              ))}
-            </select>
-          </label>
-          <label>
-            Method
-            <select
-              data-testid="filter-method"
-              value={method}
-              onChange={(e) => filter(setMethod)(e.target.value)}
-            >
-              <option value="">any</option>
-              {methods.map((m) => (
-                <option key={m} value={m}>
-                  {m}
-                </option>
-              ))}
-            </select>
-          </label>
-          <label>
-            Scenario
-            <select
-              data-testid="filter-scenario"
-              value={scenario}
-              onChange={(e) => filter(setScenario)(e.target.value)}
-            >
-              <option value="">any</option>
-              {(scenarios.data ?? []).map((s) => (
-                <option key={s.key} value={s.key}>
-                  {s.name}
-                </option>
-              ))}
-            </select>
-          </label>
-          <label>
-            Campaign
-            <select
-              data-testid="filter-campaign"
-              value={campaign}
-              onChange={(e) => filter(setCampaign)(e.target.value)}
-            >
-              <option value="">any</option>
-              {(campaigns.data ?? []).map((c) => (
-                <option key={c.id} value={String(c.id)}>
-                  #{c.id} {c.spec.method} {c.spec.sampling} ({c.spec.runs} runs)
-                </option>
-              ))}
-            </select>
-          </label>
-          <label>
-            Per page
-            <select value={limit} onChange={(e) => filter(setLimit)(Number(e.target.value))}>
-              {PAGE_SIZES.map((n) => (
-                <option key={n} value={n}>
-                  {n}
-                </option>
-              ))}
-            </select>
-          </label>
+          <SelectField
+            label="State"
+            testId="filter-state"
+            value={state}
+            options={STATES}
+            onChange={filter((v) => setState(v as RunState | ""))}
+            any="any"
+          />
+          <SelectField
+            label="Method"
+            testId="filter-method"
+            value={method}
+            options={methods}
+            onChange={filter(setMethod)}
+            any="any"
+          />
+          <SelectField
+            label="Scenario"
+            testId="filter-scenario"
+            value={scenario}
+            options={(scenarios.data ?? []).map((s) => ({ value: s.key, label: s.name }))}
+            onChange={filter(setScenario)}
+            any="any"
+          />
+          <SelectField
+            label="Campaign"
+            testId="filter-campaign"
+            value={campaign}
+            options={(campaigns.data ?? []).map((c) => ({
+              value: String(c.id),
+              label: `#${c.id} ${c.spec.method} ${c.spec.sampling} (${c.spec.runs} runs)`,
+            }))}
+            onChange={filter(setCampaign)}
+            any="any"
+          />
+          <SelectField
+            label="Per page"
+            value={String(limit)}
+            options={PAGE_SIZES.map(String)}
+            onChange={filter((v) => setLimit(Number(v)))}
+          />
         </form>
         {runs.error && <p className="error">Runs not updated: {runs.error}</p>}
         {!runs.data ? <p className="muted">Loading runs…</p> : <RunsTable runs={page} />}
