@@ -42,6 +42,18 @@ class Telemetry:
     participants: dict[str, Series]
 
 
+def rrd_entities(path: Path, home: Path) -> set[str]:
+    """The entity paths of a ``.rrd`` file, as ``rerun rrd stats`` lists them."""
+    stats = subprocess.run(
+        [str(rerun_cli()), "rrd", "stats", str(path)],
+        env=rerun_env(home),
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    return set(re.findall(r"^/(\S+): \d+", stats, re.MULTILINE))
+
+
 def _telemetry(scenario) -> Telemetry:
     t = 1.8e9 + np.arange(0.0, 8.0, 0.05)
     series = {}
@@ -91,14 +103,7 @@ def test_a_run_recording_verifies_and_has_the_entity_tree(tmp_path: Path) -> Non
     assert [p.name for p in path.parent.iterdir()] == ["12.rrd"]  # no partial file left
     home = tmp_path / "rerun"
     verify_rrd(path, home)
-    stats = subprocess.run(
-        [str(rerun_cli()), "rrd", "stats", str(path)],
-        env=rerun_env(home),
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
-    entities = set(re.findall(r"^/(\S+): \d+", stats, re.MULTILINE))
+    entities = rrd_entities(path, home)
     vut = scenario.vut.id
     for expected in (
         "world/vut",
@@ -141,17 +146,7 @@ def stream_entities(url: str, home: Path, out: Path, *, seconds: float = 3.0) ->
             download.wait(timeout=seconds)
         except subprocess.TimeoutExpired:
             download.terminate()
-    entities: set[str] = set()
-    for rrd in out.glob("*.rrd"):
-        stats = subprocess.run(
-            [str(rerun_cli()), "rrd", "stats", str(rrd)],
-            env=rerun_env(home),
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout
-        entities |= set(re.findall(r"^/(\S+): \d+", stats, re.MULTILINE))
-    return entities
+    return set().union(*(rrd_entities(rrd, home) for rrd in out.glob("*.rrd")))
 
 
 @needs_cli
