@@ -3,6 +3,11 @@
 What it does each step, for every conflict zone ahead (a crossing of its route by another
 vehicle's predicted path), then for the road:
 
+0. **Deciding only when it matters.**  A zone gets a decision once the VUT is within
+   ``decision_horizon_s`` of its waiting position (or close enough that a comfortable stop
+   needs to begin); before that it simply drives.  A driver 10 s out does not commit to yielding
+   to a car that has only just started to move: gaps are judged on the approach to the line,
+   against where the others are then (Claros et al. measure the lag from the turner's arrival).
 1. **Gap acceptance.**  The *lag* is the other vehicle's time to reach the zone, counted from
    the moment the VUT reaches its waiting position just before the zone.  The gap is accepted
    ("going before") when ``lag >= critical_gap_s`` **and** the other arrives at least
@@ -67,6 +72,8 @@ class DriverProfile:
     """Distance kept between the waiting position and the conflict zone (m)."""
     aeb_horizon_s: float
     """How far ahead an occupancy overlap counts as imminent (s)."""
+    decision_horizon_s: float
+    """Time to the waiting position within which it judges a zone's gap (s)."""
     emergency_decel_mps2: float = 9.0
 
 
@@ -86,6 +93,7 @@ _PROFILES = {
         reaction_time_s=0.4,
         wait_margin_m=1.5,
         aeb_horizon_s=3.0,
+        decision_horizon_s=6.0,
     ),
     "nominal": DriverProfile(
         name="nominal",
@@ -102,6 +110,7 @@ _PROFILES = {
         reaction_time_s=0.3,
         wait_margin_m=1.0,
         aeb_horizon_s=2.5,
+        decision_horizon_s=5.0,
     ),
     "assertive": DriverProfile(
         name="assertive",
@@ -118,6 +127,7 @@ _PROFILES = {
         reaction_time_s=0.25,
         wait_margin_m=0.5,
         aeb_horizon_s=2.0,
+        decision_horizon_s=4.0,
     ),
 }
 
@@ -309,6 +319,8 @@ class GenericDriver:
         if self._emergency_for not in live:
             self._emergency_for = None
         for z in zones:
+            if z.other not in self._decision and not self._in_decision_range(obs, z):
+                continue
             choice = self._conflict_choice(obs, z)
             if choice == "emergency":
                 return DriverCommand(
@@ -381,6 +393,15 @@ class GenericDriver:
             if best is None or gap < best[0]:
                 best = (gap, dv, o.id)
         return best
+
+    def _in_decision_range(self, obs: Observation, z: ConflictZone) -> bool:
+        """Close enough to the zone to judge its gap (see the module docstring, rule 0)."""
+        p = self.profile
+        v = max(obs.own.speed_mps, 0.0)
+        to_wait = z.s_in_m - p.wait_margin_m - obs.own_s_m
+        if to_wait <= self._stopping_m(v, p.comfort_decel_mps2) + p.standstill_gap_m:
+            return True
+        return self._own_times(obs, z)[0] <= p.decision_horizon_s
 
     def _own_times(self, obs: Observation, z: ConflictZone) -> tuple[float, float, float]:
         """Own time (s) to the waiting position, into the zone and out of it, driving on."""

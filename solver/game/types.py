@@ -162,14 +162,17 @@ class GameConfig:
     """N, the number of steps."""
     dt_s: float = 0.2
     weights: UtilityWeights = TABLE_I
-    leader: PlayerLimits = field(default_factory=lambda: PlayerLimits(v_max_mps=8.0, v_ref_mps=3.0))
-    """The object target (Table I: target velocity 3 m/s)."""
+    leader: PlayerLimits = field(
+        default_factory=lambda: PlayerLimits(v_max_mps=8.0, v_ref_mps=3.0, a_max_mps2=2.0)
+    )
+    """The object target (Table I: target velocity 3 m/s); a_max is its chassis's drive limit
+    (sim/chassis.py): a plan that asks for more arrives late, by the time the drive lacks."""
     follower: PlayerLimits = field(
         default_factory=lambda: PlayerLimits(v_max_mps=15.0, v_ref_mps=8.0)
     )
     """The planner's model of the VUT (its reference speed is its cruise speed)."""
     leader_approach_m: float = 3.0
-    leader_approach_accel_mps2: float = 2.0
+    leader_approach_accel_mps2: float = 1.5
     """The target covers the last ``leader_approach_m`` before the conflict area (and in rush the
     area itself) no slower than a start from rest at ``leader_approach_accel_mps2`` would: it
     times its crossing by waiting at that standoff, not by creeping up to or through the area,

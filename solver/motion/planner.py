@@ -25,6 +25,26 @@ _WEIGHT_DECAY_S = 1.5
 """Distance to the game's s(t) counts with weight exp(-t/1.5 s): the near future is executed,
 the far one replanned."""
 _TL_SAMPLES_S = np.array([1.5, 2.5, 4.0])
+_CROSSING_WEIGHT = 100.0
+"""Cost per s² of missing the game's crossing time of its threshold (m²/s², against the
+distance term): the crossing time is the game's decision, and the decaying weight on s(t) alone
+let a smoother candidate arrive 0.1 s late, every time, which the measured PET showed."""
+
+
+def _crossing_times(s: FloatArray, v: FloatArray, t: FloatArray, theta: float) -> FloatArray:
+    """Per candidate, when s(t) first reaches ``theta`` (interpolated between grid points; past
+    the grid's end at the final speed, inf if standing short of it; 0 if already beyond)."""
+    reached = s >= theta
+    k = np.argmax(reached, axis=1)
+    any_reached = reached[np.arange(len(s)), k]
+    k0 = np.maximum(k - 1, 0)
+    rows = np.arange(len(s))
+    s_a, s_b = s[rows, k0], s[rows, k]
+    frac = np.where(s_b > s_a, (theta - s_a) / np.maximum(s_b - s_a, 1e-12), 0.0)
+    t_in = np.where(k == 0, 0.0, t[k0] + np.clip(frac, 0.0, 1.0) * (t[k] - t[k0]))
+    v_end = v[:, -1]
+    after = np.where(v_end > 1e-3, t[-1] + (theta - s[:, -1]) / np.maximum(v_end, 1e-3), np.inf)
+    return np.asarray(np.where(any_reached, t_in, after))
 
 
 def _quartics(
@@ -160,6 +180,11 @@ class MotionPlanner:
         weight = np.exp(-t_rel / _WEIGHT_DECAY_S)
         weight /= weight.sum()
         cost = (s - s_game) ** 2 @ weight + self._jerk_weight * np.mean(jerk**2, axis=1)
+        T_game = game.chosen.leader_crossing_s
+        if np.isfinite(T_game) and 0.0 < T_game <= horizon:
+            theta = geometry.leader_out_m if game.strategy == "rush" else geometry.leader_in_m
+            miss = _crossing_times(s, v, t_rel, theta) - T_game
+            cost = cost + _CROSSING_WEIGHT * np.minimum(miss**2, 1e6)
         best = int(np.argmin(np.where(ok, cost, np.inf)))
         l = self._lateral(game, t_rel)
         # Candidates pass within the tolerance; what is sent is exactly inside (speeds >= 0).

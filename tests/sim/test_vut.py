@@ -60,11 +60,21 @@ def test_alone_it_follows_its_route_within_the_curve_speed_limit():
 
 
 def test_it_yields_to_a_close_target():
-    trace = left_turn("nominal", target_distance_m=14.0, target_speed_mps=3.0)
+    # 30 m at 3 m/s: the target reaches the area just after the VUT would, too close a gap.
+    trace = left_turn("nominal", target_distance_m=30.0, target_speed_mps=3.0)
     result = trace.pet()
     assert result is not None and result.first == "target"
     assert result.pet_s > 1.5
     assert "yielding to t1" in trace.decisions
+
+
+def test_no_decision_far_from_the_zone():
+    """A target that has crossed before the VUT is within its decision horizon is never judged:
+    a driver 10 s out does not lock into yielding to a car that has only just set off."""
+    trace = left_turn("nominal", target_distance_m=14.0, target_speed_mps=3.0)
+    result = trace.pet()
+    assert result is not None and result.first == "target"
+    assert not any("t1" in d for d in trace.decisions), trace.decisions
 
 
 def test_it_goes_before_a_far_target():
