@@ -4,7 +4,15 @@ clock, a real broker, the field in its own thread) give the same minimum PET wit
 The scenario is one where the VUT clearly has to yield (target 8 m from the conflict point):
 with the default 14 m the baseline puts the VUT right at its decision boundary, where a shift
 of 30 ms in the 10 Hz cycle's phase alone moves the lockstep PET by 0.2 s or flips the order,
-so no two runs on any clock could be expected to agree there."""
+so no two runs on any clock could be expected to agree there.
+
+The two clocks see states of different age at a planning cycle: 10 ms in lockstep, 0-50 ms
+plus latency in real time, depending on the phase of the 10 Hz cycle against the 20 Hz states
+(which moves with the load, run to run).  Baseline trajectories used to start at the cycle's
+time from the state's position, so the target's station correction pulled it back by speed x
+age, every cycle: it slowed from 3.0 to 2.5 m/s in real time and the PET moved by up to
+0.24 s.  They now start at the state's own time (``solver/closedloop.py``), and the two clocks
+agree to ~0.02 s."""
 
 from __future__ import annotations
 
