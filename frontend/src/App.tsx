@@ -1,5 +1,5 @@
 import { useCallback, useEffect, useMemo, useRef, useState } from "react";
-import { ApiClient, type Capabilities, NO_CAPABILITIES } from "./api/client";
+import { ApiClient } from "./api/client";
 import {
   clearSession,
   loadSession,
@@ -21,33 +21,26 @@ const UI_TICK_MS = 250;
 /** The viewers' addresses can change when their processes restart. */
 const DASHBOARDS_POLL_MS = 60_000;
 
-/** Which announced features the backend serves, and where the viewers are, while logged in. */
-function useBackendFeatures(api: ApiClient, session: Session | null) {
-  const [capabilities, setCapabilities] = useState<Capabilities>(NO_CAPABILITIES);
+/** Where the viewers are, while logged in. */
+function useDashboards(api: ApiClient, session: Session | null): Dashboards | null {
   const [dashboards, setDashboards] = useState<Dashboards | null>(null);
   const loggedIn = session !== null;
   useEffect(() => {
     if (!loggedIn) return;
     let alive = true;
-    let timer: ReturnType<typeof setInterval> | undefined;
-    api.capabilities().then((caps) => {
-      if (!alive) return;
-      setCapabilities(caps);
-      if (!caps.dashboards) return;
-      const load = () =>
-        api.dashboards().then(
-          (d) => alive && setDashboards(d),
-          () => alive && setDashboards(null),
-        );
-      void load();
-      timer = setInterval(load, DASHBOARDS_POLL_MS);
-    });
+    const load = () =>
+      api.dashboards().then(
+        (d) => alive && setDashboards(d),
+        () => alive && setDashboards(null),
+      );
+    void load();
+    const timer = setInterval(load, DASHBOARDS_POLL_MS);
     return () => {
       alive = false;
       clearInterval(timer);
     };
   }, [api, loggedIn]);
-  return { capabilities, dashboards };
+  return dashboards;
 }
 
 export function App() {
@@ -102,7 +95,7 @@ export function App() {
   );
 
   const route = useRoute();
-  const { capabilities, dashboards } = useBackendFeatures(api, session);
+  const dashboards = useDashboards(api, session);
   useTicker(UI_TICK_MS);
   const now = store.now();
 
@@ -114,7 +107,6 @@ export function App() {
         link={session ? store.link() : null}
         now={now}
         route={route}
-        capabilities={capabilities}
         dashboards={dashboards}
         onLogout={() => endSession(null)}
         onEstop={session ? () => api.estop() : null}
@@ -126,7 +118,6 @@ export function App() {
           probe={probe}
           session={session}
           route={route}
-          capabilities={capabilities}
           now={now}
           onAuthFailure={onAuthFailure}
         />

@@ -11,7 +11,6 @@ from collections.abc import Iterator
 from pathlib import Path
 from urllib.parse import unquote, urlsplit
 
-import httpx
 import pytest
 from playwright.sync_api import Browser, Page, expect, sync_playwright
 
@@ -256,8 +255,3 @@ def test_queue_reorder_history_and_audit(page: Page, stack: Stack, artifacts: Pa
     expect(audit).to_contain_text("POST /api/queue/order")
     expect(audit).to_contain_text(f"POST /api/runs/{head}/cancel")
     page.screenshot(path=str(artifacts / "e2e-audit.png"))
-
-    # Campaigns (issue 5) are not served yet: the page says so instead of showing nothing.
-    if "/api/campaigns" not in httpx.get(stack.url + "/openapi.json", timeout=10).json()["paths"]:
-        page.get_by_test_id("nav-campaigns").click()
-        expect(page.get_by_test_id("campaigns-unavailable")).to_contain_text("not available yet")

@@ -133,20 +133,6 @@ describe("ApiClient", () => {
     expect(file.filename).toBe("run-5-telemetry.csv");
     expect(await file.blob.text()).toBe("participant,seq\nvut,1\n");
   });
-
-  it("finds out which announced routes the backend serves", async () => {
-    const { api } = client("tok", ({ path }) =>
-      path === "/openapi.json"
-        ? jsonResponse(200, { paths: { "/api/dashboards": {}, "/api/runs": {} } })
-        : jsonResponse(404, { detail: "no" }),
-    );
-    expect(await api.capabilities()).toEqual({ dashboards: true, recording: false });
-  });
-
-  it("assumes nothing announced is served when the schema cannot be read", async () => {
-    const { api } = client("tok", () => new Response("not json", { status: 200 }));
-    expect(await api.capabilities()).toEqual({ dashboards: false, recording: false });
-  });
 });
 
 describe("describeErrorBody", () => {

@@ -78,20 +78,6 @@ export interface Download {
   filename: string;
 }
 
-/**
- * Routes the app can use that are announced but not yet in the OpenAPI schema. Which of them
- * a backend serves is read from its live `/openapi.json` (see {@link ApiClient.capabilities}),
- * so the UI lights them up when they land, and says "not available yet" until then.
- */
-export const PENDING_ROUTES = {
-  dashboards: "/api/dashboards",
-  recording: "/api/runs/{run_id}/recording.rrd",
-} as const;
-export type PendingFeature = keyof typeof PENDING_ROUTES;
-export type Capabilities = Record<PendingFeature, boolean>;
-
-export const NO_CAPABILITIES: Capabilities = { dashboards: false, recording: false };
-
 interface Outcome<T> {
   data?: T;
   error?: unknown;
@@ -151,27 +137,6 @@ export class ApiClient {
     return this.call(pending) as Promise<R>;
   }
 
-  /** For the routes not in the schema yet ({@link PENDING_ROUTES}); same auth and errors. */
-  private async untyped<T>(path: string, parseAs: "json" | "blob" = "json"): Promise<Outcome<T>> {
-    const headers: Record<string, string> = { Accept: "application/json" };
-    const token = this.opts.getToken();
-    if (token) headers.Authorization = `Bearer ${token}`;
-    const response = await (this.opts.fetch ?? globalThis.fetch)(
-      new Request(this.origin + path, { headers }),
-    );
-    if (!response.ok) {
-      const text = await response.text();
-      let error: unknown = text;
-      try {
-        error = JSON.parse(text);
-      } catch {
-        // A plain-text error body is shown as the status only.
-      }
-      return { error, response };
-    }
-    return { data: (await response[parseAs]()) as T, response };
-  }
-
   /** Awaits a file download and names it after the backend's Content-Disposition. */
   private async file(pending: Promise<Outcome<unknown>>, fallback: string): Promise<Download> {
     let response: Response | undefined;
@@ -227,15 +192,20 @@ export class ApiClient {
     );
   }
 
-  /** The run's Rerun recording; only where {@link capabilities} says `recording`. */
+  /** The run's Rerun recording. */
   downloadRecording(id: number): Promise<Download> {
-    const path = PENDING_ROUTES.recording.replace("{run_id}", String(id));
-    return this.file(this.untyped(path, "blob"), `run-${id}.rrd`);
+    return this.file(
+      this.http.GET("/api/runs/{run_id}/recording.rrd", {
+        params: { path: { run_id: id } },
+        parseAs: "blob",
+      }),
+      `run-${id}.rrd`,
+    );
   }
 
-  /** Where the viser and Rerun viewers are; only where {@link capabilities} says `dashboards`. */
+  /** Where the viser and Rerun viewers are (null where one is not running). */
   dashboards(): Promise<Dashboards> {
-    return this.call(this.untyped<Dashboards>(PENDING_ROUTES.dashboards));
+    return this.call(this.http.GET("/api/dashboards"));
   }
 
   /** Draws the campaign's concrete scenarios and queues one run per draw (operator). */
@@ -312,28 +282,6 @@ export class ApiClient {
 
   audit(query: { limit?: number; actor?: string } = {}): Promise<AuditEntry[]> {
     return this.call(this.http.GET("/api/audit", { params: { query } }));
-  }
-
-  /**
-   * Which of the {@link PENDING_ROUTES} this backend serves, from its live OpenAPI document.
-   * Anything unreadable counts as "not available": the UI then says so instead of guessing.
-   */
-  async capabilities(): Promise<Capabilities> {
-    try {
-      const res = await (this.opts.fetch ?? globalThis.fetch)(
-        new Request(`${this.origin}/openapi.json`),
-      );
-      if (!res.ok) return NO_CAPABILITIES;
-      const doc = (await res.json()) as { paths?: Record<string, unknown> };
-      const served = new Set(Object.keys(doc.paths ?? {}));
-      const out = { ...NO_CAPABILITIES };
-      for (const [feature, path] of Object.entries(PENDING_ROUTES)) {
-        out[feature as PendingFeature] = served.has(path);
-      }
-      return out;
-    } catch {
-      return NO_CAPABILITIES;
-    }
   }
 }
 

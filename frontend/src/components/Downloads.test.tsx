@@ -1,6 +1,6 @@
 import { fireEvent, render, screen, waitFor } from "@testing-library/react";
 import { describe, expect, it, vi } from "vitest";
-import { type ApiClient, ApiError, NO_CAPABILITIES } from "../api/client";
+import { type ApiClient, ApiError } from "../api/client";
 import { Downloads } from "./Downloads";
 
 const button = (id: string) => screen.getByTestId(id) as HTMLButtonElement;
@@ -10,15 +10,7 @@ describe("Downloads", () => {
     const file = { blob: new Blob(["a,b\n"]), filename: "run-3-telemetry.csv" };
     const api = { downloadTelemetry: vi.fn().mockResolvedValue(file) };
     const save = vi.fn();
-    render(
-      <Downloads
-        api={api as unknown as ApiClient}
-        runId={3}
-        capabilities={NO_CAPABILITIES}
-        started
-        save={save}
-      />,
-    );
+    render(<Downloads api={api as unknown as ApiClient} runId={3} started save={save} />);
     fireEvent.click(button("download-csv"));
     await waitFor(() => expect(save).toHaveBeenCalledWith(file));
     expect(api.downloadTelemetry).toHaveBeenCalledWith(3, "csv");
@@ -31,54 +23,24 @@ describe("Downloads", () => {
     const api = {
       downloadTelemetry: vi.fn().mockRejectedValue(new ApiError(404, "run 3 not found")),
     };
-    render(
-      <Downloads
-        api={api as unknown as ApiClient}
-        runId={3}
-        capabilities={NO_CAPABILITIES}
-        started
-        save={vi.fn()}
-      />,
-    );
+    render(<Downloads api={api as unknown as ApiClient} runId={3} started save={vi.fn()} />);
     fireEvent.click(button("download-parquet"));
     expect((await screen.findByRole("alert")).textContent).toBe("Parquet: run 3 not found");
   });
 
-  it("marks what the backend does not serve yet, and enables it once it does", () => {
-    const { rerender } = render(
-      <Downloads
-        api={{} as ApiClient}
-        runId={3}
-        capabilities={NO_CAPABILITIES}
-        started
-        save={vi.fn()}
-      />,
-    );
-    expect(button("download-rrd").disabled).toBe(true);
-    expect(button("download-rrd").textContent).toContain("not available yet");
+  it("offers the Rerun recording and marks the OpenSCENARIO file as not served yet", async () => {
+    const file = { blob: new Blob(["rrd"]), filename: "run-3.rrd" };
+    const api = { downloadRecording: vi.fn().mockResolvedValue(file) };
+    const save = vi.fn();
+    render(<Downloads api={api as unknown as ApiClient} runId={3} started save={save} />);
     expect(button("download-xosc").disabled).toBe(true);
-    rerender(
-      <Downloads
-        api={{} as ApiClient}
-        runId={3}
-        capabilities={{ ...NO_CAPABILITIES, recording: true }}
-        started
-        save={vi.fn()}
-      />,
-    );
-    expect(button("download-rrd").disabled).toBe(false);
+    fireEvent.click(button("download-rrd"));
+    await waitFor(() => expect(save).toHaveBeenCalledWith(file));
+    expect(api.downloadRecording).toHaveBeenCalledWith(3);
   });
 
   it("has nothing to offer before the run started", () => {
-    render(
-      <Downloads
-        api={{} as ApiClient}
-        runId={3}
-        capabilities={NO_CAPABILITIES}
-        started={false}
-        save={vi.fn()}
-      />,
-    );
+    render(<Downloads api={{} as ApiClient} runId={3} started={false} save={vi.fn()} />);
     expect(button("download-csv").disabled).toBe(true);
   });
 });

@@ -1,16 +1,9 @@
 import { useState } from "react";
-import {
-  type ApiClient,
-  type Capabilities,
-  type Download,
-  errorText,
-  saveDownload,
-} from "../api/client";
+import { type ApiClient, type Download, errorText, saveDownload } from "../api/client";
 
 interface Props {
   api: ApiClient;
   runId: number;
-  capabilities: Capabilities;
   /** Whether the run has started (before that there is nothing to download). */
   started: boolean;
   /** Hands the file to the browser; replaceable in tests. */
@@ -26,7 +19,7 @@ function size(bytes: number): string {
  * browser as a blob rather than linked. Files the backend does not serve yet are listed as
  * such, so nobody goes looking for them.
  */
-export function Downloads({ api, runId, capabilities, started, save = saveDownload }: Props) {
+export function Downloads({ api, runId, started, save = saveDownload }: Props) {
   const [status, setStatus] = useState<{ ok: boolean; text: string } | null>(null);
   const [busy, setBusy] = useState(false);
 
@@ -43,12 +36,6 @@ export function Downloads({ api, runId, capabilities, started, save = saveDownlo
       setBusy(false);
     }
   }
-
-  const notYet = (label: string, testId: string) => (
-    <button type="button" disabled data-testid={testId} title="not available yet">
-      {label} (not available yet)
-    </button>
-  );
 
   return (
     <section className="panel" aria-label="Downloads">
@@ -70,19 +57,17 @@ export function Downloads({ api, runId, capabilities, started, save = saveDownlo
         >
           Telemetry Parquet
         </button>
-        {capabilities.recording ? (
-          <button
-            type="button"
-            data-testid="download-rrd"
-            disabled={busy || !started}
-            onClick={() => get("Rerun recording", () => api.downloadRecording(runId))}
-          >
-            Rerun recording
-          </button>
-        ) : (
-          notYet("Rerun recording", "download-rrd")
-        )}
-        {notYet("OpenSCENARIO", "download-xosc")}
+        <button
+          type="button"
+          data-testid="download-rrd"
+          disabled={busy || !started}
+          onClick={() => get("Rerun recording", () => api.downloadRecording(runId))}
+        >
+          Rerun recording
+        </button>
+        <button type="button" disabled data-testid="download-xosc" title="not available yet">
+          OpenSCENARIO (not available yet)
+        </button>
       </div>
       {status && (
         <p

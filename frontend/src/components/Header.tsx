@@ -1,4 +1,3 @@
-import type { Capabilities } from "../api/client";
 import type { Session } from "../api/session";
 import type { Dashboards, FieldStatus } from "../api/types";
 import { hrefOf, type Route } from "../lib/route";
@@ -15,7 +14,6 @@ interface Props {
   link: LinkStatus | null;
   now: number;
   route: Route;
-  capabilities: Capabilities;
   dashboards: Dashboards | null;
   onLogout: () => void;
   onEstop: (() => Promise<unknown>) | null;
@@ -28,14 +26,7 @@ const VIEWS: Array<{ route: Route; label: string }> = [
   { route: { view: "audit" }, label: "Audit" },
 ];
 
-function ViewerLinks({ capabilities, dashboards }: Pick<Props, "capabilities" | "dashboards">) {
-  if (!capabilities.dashboards) {
-    return (
-      <span className="viewer-links muted" data-testid="viewer-links" data-available="false">
-        viser / Rerun: not available yet
-      </span>
-    );
-  }
+function ViewerLinks({ dashboards }: Pick<Props, "dashboards">) {
   const link = (url: string | null | undefined, label: string) =>
     url ? (
       <a href={url} target="_blank" rel="noreferrer">
@@ -45,23 +36,13 @@ function ViewerLinks({ capabilities, dashboards }: Pick<Props, "capabilities" | 
       <span className="muted">{label}: not running</span>
     );
   return (
-    <span className="viewer-links" data-testid="viewer-links" data-available="true">
+    <span className="viewer-links" data-testid="viewer-links">
       {link(dashboards?.viser_url, "viser")} {link(dashboards?.rerun_url, "Rerun")}
     </span>
   );
 }
 
-export function Header({
-  session,
-  field,
-  link,
-  now,
-  route,
-  capabilities,
-  dashboards,
-  onLogout,
-  onEstop,
-}: Props) {
+export function Header({ session, field, link, now, route, dashboards, onLogout, onEstop }: Props) {
   const old = field !== null && now - field.receivedAt > FIELD_OLD_AFTER_S;
   const state = field?.value.state ?? "unknown";
   const current =
@@ -104,7 +85,7 @@ export function Header({
           ))}
         </nav>
       )}
-      {session && <ViewerLinks capabilities={capabilities} dashboards={dashboards} />}
+      {session && <ViewerLinks dashboards={dashboards} />}
       <div className="spacer" />
       <div className="login-status" data-testid="login-status">
         {session ? (

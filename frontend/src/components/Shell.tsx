@@ -1,5 +1,5 @@
 import { useEffect } from "react";
-import type { ApiClient, Capabilities } from "../api/client";
+import type { ApiClient } from "../api/client";
 import { LiveConnection, liveUrl } from "../api/live";
 import type { Session } from "../api/session";
 import type { Route } from "../lib/route";
@@ -18,7 +18,6 @@ interface Props {
   probe: PaintLagProbe;
   session: Session;
   route: Route;
-  capabilities: Capabilities;
   /** Local unix seconds, advanced by the app's ticker. */
   now: number;
   onAuthFailure: () => void;
@@ -31,16 +30,7 @@ const FIELD_POLL_MS = 2000;
  * The logged-in app: one live connection for the whole session (the header's state and link
  * indicators stay live in every view), and the view the URL names.
  */
-export function Shell({
-  api,
-  store,
-  probe,
-  session,
-  route,
-  capabilities,
-  now,
-  onAuthFailure,
-}: Props) {
+export function Shell({ api, store, probe, session, route, now, onAuthFailure }: Props) {
   useEffect(() => {
     const conn = new LiveConnection({
       url: liveUrl(window.location, session.token),
@@ -72,7 +62,7 @@ export function Shell({
     case "history":
       return <HistoryView api={api} />;
     case "run":
-      return <RunView api={api} runId={route.runId} capabilities={capabilities} />;
+      return <RunView api={api} runId={route.runId} />;
     case "audit":
       return <AuditView api={api} />;
     case "campaigns":

@@ -1,5 +1,5 @@
 import { useCallback, useEffect, useMemo, useState } from "react";
-import { type ApiClient, type Capabilities, errorText } from "../api/client";
+import { type ApiClient, errorText } from "../api/client";
 import type { RunTelemetry } from "../api/types";
 import { Downloads } from "../components/Downloads";
 import { Replay } from "../components/Replay";
@@ -11,7 +11,6 @@ import { ParticipantColours } from "../live/drawMap";
 interface Props {
   api: ApiClient;
   runId: number;
-  capabilities: Capabilities;
 }
 
 /** A run that is not over yet is re-read this often, so its page follows it to the end. */
@@ -19,7 +18,7 @@ const ACTIVE_POLL_MS = 2000;
 const ENDED = new Set(["completed", "aborted", "cancelled"]);
 
 /** One run: its detail, its files, and its replay over the persisted telemetry. */
-export function RunView({ api, runId, capabilities }: Props) {
+export function RunView({ api, runId }: Props) {
   const detail = usePolling(
     useCallback(() => api.run(runId), [api, runId]),
     ACTIVE_POLL_MS,
@@ -64,7 +63,7 @@ export function RunView({ api, runId, capabilities }: Props) {
         <div className="run-grid">
           <div className="run-col">
             <RunDetailPanel run={run} />
-            <Downloads api={api} runId={runId} capabilities={capabilities} started={started} />
+            <Downloads api={api} runId={runId} started={started} />
           </div>
           <section className="panel run-replay" aria-label="Replay">
             <h2>Replay</h2>
