@@ -7,7 +7,7 @@
  * free `dict` for the run result), the type is refined here, field by field, with
  * {@link Refine}: the rest of the shape still follows the schema, so a renamed or removed
  * field fails the type check. The WebSocket frames are not part of OpenAPI and are declared
- * by hand at the end of this file, as are the two routes announced but not yet served.
+ * by hand at the end of this file.
  *
  * Times are unix seconds (float, backend clock); all quantities are SI.
  */

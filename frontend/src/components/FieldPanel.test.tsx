@@ -79,7 +79,7 @@ describe("FieldPanel link health", () => {
     });
     render(<FieldPanel field={{ value: field, receivedAt: 100 }} now={100} />);
     expect(screen.getByTestId("field-panel-reason").textContent).toBe(
-      "Cannot arm: t1: not at its start pose (3.2 m off)",
+      "Field idle: t1: not at its start pose (3.2 m off)",
     );
     expect(screen.getByTestId("estop-latched")).toBeTruthy();
   });
@@ -101,5 +101,45 @@ describe("FieldPanel services", () => {
     );
     expect(screen.getByTestId("service-bridge").className).toBe("bad");
     expect(screen.getByTestId("service-worker").className).toBe("ok");
+  });
+});
+
+describe("FieldPanel readiness", () => {
+  const moving = { ...participant("t1", 0.1), ready: false, mode: "running" };
+
+  it("shows readiness while the field arms", () => {
+    const field = makeField({
+      state: "resetting",
+      participants: [{ ...moving, mode: "resetting" }, participant("vut", 0.1)],
+    });
+    render(<FieldPanel field={{ value: field, receivedAt: 100 }} now={100} />);
+    expect(screen.getByTestId("status-t1").textContent).toBe("not ready (resetting)");
+    expect(screen.getByTestId("status-vut").textContent).toBe("ready");
+    expect(screen.getByRole("columnheader", { name: "ready" })).toBeTruthy();
+  });
+
+  it("shows what each participant does during a run, not that it is not ready", () => {
+    const field = makeField({
+      state: "running",
+      participants: [moving, { ...moving, id: "t2", mode: "estopped" }],
+    });
+    render(<FieldPanel field={{ value: field, receivedAt: 100 }} now={100} />);
+    expect(screen.getByTestId("status-t1").textContent).toBe("running");
+    expect(screen.getByTestId("status-t1").className).toBe("ok");
+    expect(screen.getByTestId("status-t2").className).toBe("bad");
+    expect(screen.queryByText(/not ready/)).toBeNull();
+    expect(screen.getByRole("columnheader", { name: "mode" })).toBeTruthy();
+  });
+
+  it("shows each link's clock offset and its uncertainty", () => {
+    const field = makeField({
+      participants: [
+        { ...participant("a", 0.1), clock_offset_s: -2.9871, clock_offset_uncertainty_s: 0.004 },
+        participant("b", 0.1),
+      ],
+    });
+    render(<FieldPanel field={{ value: field, receivedAt: 100 }} now={100} />);
+    expect(screen.getByTestId("clock-a").textContent).toBe("-2987 ms ±4");
+    expect(screen.getByTestId("clock-b").textContent).toBe("—");
   });
 });

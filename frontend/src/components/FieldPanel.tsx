@@ -1,4 +1,4 @@
-import type { FieldStatus, FixQuality, Participant } from "../api/types";
+import type { FieldState, FieldStatus, FixQuality, Participant } from "../api/types";
 import { DASH } from "../lib/format";
 import { classifyAge } from "../lib/staleness";
 import type { Received } from "../live/store";
@@ -34,7 +34,61 @@ function latencyClass(latency: number | null): string {
   return a > LATENCY_BAD_S ? "bad" : a > LATENCY_LATE_S ? "late" : "ok";
 }
 
-function ParticipantRow({ p, since }: { p: Participant; since: number }) {
+/** Readiness (at the start pose, stationary, waiting for start) is what arming checks. */
+const ARMING: ReadonlySet<FieldState> = new Set(["idle", "resetting", "armed"]);
+
+const RUN_MODE_CLASS: Record<string, string> = {
+  running: "ok",
+  stopping: "late",
+  stopped: "late",
+  estopped: "bad",
+};
+
+/**
+ * While the field arms, whether the participant is ready; otherwise (in a run, after an
+ * e-stop) what it is doing, since no participant is "ready" once it has started.
+ */
+function StatusCell({ p, fieldState }: { p: Participant; fieldState: FieldState }) {
+  const mode = p.mode ?? DASH;
+  if (!ARMING.has(fieldState)) {
+    return (
+      <td className={RUN_MODE_CLASS[p.mode ?? ""] ?? "muted"} data-testid={`status-${p.id}`}>
+        {mode}
+      </td>
+    );
+  }
+  return (
+    <td className={p.ready ? "ok" : "late"} data-testid={`status-${p.id}`}>
+      {p.ready ? "ready" : `not ready (${mode})`}
+    </td>
+  );
+}
+
+/** How far the cloud's clock is ahead of the participant's, with how sure the estimate is. */
+function ClockCell({ p }: { p: Participant }) {
+  const offset = p.clock_offset_s ?? null;
+  const spread = p.clock_offset_uncertainty_s ?? null;
+  return (
+    <td
+      className="num"
+      data-testid={`clock-${p.id}`}
+      title="add to the participant's timestamps to get the cloud's clock (includes the link's fastest latency)"
+    >
+      {offset === null ? DASH : `${offset >= 0 ? "+" : ""}${(offset * 1000).toFixed(0)} ms`}
+      {offset !== null && spread !== null ? ` ±${(spread * 1000).toFixed(0)}` : ""}
+    </td>
+  );
+}
+
+function ParticipantRow({
+  p,
+  since,
+  fieldState,
+}: {
+  p: Participant;
+  since: number;
+  fieldState: FieldState;
+}) {
   const age = p.age_s === null ? null : p.age_s + since;
   const fresh = classifyAge(age);
   return (
@@ -66,8 +120,8 @@ function ParticipantRow({ p, since }: { p: Participant; since: number }) {
       >
         {p.watchdog ?? DASH}
       </td>
-      <td className={p.ready ? "ok" : "bad"}>{p.ready ? "ready" : "not ready"}</td>
-      <td>{p.mode ?? DASH}</td>
+      <ClockCell p={p} />
+      <StatusCell p={p} fieldState={fieldState} />
     </tr>
   );
 }
@@ -115,8 +169,7 @@ export function FieldPanel({ field, now }: Props) {
       )}
       {status?.reason && (
         <p className="late" data-testid="field-panel-reason">
-          {status.state === "idle" ? "Cannot arm: " : ""}
-          {status.reason}
+          Field {status.state}: {status.reason}
         </p>
       )}
       {!status ? (
@@ -136,13 +189,13 @@ export function FieldPanel({ field, now }: Props) {
               <th>lost</th>
               <th>fix</th>
               <th>watchdog</th>
-              <th>ready</th>
-              <th>mode</th>
+              <th>clock</th>
+              <th>{ARMING.has(status.state) ? "ready" : "mode"}</th>
             </tr>
           </thead>
           <tbody>
             {status.participants.map((p) => (
-              <ParticipantRow key={p.id} p={p} since={since} />
+              <ParticipantRow key={p.id} p={p} since={since} fieldState={status.state} />
             ))}
           </tbody>
         </table>
