@@ -79,6 +79,31 @@ export interface RunResult {
   end_reason?: string | null;
   /** State samples the worker used, per participant. */
   samples?: Record<string, number> | null;
+  /** Method troublemaker: the requested signed PET ψ*, s. */
+  target_pet_s?: number | null;
+  /** Method troublemaker: |ψ − ψ*|, s; null without a measured PET. */
+  pet_error_s?: number | null;
+  /** Method troublemaker: how the game's planner did (solver/closedloop.py). */
+  planner?: PlannerSummary | null;
+}
+
+/** Median, 99th percentile and maximum of a duration, ms. */
+export interface Spread {
+  median: number | null;
+  p99: number | null;
+  max: number | null;
+}
+
+export interface PlannerSummary {
+  cycles: number;
+  failed_solves: number;
+  fallbacks: number;
+  solve_ms: Spread;
+  cycle_ms: Spread;
+  /** Cycles per strategy, e.g. {rush: 40, yield: 12}. */
+  strategies: Record<string, number>;
+  final_strategy: string | null;
+  last_failure: string | null;
 }
 
 export type Run = Refine<

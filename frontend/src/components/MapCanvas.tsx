@@ -126,6 +126,9 @@ export function MapCanvas({
       }
       const s = sceneRef.current();
       for (const plan of s.plans) drawPlan(ctx, view, plan.points, plan.colour);
+      // Pixels cannot tell a browser test which line is a plan; this says how many are drawn.
+      const drawn = String(s.plans.length);
+      if (canvas.dataset.plans !== drawn) canvas.dataset.plans = drawn;
       for (const v of s.vehicles) {
         const [px, py] = toCanvas(view, v.pose.x, v.pose.y);
         if (px < 0 || py < 0 || px > cssW || py > cssH) {

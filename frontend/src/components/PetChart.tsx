@@ -7,10 +7,15 @@ import { type ChartSeries, LiveChart } from "./LiveChart";
 interface Props {
   store: LiveStore;
   colours: ParticipantColours;
+  /** The ψ* the game is asked for (s), drawn as a line; null for the baseline. */
+  targetPetS: number | null;
 }
 
+/** Half the width of the ψ* line, s. */
+const PSI_LINE_HALF_S = 0.04;
+
 const [SEVERE_LO, SEVERE_HI] = riskBand(SEVERE_RISK);
-const BANDS = [{ from: SEVERE_LO, to: SEVERE_HI, fill: "rgba(224, 49, 49, 0.12)" }];
+const SEVERE = { from: SEVERE_LO, to: SEVERE_HI, fill: "rgba(224, 49, 49, 0.12)" };
 
 /** Symmetric around 0 so the sign (who passes first) reads at a glance; at least ±6 s. */
 const petRange = (min: number | null, max: number | null): [number, number] => {
@@ -20,9 +25,10 @@ const petRange = (min: number | null, max: number | null): [number, number] => {
 
 /**
  * The planner's predicted PET per target over the last {@link PLANNER_WINDOW_S} seconds, with
- * the severe zone (r(ψ) > 0.85) shaded. Breaks where the planner had no prediction.
+ * the severe zone (r(ψ) > 0.85) shaded and the requested ψ* as a line. Breaks where the
+ * planner had no prediction.
  */
-export function PetChart({ store, colours }: Props) {
+export function PetChart({ store, colours, targetPetS }: Props) {
   const series = useCallback(
     (): ChartSeries[] =>
       [...store.planners.values()].map((p) => ({
@@ -40,7 +46,18 @@ export function PetChart({ store, colours }: Props) {
       windowS={PLANNER_WINDOW_S}
       yLabel="predicted PET (s)"
       yRange={petRange}
-      bands={BANDS}
+      bands={
+        targetPetS === null
+          ? [SEVERE]
+          : [
+              SEVERE,
+              {
+                from: targetPetS - PSI_LINE_HALF_S,
+                to: targetPetS + PSI_LINE_HALF_S,
+                fill: "rgba(25, 113, 194, 0.8)",
+              },
+            ]
+      }
       height={180}
       testId="pet-chart"
     />

@@ -34,6 +34,16 @@ describe("PlannerReadout", () => {
     expect(screen.getByTestId("strategy").textContent).toBe("t1: rush");
   });
 
+  it("shows the requested ψ* next to the prediction, for the game only", () => {
+    const { unmount } = render(
+      <PlannerReadout store={storeWith([{ predicted_pet_s: 1.8 }])} now={1000} targetPetS={2} />,
+    );
+    expect(screen.getByTestId("requested-pet").textContent).toBe(" (ψ* 2.00 s)");
+    unmount();
+    render(<PlannerReadout store={storeWith([{ predicted_pet_s: 1.8 }])} now={1000} />);
+    expect(screen.queryByTestId("requested-pet")).toBeNull();
+  });
+
   it("is not severe for a comfortable PET, and empty without a prediction", () => {
     const { unmount } = render(
       <PlannerReadout store={storeWith([{ predicted_pet_s: -5 }])} now={1000} />,

@@ -8,6 +8,8 @@ interface Props {
   store: LiveStore;
   /** Local unix seconds (the UI tick). */
   now: number;
+  /** The ψ* the game is asked for (s); null for the baseline. */
+  targetPetS?: number | null;
 }
 
 /** The worker's cycle (backend/worker/executor.py CYCLE_S): a planner slower than this overruns. */
@@ -41,7 +43,7 @@ function RiskGauge({ risk, stale }: { risk: number | null; stale: boolean }) {
  * The planner, now: predicted PET and the risk it means, the game's strategy per target, and
  * how long its cycles take. Greyed with its age once the planner goes quiet.
  */
-export function PlannerReadout({ store, now }: Props) {
+export function PlannerReadout({ store, now, targetPetS = null }: Props) {
   const planner = store.planner;
   if (!planner) {
     return (
@@ -82,6 +84,12 @@ export function PlannerReadout({ store, now }: Props) {
       <span>run #{p.run_id}</span>
       <span>
         predicted PET <strong data-testid="predicted-pet">{formatSeconds(pet)}</strong>
+        {targetPetS !== null && (
+          <span className="muted" data-testid="requested-pet" title="requested signed PET ψ*">
+            {" "}
+            (ψ* {formatSeconds(targetPetS)})
+          </span>
+        )}
       </span>
       <RiskGauge risk={risk} stale={stale} />
       <span title="the game's current strategy per target (the baseline has none)">

@@ -50,6 +50,53 @@ describe("RunDetailPanel", () => {
     expect(screen.getByText("target_speed_mps=3")).toBeTruthy();
   });
 
+  it("shows what the game was asked, how close it came and how its planner did", () => {
+    render(
+      <RunDetailPanel
+        run={makeRunDetail({
+          method: "troublemaker",
+          state: "completed",
+          result: {
+            min_pet_s: 1.62,
+            signed_pet_s: 1.62,
+            first: "vut",
+            min_predicted_pet_s: 1.9,
+            target_pet_s: 2,
+            pet_error_s: 0.38,
+            planner: {
+              cycles: 180,
+              failed_solves: 0,
+              fallbacks: 1,
+              solve_ms: { median: 4.2, p99: 11.03, max: 14 },
+              cycle_ms: { median: 6.5, p99: 15, max: 22.4 },
+              strategies: { rush: 150, yield: 30 },
+              final_strategy: "rush",
+              last_failure: null,
+            },
+          },
+        })}
+      />,
+    );
+    expect(screen.getByTestId("result-target-pet").textContent).toBe("2.000 s");
+    expect(screen.getByTestId("result-pet-error").textContent).toBe("0.380 s");
+    expect(screen.getByTestId("result-strategies").textContent).toBe(
+      "rush 150, yield 30; last rush",
+    );
+    expect(screen.getByTestId("result-cycle-ms").textContent).toBe("6.5 / 15.0 / 22.4 ms");
+    expect(screen.getByText("0 / 1")).toBeTruthy();
+  });
+
+  it("has no game rows for a baseline run", () => {
+    render(
+      <RunDetailPanel
+        run={makeRunDetail({
+          result: { min_pet_s: 2, signed_pet_s: -2, first: "t1", min_predicted_pet_s: null },
+        })}
+      />,
+    );
+    expect(screen.queryByTestId("result-target-pet")).toBeNull();
+  });
+
   it("says why a run is invalid, and when there is no result", () => {
     const { unmount } = render(
       <RunDetailPanel

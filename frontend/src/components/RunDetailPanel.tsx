@@ -1,4 +1,4 @@
-import type { RunDetail, RunResult } from "../api/types";
+import type { PlannerSummary, RunDetail, RunResult, Spread } from "../api/types";
 import { DASH, formatParams, formatSeconds, formatTimestamp } from "../lib/format";
 
 interface Props {
@@ -9,6 +9,40 @@ interface Props {
 function since(t: number | null | undefined, t0: number | null): string {
   if (t === null || t === undefined || t0 === null) return DASH;
   return `+${(t - t0).toFixed(1)} s`;
+}
+
+function spread(s: Spread): string {
+  const ms = (v: number | null) => (v === null ? DASH : v.toFixed(1));
+  return `${ms(s.median)} / ${ms(s.p99)} / ${ms(s.max)} ms`;
+}
+
+/** The game's rows: what it was asked (ψ*), how close it came, and how its planner did. */
+function troublemakerRows(result: RunResult): Array<[string, string, string?]> {
+  if (result.target_pet_s === undefined || result.target_pet_s === null) return [];
+  const rows: Array<[string, string, string?]> = [
+    ["requested ψ*", formatSeconds(result.target_pet_s, 3), "target-pet"],
+    ["PET error |ψ − ψ*|", formatSeconds(result.pet_error_s, 3), "pet-error"],
+  ];
+  const p: PlannerSummary | null | undefined = result.planner;
+  if (!p) return rows;
+  const strategies = Object.entries(p.strategies)
+    .map(([s, n]) => `${s} ${n}`)
+    .join(", ");
+  rows.push(
+    [
+      "strategy (cycles)",
+      `${strategies || DASH}${p.final_strategy ? `; last ${p.final_strategy}` : ""}`,
+      "strategies",
+    ],
+    ["planner cycles", String(p.cycles)],
+    ["cycle time median / p99 / max", spread(p.cycle_ms), "cycle-ms"],
+    ["solve time median / p99 / max", spread(p.solve_ms)],
+    [
+      "failed solves / fallbacks",
+      `${p.failed_solves} / ${p.fallbacks}${p.last_failure ? ` (last: ${p.last_failure})` : ""}`,
+    ],
+  );
+  return rows;
 }
 
 function ResultTable({ result, startedAt }: { result: RunResult; startedAt: number | null }) {
@@ -34,6 +68,7 @@ function ResultTable({ result, startedAt }: { result: RunResult; startedAt: numb
     ["trigger fired", since(result.trigger_t_s, startedAt)],
     ["end reason", result.end_reason ?? DASH],
     ["samples used", samples],
+    ...troublemakerRows(result),
   ];
   return (
     <table className="dense kv">

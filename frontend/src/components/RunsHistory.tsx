@@ -67,6 +67,9 @@ export function RunsTable({ runs }: { runs: Run[] }) {
           <th>created</th>
           <th>ended</th>
           <th>result</th>
+          <th title="|ψ − ψ*|: how far the measured signed PET is from the requested one (troublemaker)">
+            PET error
+          </th>
           <th>first</th>
           <th>min pred. PET</th>
           <th>abort reason</th>
@@ -95,6 +98,9 @@ export function RunsTable({ runs }: { runs: Run[] }) {
             <td className="time">{formatTimestamp(run.ended_at)}</td>
             <td className="num" data-testid={`run-result-${run.id}`}>
               {formatPet(run.result)}
+            </td>
+            <td className="num" data-testid={`run-pet-error-${run.id}`}>
+              {formatSeconds(run.result?.pet_error_s)}
             </td>
             <td>{run.result?.first ?? DASH}</td>
             <td className="num">{formatSeconds(run.result?.min_predicted_pet_s)}</td>

@@ -37,6 +37,16 @@ describe("collectParams", () => {
 });
 
 describe("SchedulePanel", () => {
+  it("keeps what the operator typed when the scenario list is re-read", () => {
+    const props = { selectedKey: "left-turn", onSelect: vi.fn(), onSchedule: vi.fn() };
+    const { rerender } = render(<SchedulePanel scenarios={[scenario]} {...props} />);
+    fireEvent.change(screen.getByLabelText("Method"), { target: { value: "troublemaker" } });
+    fireEvent.change(screen.getByTestId("param-vut_speed_mps"), { target: { value: "8" } });
+    rerender(<SchedulePanel scenarios={[structuredClone(scenario)]} {...props} />);
+    expect((screen.getByLabelText("Method") as HTMLSelectElement).value).toBe("troublemaker");
+    expect((screen.getByTestId("param-vut_speed_mps") as HTMLInputElement).value).toBe("8");
+  });
+
   it("schedules the chosen method with the filled-in parameters", async () => {
     const onSchedule = vi.fn().mockResolvedValue(makeRun({ id: 21 }));
     render(

@@ -58,10 +58,15 @@ export function SchedulePanel({
   const [message, setMessage] = useState<{ ok: boolean; text: string } | null>(null);
   const [busy, setBusy] = useState(false);
 
+  // By key: the scenario list is re-read every minute, and an equal copy of the scenario must
+  // not wipe what the operator has typed.
+  const key = scenario?.key ?? null;
+  const firstMethod = scenario?.methods[0] ?? "";
+  // biome-ignore lint/correctness/useExhaustiveDependencies: reset only when the scenario changes
   useEffect(() => {
-    setMethod(scenario?.methods[0] ?? "");
+    setMethod(firstMethod);
     setValues({});
-  }, [scenario]);
+  }, [key]);
 
   async function submit(e: FormEvent) {
     e.preventDefault();

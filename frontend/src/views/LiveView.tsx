@@ -11,6 +11,7 @@ import { RunsHistory } from "../components/RunsHistory";
 import { SchedulePanel } from "../components/SchedulePanel";
 import { SpeedChart } from "../components/SpeedChart";
 import { usePolling } from "../lib/hooks";
+import { requestedPet } from "../lib/psi";
 import type { RunAction } from "../lib/runActions";
 import { useScenarioMap } from "../lib/useScenarioMap";
 import { ParticipantColours } from "../live/drawMap";
@@ -71,6 +72,8 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
   const activeRun = queue.data?.find((r) => r.id === activeRunId) ?? null;
   const mapKey = activeRun?.scenario_key ?? selectedKey;
   const { map, error: mapError } = useScenarioMap(api, mapKey);
+  const activeScenario = scenarios.data?.find((s) => s.key === activeRun?.scenario_key) ?? null;
+  const targetPetS = requestedPet(activeRun, activeScenario);
   const colours = useMemo(() => new ParticipantColours(), []);
 
   const refresh = useCallback(() => {
@@ -134,12 +137,12 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
           onAction={act}
           onReset={() => api.resetField()}
         />
-        <PlannerReadout store={store} now={now} />
+        <PlannerReadout store={store} now={now} targetPetS={targetPetS} />
         {mapError && <p className="error">Map not loaded: {mapError}</p>}
         <LiveMap store={store} map={map} colours={colours} probe={probe} />
         <div className="charts">
           <SpeedChart store={store} colours={colours} />
-          <PetChart store={store} colours={colours} />
+          <PetChart store={store} colours={colours} targetPetS={targetPetS} />
         </div>
       </section>
       <div className="col-bottom">

@@ -1,0 +1,15 @@
+import type { Run, Scenario } from "../api/types";
+
+/** The scenario parameter that carries ψ* (backend/campaigns/runner.py TARGET_PET_PARAMETER). */
+export const TARGET_PET_PARAMETER = "target_pet_s";
+
+/**
+ * The signed PET ψ* the game is asked for in this run (s), or null for a method that is not
+ * the game. A run without the parameter gets the scenario's default, as the worker does.
+ */
+export function requestedPet(run: Run | null, scenario: Scenario | null): number | null {
+  if (run?.method !== "troublemaker") return null;
+  const own = run.params[TARGET_PET_PARAMETER];
+  if (own !== undefined) return own;
+  return scenario?.parameters.find((p) => p.name === TARGET_PET_PARAMETER)?.default ?? null;
+}
