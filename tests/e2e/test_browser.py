@@ -1,6 +1,7 @@
 """The command centre in a real browser (Debian chromium through Playwright), against the whole
-stack: schedule -> start -> watch -> complete -> replay, the live Rerun viewer of the run, an
-emergency stop during a run (and the instructor's reset), and the queue, history and audit views."""
+stack: schedule -> start -> watch -> complete -> replay, the live Rerun viewer of the run, a run
+of method troublemaker (the game live, its PET error in the history), an emergency stop during
+a run (and the instructor's reset), and the queue, history and audit views."""
 
 from __future__ import annotations
 
@@ -188,6 +189,52 @@ def _replay(page: Page, stack: Stack, run: dict, artifacts: Path) -> None:
     header = Path(download.value.path()).read_text().splitlines()[0]
     assert "participant" in header and "speed_mps" in header
     expect(page.get_by_test_id("download-status")).to_contain_text("saved")
+
+
+PSI_TARGET_S = 2.0
+
+
+def test_troublemaker_run_live_and_in_history(page: Page, stack: Stack, artifacts: Path) -> None:
+    """Method troublemaker from the form: the live view shows the game (strategy, plan,
+    predicted PET against the requested ψ*), the run page what it achieved."""
+    page.locator("select[name=method]").select_option("troublemaker")
+    page.get_by_test_id("param-target_pet_s").fill(str(PSI_TARGET_S))
+    run_id = _schedule_and_arm(page, stack)
+    scheduled = stack.get(f"/api/runs/{run_id}")
+    assert scheduled["method"] == "troublemaker"
+    assert scheduled["params"]["target_pet_s"] == PSI_TARGET_S
+    page.get_by_test_id(f"start-{run_id}").click()
+    expect(page.get_by_test_id("field-state")).to_contain_text("running", timeout=15_000)
+    expect(page.get_by_test_id("strategy")).to_have_text(
+        re.compile(r"\b(rush|yield)\b"), timeout=30_000
+    )
+    expect(page.get_by_test_id("predicted-pet")).to_have_text(re.compile(r"^-?\d+\.\d+ s$"))
+    expect(page.get_by_test_id("requested-pet")).to_have_text(f" (ψ* {PSI_TARGET_S:.2f} s)")
+    expect(page.get_by_test_id("risk-gauge")).to_have_attribute("data-risk", re.compile(r"\d"))
+    expect(page.get_by_test_id("planner-timing")).to_contain_text(re.compile(r"\d+ ms"))
+    expect(page.get_by_test_id("map")).to_have_attribute("data-plans", re.compile(r"^[1-9]"))
+    page.wait_for_timeout(3_000)  # lets the charts fill, for the screenshot
+    page.screenshot(path=str(artifacts / "e2e-troublemaker-live.png"))
+
+    result = page.get_by_test_id(f"run-result-{run_id}")
+    expect(result).to_have_text(re.compile(r"PET -?\d+\.\d+ s"), timeout=90_000)
+    run = stack.get(f"/api/runs/{run_id}")
+    assert run["state"] == "completed", run["abort_reason"]
+    error_s = run["result"]["pet_error_s"]
+    assert error_s is not None
+    expect(page.get_by_test_id(f"run-pet-error-{run_id}")).to_have_text(f"{error_s:.2f} s")
+    page.get_by_test_id(f"open-run-{run_id}").click()
+    expect(page.get_by_test_id("run-state")).to_have_text("completed")
+    expect(page.get_by_test_id("result-target-pet")).to_have_text(f"{PSI_TARGET_S:.3f} s")
+    expect(page.get_by_test_id("result-pet-error")).to_have_text(f"{error_s:.3f} s")
+    expect(page.get_by_test_id("result-strategies")).to_contain_text(
+        re.compile(r"(rush|yield) \d+")
+    )
+    expect(page.get_by_test_id("metric-signed_pet_s")).to_contain_text(
+        f"{run['result']['signed_pet_s']}"
+    )
+    page.screenshot(path=str(artifacts / "e2e-troublemaker-run.png"), full_page=True)
+    page.get_by_test_id("nav-live").click()
 
 
 def test_emergency_stop_during_a_run(page: Page, stack: Stack, artifacts: Path) -> None:
