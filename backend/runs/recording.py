@@ -4,13 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.errors import Conflict
-from backend.runs.telemetry import telemetry_of
+from backend.runs.telemetry import planner_frames, telemetry_of
 from backend.scenarios.service import get_scenario
-from db.models import CommandRecord, Run
+from db.models import Run
 
 
 def recording_of(session: Session, run: Run, *, directory: Path) -> Path:
@@ -22,11 +21,9 @@ def recording_of(session: Session, run: Run, *, directory: Path) -> Path:
     from mqtt_bridge.rerun_log import write_run_recording  # rerun is heavy: import on demand
 
     directory.mkdir(parents=True, exist_ok=True)
-    planner = session.scalars(
-        select(CommandRecord.payload)
-        .where(CommandRecord.kind == "planner", CommandRecord.run_id == run.id)
-        .order_by(CommandRecord.t_sent)
-    )
     return write_run_recording(
-        telemetry_of(session, run), get_scenario(run.scenario_key), path, planner=list(planner)
+        telemetry_of(session, run),
+        get_scenario(run.scenario_key),
+        path,
+        planner=planner_frames(session, run),
     )

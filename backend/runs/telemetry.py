@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import io
 import time
+from typing import Any
 
 import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from db.models import Run, TelemetrySample
+from db.models import CommandRecord, Run, TelemetrySample
 
 
 class Series(BaseModel):
@@ -25,11 +26,26 @@ class Series(BaseModel):
     t_recv: list[float]
 
 
+class PlannerSeries(BaseModel):
+    """One target's planner output over the run, a frame per cycle (t: the worker's clock)."""
+
+    t: list[float]
+    predicted_pet_s: list[float | None]
+    strategy: list[str | None]
+    cycle_ms: list[float | None]
+    plan_xy: list[list[tuple[float, float]]] = Field(
+        description="The target's planned path at each frame, map frame (m)."
+    )
+
+
 class RunTelemetry(BaseModel):
     run_id: int
     t_start: float | None
     t_end: float | None
     participants: dict[str, Series]
+    planner: dict[str, PlannerSeries] = Field(
+        default_factory=dict, description="Per target; empty for a method without a planner."
+    )
 
 
 EXPORT_COLUMNS = (
@@ -61,6 +77,32 @@ def _samples(session: Session, run: Run) -> list[TelemetrySample]:
             .order_by(TelemetrySample.participant, TelemetrySample.t_sent)
         )
     )
+
+
+def planner_frames(session: Session, run: Run) -> list[dict[str, Any]]:
+    """The planner messages the bridge persisted for the run, in the order they were sent."""
+    return list(
+        session.scalars(
+            select(CommandRecord.payload)
+            .where(CommandRecord.kind == "planner", CommandRecord.run_id == run.id)
+            .order_by(CommandRecord.t_sent)
+        )
+    )
+
+
+def _planner_series(frames: list[dict[str, Any]]) -> dict[str, PlannerSeries]:
+    out: dict[str, PlannerSeries] = {}
+    for f in frames:
+        s = out.setdefault(
+            f["participant"],
+            PlannerSeries(t=[], predicted_pet_s=[], strategy=[], cycle_ms=[], plan_xy=[]),
+        )
+        s.t.append(f["t"])
+        s.predicted_pet_s.append(f.get("predicted_pet_s"))
+        s.strategy.append(f.get("strategy"))
+        s.cycle_ms.append(f.get("cycle_ms"))
+        s.plan_xy.append([(x, y) for x, y in f.get("plan_xy") or []])
+    return out
 
 
 def export_table(session: Session, run: Run) -> pa.Table:
@@ -96,5 +138,9 @@ def telemetry_of(session: Session, run: Run) -> RunTelemetry:
         s.accel_mps2.append(r.accel_mps2)
         s.t_recv.append(r.t_recv)
     return RunTelemetry(
-        run_id=run.id, t_start=run.started_at, t_end=run.ended_at, participants=series
+        run_id=run.id,
+        t_start=run.started_at,
+        t_end=run.ended_at,
+        participants=series,
+        planner=_planner_series(planner_frames(session, run)),
     )

@@ -17,7 +17,7 @@ from playwright.sync_api import Browser, Page, expect, sync_playwright
 
 from db import migrate
 from tests.conftest import new_database
-from tests.mqtt_bridge.test_rerun_log import stream_entities
+from tests.mqtt_bridge.test_rerun_log import rrd_entities, stream_entities
 from tests.stack import Stack, running_stack
 from troublemaker.services import free_port
 
@@ -194,7 +194,9 @@ def _replay(page: Page, stack: Stack, run: dict, artifacts: Path) -> None:
 PSI_TARGET_S = 2.0
 
 
-def test_troublemaker_run_live_and_in_history(page: Page, stack: Stack, artifacts: Path) -> None:
+def test_troublemaker_run_live_and_in_history(
+    page: Page, stack: Stack, artifacts: Path, tmp_path: Path
+) -> None:
     """Method troublemaker from the form: the live view shows the game (strategy, plan,
     predicted PET against the requested ψ*), the run page what it achieved."""
     page.locator("select[name=method]").select_option("troublemaker")
@@ -233,8 +235,23 @@ def test_troublemaker_run_live_and_in_history(page: Page, stack: Stack, artifact
     expect(page.get_by_test_id("metric-signed_pet_s")).to_contain_text(
         f"{run['result']['signed_pet_s']}"
     )
+    # The replay has the planner's output too: its plan, strategy and predicted PET then.
+    frames = stack.get(f"/api/runs/{run_id}/telemetry")["planner"]
+    assert len(frames["t1"]["t"]) > 50, {k: len(v["t"]) for k, v in frames.items()}
+    expect(page.get_by_test_id("replay-pet-chart")).to_be_visible(timeout=20_000)
+    _scrub(page, 0.5)
+    expect(page.get_by_test_id("replay-planner")).to_have_text(
+        re.compile(r"t1: predicted PET -?\d+\.\d\d s, (rush|yield)")
+    )
+    expect(page.get_by_test_id("replay-map")).to_have_attribute("data-plans", "1")
     page.screenshot(path=str(artifacts / "e2e-troublemaker-run.png"), full_page=True)
-    page.get_by_test_id("nav-live").click()
+    with page.expect_download() as download:
+        page.get_by_test_id("download-rrd").click()
+    assert download.value.suggested_filename == f"run-{run_id}.rrd"
+    rrd = tmp_path / "run.rrd"
+    download.value.save_as(rrd)
+    entities = rrd_entities(rrd, tmp_path / "rerun")
+    assert {"world/vut", "world/plans/t1", "planner/predicted_pet_s/t1"} <= entities, entities
 
 
 def test_emergency_stop_during_a_run(page: Page, stack: Stack, artifacts: Path) -> None:

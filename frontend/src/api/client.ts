@@ -175,8 +175,9 @@ export class ApiClient {
     return this.refined(this.http.GET("/api/runs/{run_id}", { params: { path: { run_id: id } } }));
   }
 
+  /** Refined: openapi-fetch widens the planner's [x, y] points to number[]. */
   telemetry(id: number): Promise<RunTelemetry> {
-    return this.call(
+    return this.refined(
       this.http.GET("/api/runs/{run_id}/telemetry", { params: { path: { run_id: id } } }),
     );
   }

@@ -864,6 +864,28 @@ export interface components {
             /** Watchdog */
             watchdog: string | null;
         };
+        /**
+         * PlannerSeries
+         * @description One target's planner output over the run, a frame per cycle (t: the worker's clock).
+         */
+        PlannerSeries: {
+            /** Cycle Ms */
+            cycle_ms: (number | null)[];
+            /**
+             * Plan Xy
+             * @description The target's planned path at each frame, map frame (m).
+             */
+            plan_xy: [
+                number,
+                number
+            ][][];
+            /** Predicted Pet S */
+            predicted_pet_s: (number | null)[];
+            /** Strategy */
+            strategy: (string | null)[];
+            /** T */
+            t: number[];
+        };
         /** QueueOrder */
         QueueOrder: {
             /** Run Ids */
@@ -982,6 +1004,13 @@ export interface components {
             /** Participants */
             participants: {
                 [key: string]: components["schemas"]["Series"];
+            };
+            /**
+             * Planner
+             * @description Per target; empty for a method without a planner.
+             */
+            planner?: {
+                [key: string]: components["schemas"]["PlannerSeries"];
             };
             /** Run Id */
             run_id: number;

@@ -170,6 +170,8 @@ export interface CampaignFilters {
 
 export type TelemetrySeries = Schemas["Series"];
 export type RunTelemetry = Schemas["RunTelemetry"];
+/** One target's persisted planner output over a run. */
+export type PlannerSeries = Schemas["PlannerSeries"];
 
 export type AuditEntry = Schemas["AuditOut"];
 

@@ -2,7 +2,9 @@ import { useCallback, useEffect, useMemo, useRef, useState } from "react";
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 import type { Role, RunTelemetry, ScenarioMap } from "../api/types";
-import { coverage, poseAt, REPLAY_MAX_GAP_S, replaySpan } from "../lib/replay";
+import { formatSeconds } from "../lib/format";
+import { coverage, plannerAt, poseAt, REPLAY_MAX_GAP_S, replaySpan } from "../lib/replay";
+import { VEHICLE_STALE_AFTER_S } from "../lib/staleness";
 import { type ParticipantColours, shapeFor } from "../live/drawMap";
 import { onDemandLoop } from "../live/redrawLoop";
 import { MapCanvas, type MapScene } from "./MapCanvas";
@@ -21,14 +23,29 @@ function roleOf(map: ScenarioMap | null, pid: string): Role {
   return map?.vehicles[pid]?.role ?? (pid === "vut" ? "vut" : "target");
 }
 
-/** Speed of every participant over the whole run, with a line at the scrubbed time. */
-function ReplaySpeedChart({
-  telemetry,
-  map,
+interface ChartLine {
+  id: string;
+  role: Role;
+  t: number[];
+  y: (number | null)[];
+}
+
+/** Lines over the whole run, with a vertical line at the scrubbed time. */
+function ReplayChart({
+  lines,
   colours,
   t,
   span,
-}: Props & { t: number; span: [number, number] }) {
+  yLabel,
+  testId,
+}: {
+  lines: ChartLine[];
+  colours: ParticipantColours;
+  t: number;
+  span: [number, number];
+  yLabel: string;
+  testId: string;
+}) {
   const wrapRef = useRef<HTMLDivElement>(null);
   const chartRef = useRef<uPlot | null>(null);
   const tRef = useRef(t);
@@ -37,11 +54,7 @@ function ReplaySpeedChart({
   useEffect(() => {
     const wrap = wrapRef.current;
     if (!wrap) return;
-    const ids = Object.keys(telemetry.participants);
-    const tables: uPlot.AlignedData[] = ids.map((id) => {
-      const s = telemetry.participants[id];
-      return s ? [s.t, s.speed_mps] : [[], []];
-    });
+    const tables: uPlot.AlignedData[] = lines.map((l) => [l.t, l.y]);
     const data = tables.length > 0 ? uPlot.join(tables) : ([[]] as uPlot.AlignedData);
     const chart = new uPlot(
       {
@@ -50,12 +63,12 @@ function ReplaySpeedChart({
         legend: { live: false },
         cursor: { show: false },
         scales: { x: { time: true, range: () => span } },
-        axes: [{}, { label: "speed (m/s)", size: 50 }],
+        axes: [{}, { label: yLabel, size: 50 }],
         series: [
           {},
-          ...ids.map((id) => ({
-            label: id,
-            stroke: colours.of(id, roleOf(map, id)),
+          ...lines.map((l) => ({
+            label: l.id,
+            stroke: colours.of(l.id, l.role),
             width: 1.5,
             spanGaps: false,
           })),
@@ -90,19 +103,47 @@ function ReplaySpeedChart({
       chart.destroy();
       chartRef.current = null;
     };
-  }, [telemetry, map, colours, span]);
+  }, [lines, colours, span, yLabel]);
 
   useEffect(() => {
     // Only the time line moved: redraw without rebuilding the paths.
     if (Number.isFinite(t)) chartRef.current?.redraw(false);
   }, [t]);
 
-  return <div className="live-chart" ref={wrapRef} data-testid="replay-speed-chart" />;
+  return <div className="live-chart" ref={wrapRef} data-testid={testId} />;
+}
+
+/** The planner at the scrubbed time, per target: its predicted PET and strategy. */
+function PlannerAt({ telemetry, t }: { telemetry: RunTelemetry; t: number }) {
+  const targets = Object.entries(telemetry.planner ?? {});
+  if (targets.length === 0) {
+    return (
+      <p className="muted" data-testid="replay-planner">
+        No planner output recorded for this run.
+      </p>
+    );
+  }
+  return (
+    <p className="replay-planner" data-testid="replay-planner">
+      {targets.map(([pid, series]) => {
+        const frame = plannerAt(series, t, VEHICLE_STALE_AFTER_S);
+        return (
+          <span key={pid}>
+            {pid}:{" "}
+            {frame
+              ? `predicted PET ${formatSeconds(frame.predicted_pet_s)}, ${frame.strategy ?? "no strategy"}`
+              : "no plan at this time"}{" "}
+          </span>
+        );
+      })}
+    </p>
+  );
 }
 
 /**
- * The run again, from its persisted telemetry: scrub (or play) a timeline and the map and the
- * speed chart show that moment. Interpolated between samples; across a hole in the record
+ * The run again, from its persisted telemetry and planner output: scrub (or play) a timeline
+ * and the map (with each target's plan and strategy), the planner readout and the charts show
+ * that moment. Interpolated between samples; across a hole in the record
  * a vehicle stays where it was last recorded, hatched with its age, as it would be live.
  */
 export function Replay({ telemetry, map, colours }: Props) {
@@ -149,8 +190,37 @@ export function Replay({ telemetry, map, colours }: Props) {
         note: null,
       });
     }
-    return { vehicles, plans: [], banner: null };
+    const plans: MapScene["plans"] = [];
+    for (const [pid, series] of Object.entries(telemetry.planner ?? {})) {
+      // As live: a plan older than a vehicle's staleness is not what the target was doing.
+      const frame = plannerAt(series, tRef.current, VEHICLE_STALE_AFTER_S);
+      if (!frame) continue;
+      plans.push({ points: frame.plan, colour: colours.of(pid, roleOf(map, pid)) });
+      const v = vehicles.find((x) => x.pose.participant === pid);
+      if (v && frame.strategy) v.note = frame.strategy;
+    }
+    return { vehicles, plans, banner: null };
   }, [telemetry, map, colours]);
+  const speedLines = useMemo(
+    (): ChartLine[] =>
+      Object.entries(telemetry.participants).map(([id, s]) => ({
+        id,
+        role: roleOf(map, id),
+        t: s.t,
+        y: s.speed_mps,
+      })),
+    [telemetry, map],
+  );
+  const petLines = useMemo(
+    (): ChartLine[] =>
+      Object.entries(telemetry.planner ?? {}).map(([id, s]) => ({
+        id,
+        role: roleOf(map, id),
+        t: s.t,
+        y: s.predicted_pet_s,
+      })),
+    [telemetry, map],
+  );
   const version = useMemo(() => Math.round(t * 1000), [t]);
 
   if (!span) {
@@ -224,7 +294,25 @@ export function Replay({ telemetry, map, colours }: Props) {
         testId="replay-map"
         label="Replay map"
       />
-      <ReplaySpeedChart telemetry={telemetry} map={map} colours={colours} t={t} span={span} />
+      <PlannerAt telemetry={telemetry} t={t} />
+      <ReplayChart
+        lines={speedLines}
+        colours={colours}
+        t={t}
+        span={span}
+        yLabel="speed (m/s)"
+        testId="replay-speed-chart"
+      />
+      {petLines.length > 0 && (
+        <ReplayChart
+          lines={petLines}
+          colours={colours}
+          t={t}
+          span={span}
+          yLabel="predicted PET (s)"
+          testId="replay-pet-chart"
+        />
+      )}
     </div>
   );
 }

@@ -1,7 +1,7 @@
 // @vitest-environment node
 import { describe, expect, it } from "vitest";
 import type { TelemetrySeries } from "../api/types";
-import { coverage, indexAtOrBefore, poseAt, replaySpan } from "./replay";
+import { coverage, indexAtOrBefore, plannerAt, poseAt, replaySpan } from "./replay";
 
 function series(ts: number[], extra: Partial<TelemetrySeries> = {}): TelemetrySeries {
   return {
@@ -75,5 +75,30 @@ describe("replaySpan and coverage", () => {
     const tel = { run_id: 1, t_start: 0, t_end: 3, participants: { a: series([0, 0.05, 1.05]) } };
     expect(coverage(tel).a?.samples).toBe(3);
     expect(coverage(tel).a?.maxGapS).toBeCloseTo(1);
+  });
+});
+
+describe("plannerAt", () => {
+  const series = {
+    t: [10, 10.1, 10.2],
+    predicted_pet_s: [2.5, null, 2.1],
+    strategy: ["yield", "yield", "rush"],
+    cycle_ms: [5, 6, 7],
+    plan_xy: [[[0, 0] as [number, number]], [], [[1, 1] as [number, number]]],
+  };
+
+  it("is the latest frame at or before the time", () => {
+    expect(plannerAt(series, 10.15, 1)).toEqual({
+      t: 10.1,
+      predicted_pet_s: null,
+      strategy: "yield",
+      plan: [],
+    });
+    expect(plannerAt(series, 10.2, 1)?.strategy).toBe("rush");
+  });
+
+  it("carries nothing forward before the planner started or after it fell silent", () => {
+    expect(plannerAt(series, 9.9, 1)).toBeNull();
+    expect(plannerAt(series, 11.3, 1)).toBeNull();
   });
 });

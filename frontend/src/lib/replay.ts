@@ -4,7 +4,7 @@
  * {@link REPLAY_MAX_GAP_S} the pose is interpolated, across a longer hole it is not: the last
  * sample is shown with its age, as the live view shows a silent participant.
  */
-import type { RunTelemetry, TelemetrySeries } from "../api/types";
+import type { PlannerSeries, Point, RunTelemetry, TelemetrySeries } from "../api/types";
 
 /** Two samples further apart than this are a hole in the record, not something to bridge. */
 export const REPLAY_MAX_GAP_S = 0.5;
@@ -105,4 +105,27 @@ export function coverage(tel: RunTelemetry): Record<string, { samples: number; m
     out[pid] = { samples: s.t.length, maxGapS };
   }
   return out;
+}
+
+/** One planner frame of a run, as the replay shows it. */
+export interface PlannerFrame {
+  t: number;
+  predicted_pet_s: number | null;
+  strategy: string | null;
+  plan: Point[];
+}
+
+/**
+ * The planner's latest frame at or before `t`, or null when there is none within `maxAgeS`
+ * (the planner was not running then: nothing is carried forward).
+ */
+export function plannerAt(s: PlannerSeries, t: number, maxAgeS: number): PlannerFrame | null {
+  const i = indexAtOrBefore(s.t, t);
+  if (i < 0 || t - (s.t[i] as number) > maxAgeS) return null;
+  return {
+    t: s.t[i] as number,
+    predicted_pet_s: s.predicted_pet_s[i] ?? null,
+    strategy: s.strategy[i] ?? null,
+    plan: s.plan_xy[i] ?? [],
+  };
 }

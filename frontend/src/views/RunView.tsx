@@ -83,9 +83,6 @@ export function RunView({ api, runId }: Props) {
                 <Replay telemetry={telemetry} map={map} colours={colours} />
               </>
             )}
-            <p className="muted">
-              The planner's output (plans, predicted PET, strategy) is not recorded for replay.
-            </p>
           </section>
         </div>
       )}
