@@ -207,12 +207,14 @@ class RunLoop:
                 # The VUT's state is as old as its link made it: count down to now.
                 ttc -= max(t_s - vut_latest[0], 0.0)
             v_goal = self.triggers[target.id].desired_speed(t_s=t_s, vut_time_to_conflict_s=ttc)
-            # The profile starts where and when the target was seen, so that the chassis,
-            # which reads it at its own now, is not pulled back by the age of that state
-            # (a 20 Hz state is 0-50 ms old at a 10 Hz cycle, plus latency).
+            # The profile starts now, from where the target is now: its state moved on at its
+            # speed by the state's age (a 20 Hz state is 0-50 ms old at a 10 Hz cycle, plus
+            # latency).  From the stale position, the chassis's station correction would pull
+            # the target back by speed x age every cycle.
+            age = float(np.clip(t_s - latest[0], 0.0, 0.5))
             trajectories[target.id] = speed_profile(
-                t0_s=latest[0],
-                s0_m=latest[1],
+                t0_s=t_s,
+                s0_m=latest[1] + max(latest[2], 0.0) * age,
                 v0_mps=latest[2],
                 v_goal_mps=v_goal,
                 accel_max_mps2=TARGET_ACCEL_MPS2,
