@@ -11,8 +11,8 @@ plus latency in real time, depending on the phase of the 10 Hz cycle against the
 (which moves with the load, run to run).  Baseline trajectories used to start at the cycle's
 time from the state's position, so the target's station correction pulled it back by speed x
 age, every cycle: it slowed from 3.0 to 2.5 m/s in real time and the PET moved by up to
-0.24 s.  They now start at the state's own time (``solver/closedloop.py``), and the two clocks
-agree to ~0.02 s."""
+0.24 s.  They now start from the state moved on by its age (``solver/closedloop.py``), and
+the two clocks agree to ~0.04 s."""
 
 from __future__ import annotations
 
