@@ -18,7 +18,7 @@ from solver import catalog
 from solver.exposure.estimate import EstimateError, severe_probability
 from solver.exposure.io import PetObservations, load_pet_csv
 from solver.exposure.kde import NaturalisticDensity
-from solver.exposure.proposal import NormalProposal
+from solver.exposure.proposal import TwoSidedNormalProposal
 from solver.exposure.sampling import SampledScenario, draw_concrete
 from solver.metrics import CampaignMetrics, RunRecord, TargetTrack, campaign_metrics
 from solver.pet import passage
@@ -47,8 +47,9 @@ class CampaignSpec:
     pet_s: float | None = None
     vut: str = "nominal"
     seed: int = 0
-    proposal_mean_s: float = 0.0
-    proposal_std_s: float = 1.4
+    proposal_mean_s: float = 1.7
+    """Centre |ψ| of the proposal on each side of the floor (TwoSidedNormalProposal)."""
+    proposal_std_s: float = 0.5
     data_path: Path = DATA
 
     def __post_init__(self) -> None:
@@ -70,13 +71,14 @@ def draw_samples(
     data_path: Path = DATA,
 ) -> tuple[PetObservations, list[SampledScenario]]:
     """The naturalistic data and the campaign's concrete scenarios (ψ*, weight, start), drawn
-    with the KDE of ``data_path`` and the normal proposal N(mean, std²).  Same arguments, same
+    with the KDE of ``data_path`` and the two-sided normal proposal of centre ``mean`` and
+    ``std`` (solver.exposure.proposal).  Same arguments, same
     draws.  Raises ValueError subclasses (ScenarioError, SamplingError, ProposalError,
     PetDataError) naming what is wrong."""
     scenario = catalog.get(scenario_key)
     observations = load_pet_csv(data_path)
     density = NaturalisticDensity.fit(observations.signed_pet_s)
-    proposal = NormalProposal(proposal_mean_s, proposal_std_s)
+    proposal = TwoSidedNormalProposal(proposal_mean_s, proposal_std_s)
     samples = draw_concrete(
         density=density,
         proposal=proposal,
@@ -102,7 +104,7 @@ def run_params(scenario: Scenario, method: str, sample: SampledScenario) -> dict
 
 
 def exposure_record(
-    observations: PetObservations, *, source: str, proposal: NormalProposal | None
+    observations: PetObservations, *, source: str, proposal: TwoSidedNormalProposal | None
 ) -> dict[str, Any]:
     """The ``exposure`` part of a campaign file (docs/metrics.md)."""
     out: dict[str, Any] = {
@@ -319,7 +321,9 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
         "exposure": exposure_record(
             observations,
             source=spec.data_path.name,
-            proposal=NormalProposal(spec.proposal_mean_s, spec.proposal_std_s),
+            proposal=TwoSidedNormalProposal(spec.proposal_mean_s, spec.proposal_std_s)
+            if spec.sampling == "proposal"
+            else None,
         ),
         "wall_time_s": round(time.perf_counter() - started, 2),
         "runs": entries,

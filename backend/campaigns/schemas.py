@@ -31,7 +31,10 @@ class CampaignCreate(BaseModel):
         None, ge=-PET_BOUND_S, le=PET_BOUND_S, description="ψ* of every run (s); fixed only."
     )
     proposal_mean_s: float | None = Field(
-        None, ge=-PET_BOUND_S, le=PET_BOUND_S, description="Mean of q (s); proposal only."
+        None,
+        ge=0.0,
+        le=PET_BOUND_S,
+        description="Centre |ψ| of q on each side of the 1 s floor (s); proposal only.",
     )
     proposal_std_s: float | None = Field(
         None, ge=MIN_PROPOSAL_STD_S, le=PET_BOUND_S, description="Std of q (s); proposal only."

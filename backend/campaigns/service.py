@@ -35,12 +35,12 @@ from backend.runs.states import ACTIVE
 from db.models import Campaign, CommandRecord, Run, TelemetrySample
 from solver import catalog
 from solver.exposure.io import load_pet_csv
-from solver.exposure.proposal import NormalProposal
+from solver.exposure.proposal import ProposalError, TwoSidedNormalProposal
 from solver.metrics import RunMetrics, campaign_metrics
 
 STATES = ("queued", "armed", "running", "completed", "aborted", "cancelled")
 RISK = {"m_s": 6.0, "n_s": 6.0}
-_DEFAULT_PROPOSAL = NormalProposal()
+_DEFAULT_PROPOSAL = TwoSidedNormalProposal()
 
 
 def create_campaign(
@@ -80,10 +80,13 @@ def create_campaign(
         raise Invalid(
             f"proposal_mean_s, proposal_std_s: only used with sampling 'proposal', not {sampling!r}"
         )
-    proposal = NormalProposal(
-        _DEFAULT_PROPOSAL.mean_s if proposal_mean_s is None else proposal_mean_s,
-        _DEFAULT_PROPOSAL.std_s if proposal_std_s is None else proposal_std_s,
-    )
+    try:
+        proposal = TwoSidedNormalProposal(
+            _DEFAULT_PROPOSAL.centre_s if proposal_mean_s is None else proposal_mean_s,
+            _DEFAULT_PROPOSAL.std_s if proposal_std_s is None else proposal_std_s,
+        )
+    except ProposalError as exc:
+        raise Invalid(f"proposal_mean_s, proposal_std_s: {exc}") from None
     try:
         observations, samples = draw_samples(
             scenario_key=scenario_key,
@@ -91,14 +94,15 @@ def create_campaign(
             runs=runs_wanted,
             seed=seed,
             pet_s=pet_s,
-            proposal_mean_s=proposal.mean_s,
+            proposal_mean_s=proposal.centre_s,
             proposal_std_s=proposal.std_s,
         )
     except ValueError as exc:
         raise Invalid(f"{scenario_key} cannot be sampled: {exc}") from None
     if any(s.weight is not None and not math.isfinite(s.weight) for s in samples):
         raise Invalid(
-            f"proposal_std_s: q = N({proposal.mean_s}, {proposal.std_s}²) is too narrow: "
+            f"proposal_std_s: q centred on |ψ| = {proposal.centre_s} s with std "
+            f"{proposal.std_s} s is too narrow: "
             "a draw's weight p/q is not finite; widen the proposal"
         )
     campaign = Campaign(
@@ -109,7 +113,7 @@ def create_campaign(
         n_runs=runs_wanted,
         seed=seed,
         pet_s=pet_s,
-        proposal_mean_s=proposal.mean_s if sampling == "proposal" else None,
+        proposal_mean_s=proposal.centre_s if sampling == "proposal" else None,
         proposal_std_s=proposal.std_s if sampling == "proposal" else None,
         data_source=DATA.name,
         data_provenance=observations.provenance,
@@ -378,7 +382,7 @@ def report_html(session: Session, campaign: Campaign) -> str:
 def campaign_document(campaign: Campaign, measured: Measured) -> dict[str, Any]:
     """The campaign file of docs/metrics.md for the measured runs."""
     proposal = (
-        NormalProposal(campaign.proposal_mean_s, campaign.proposal_std_s)
+        TwoSidedNormalProposal(campaign.proposal_mean_s, campaign.proposal_std_s)
         if campaign.proposal_mean_s is not None and campaign.proposal_std_s is not None
         else None
     )

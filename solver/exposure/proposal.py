@@ -5,11 +5,16 @@ protocol); its support must cover every ψ where the response times p(ψ) is non
 weights p/q are unbounded there and the estimate is biased (a normal has full support).
 
 ``NormalProposal`` is the paper's choice (Sec. V-B: "a normal distribution as the proposal
-function").  Its default, N(0 s, (1.4 s)²), is argued in docs/exposure.md: centred on the vertex
-of the risk value r(ψ) (ψ = (n - m)/2 = 0 for m = n), so it does not depend on one data set, and
-as wide as it can be while 90 % of its draws are severe (|ψ| < 2.32 s), the paper's 0.9.  On the
-shipped data set the weights of the severe draws stay below 2.1 and the plain estimate of
-P(severe) has 0.70 times the variance of plain Monte Carlo with as many runs.
+function"), N(mean, std²).
+
+``TwoSidedNormalProposal`` is what campaigns use: the same normal around the high-risk region,
+once for each passing order, q = ½ N(-c, σ²) + ½ N(c, σ²), by default c = 1.7 s, σ = 0.5 s
+(docs/exposure.md).  Centred on the severe band of each side rather than on ψ = 0, where the
+naturalistic p has almost no mass (PET near 0 is rare) and the weights with it, and where the
+target's 1 s safety floor (the game's τ, the motion planner's clearance) cannot realise the
+request anyway; wide enough that the weights stay bounded where the severe outcome still has
+probability (with σ = 0.3 the interval's coverage collapsed in the toy study of
+tests/solver/exposure/test_estimate.py).
 
 ``DefensiveMixture`` (Hesterberg 1995) mixes p into another proposal, q = α p + (1 - α) q₀, which
 caps every weight at 1/α: the choice for estimates whose response is non-zero far from the severe
@@ -73,6 +78,47 @@ class NormalProposal:
 
     def describe(self) -> dict[str, float | str]:
         return {"kind": "normal", "mean_s": self.mean_s, "std_s": self.std_s}
+
+
+@dataclass(frozen=True)
+class TwoSidedNormalProposal:
+    """q(ψ) = ½ N(ψ; -c, σ²) + ½ N(ψ; c, σ²): a normal around the high-risk region of each
+    passing order (see the module docstring).  With c = 0 it is N(0, σ²) itself."""
+
+    centre_s: float = 1.7
+    std_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.centre_s) and math.isfinite(self.std_s) and self.std_s > 0.0):
+            raise ProposalError(
+                f"two-sided normal proposal needs a finite centre and a positive std, got "
+                f"centre {self.centre_s} s, std {self.std_s} s"
+            )
+        if self.centre_s < 0.0:
+            raise ProposalError(
+                f"two-sided normal proposal: the centre is a magnitude |ψ|, got {self.centre_s} s"
+            )
+
+    def pdf(self, psi_s: float | FloatArray) -> FloatArray:
+        c, sd = self.centre_s, self.std_s
+        return np.asarray(0.5 * (stats.norm.pdf(psi_s, -c, sd) + stats.norm.pdf(psi_s, c, sd)))
+
+    def logpdf(self, psi_s: float | FloatArray) -> FloatArray:
+        c, sd = self.centre_s, self.std_s
+        return np.asarray(
+            math.log(0.5)
+            + np.logaddexp(stats.norm.logpdf(psi_s, -c, sd), stats.norm.logpdf(psi_s, c, sd))
+        )
+
+    def sample(self, n: int, rng: np.random.Generator) -> FloatArray:
+        # One (value, side) pair per draw, so that the first k of n draws are the k draws of the
+        # same seed (campaigns rely on that, as with a plain normal).
+        draws = rng.standard_normal((n, 2))
+        centre = np.where(draws[:, 1] < 0.0, -self.centre_s, self.centre_s)
+        return np.asarray(centre + self.std_s * draws[:, 0], dtype=float)
+
+    def describe(self) -> dict[str, float | str]:
+        return {"kind": "two-sided-normal", "centre_s": self.centre_s, "std_s": self.std_s}
 
 
 @dataclass(frozen=True)

@@ -22,12 +22,13 @@ const MAX_SEED = 2 ** 31 - 1;
 const PET_BOUND_S = 30;
 const MIN_PROPOSAL_STD_S = 0.05;
 /** The proposal q the backend uses when mean or std are left empty. */
-export const DEFAULT_PROPOSAL = { mean_s: 0, std_s: 1.4 };
+export const DEFAULT_PROPOSAL = { mean_s: 1.7, std_s: 0.5 };
 
 const SAMPLING_HELP: Record<Sampling, string> = {
   fixed: "every run asks for the same ψ* (accuracy, as in Table II); no weights",
   naturalistic: "ψ* drawn from the naturalistic PET density p (weight 1)",
-  proposal: "ψ* drawn from a normal proposal q around the severe region, weighted p/q",
+  proposal:
+    "ψ* drawn from q = ½N(−c, σ²) + ½N(c, σ²), a normal around the severe region of each passing order, weighted p/q",
 };
 
 export interface CampaignInputs {
@@ -81,7 +82,9 @@ export function campaignRequest(
     const mean = number(inputs.proposal_mean_s);
     const std = number(inputs.proposal_std_s);
     if (mean !== null) {
-      if (!inBounds(mean)) return { error: `Proposal mean: seconds within ±${PET_BOUND_S}` };
+      if (!(mean >= 0 && mean <= PET_BOUND_S)) {
+        return { error: `Proposal centre: a magnitude |ψ| in seconds, 0 to ${PET_BOUND_S}` };
+      }
       request.proposal_mean_s = mean;
     }
     if (std !== null) {
@@ -194,7 +197,7 @@ export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props)
       {inputs.sampling === "proposal" && (
         <>
           <label>
-            Proposal mean (s)
+            Proposal centre |ψ| (s)
             <input
               data-testid="campaign-proposal-mean"
               type="number"

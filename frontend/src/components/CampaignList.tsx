@@ -1,13 +1,13 @@
 import type { Campaign, CampaignProgress, CampaignSpec } from "../api/types";
 import { DASH, formatTimestamp, formatValue } from "../lib/format";
 
-/** "ψ* = −1.50 s", "q = N(0.00, 1.40²) s" or "p": what each run's ψ* is drawn from. */
+/** "ψ* = −1.50 s", "q = ½N(±1.70, 0.50²) s" or "p": what each run's ψ* is drawn from. */
 export function describeSampling(spec: CampaignSpec): string {
   switch (spec.sampling) {
     case "fixed":
       return `ψ* = ${formatValue(spec.pet_s, 2, "s")}`;
     case "proposal":
-      return `q = N(${formatValue(spec.proposal_mean_s)}, ${formatValue(spec.proposal_std_s)}²) s`;
+      return `q = ½N(±${formatValue(spec.proposal_mean_s)}, ${formatValue(spec.proposal_std_s)}²) s`;
     case "naturalistic":
       return "ψ* ~ p (naturalistic)";
   }

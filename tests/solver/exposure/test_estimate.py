@@ -20,7 +20,7 @@ from solver.exposure.estimate import (
     wilson_interval,
 )
 from solver.exposure.kde import NaturalisticDensity
-from solver.exposure.proposal import DefensiveMixture, NormalProposal
+from solver.exposure.proposal import DefensiveMixture, NormalProposal, TwoSidedNormalProposal
 from solver.risk import risk_value
 
 NOISE_S = 0.5
@@ -135,6 +135,33 @@ def test_is_agrees_with_plain_monte_carlo_under_p(density: NaturalisticDensity) 
     assert np.mean(mc_values) == pytest.approx(truth, abs=0.005)
     # The proposal puts most runs in the severe region (the point of the exercise).
     assert np.mean(np.abs(q.sample(10_000, np.random.default_rng(0))) < 2.32) > 0.88
+
+
+def test_campaign_proposal_is_unbiased_and_beats_plain_monte_carlo(
+    density: NaturalisticDensity,
+) -> None:
+    """The campaigns' two-sided proposal, with the closed loop's realisation error (ε ~ N(0,
+    0.2²): ψ* is realised to 0.05-0.2 s where the VUT takes the gap, docs/method.md §8): over 300
+    campaigns of 200 runs the estimates average to the exact P(severe) within 0.005, the 95 %
+    intervals cover it in >= 90 % (measured 0.94; at ε = 0.5 s it is 0.90: its weights have
+    heavier tails than the wide normal's), and its standard error is below plain Monte Carlo's."""
+    q = TwoSidedNormalProposal()
+    noise = 0.2
+    s = np.hypot(density.bandwidth_s, noise)
+    x = density.data_s
+    truth = float(np.mean(stats.norm.cdf((2.32 - x) / s) - stats.norm.cdf((-2.32 - x) / s)))
+    covered, values, errors = 0, [], []
+    for seed in range(SEEDS):
+        rng = np.random.default_rng(20_000 + seed)
+        psi_q = q.sample(RUNS, rng)
+        psi = psi_q + rng.normal(0.0, noise, RUNS)
+        est = severe_probability(psi, density.pdf(psi_q) / q.pdf(psi_q))
+        covered += est.ci_low <= truth <= est.ci_high
+        values.append(est.value)
+        errors.append(est.std_error)
+    assert np.mean(values) == pytest.approx(truth, abs=0.005)
+    assert covered / SEEDS >= 0.90
+    assert np.mean(errors) < np.sqrt(truth * (1.0 - truth) / RUNS)
 
 
 def test_expected_risk_with_a_defensive_mixture(density: NaturalisticDensity) -> None:

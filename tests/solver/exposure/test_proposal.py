@@ -7,7 +7,13 @@ import pytest
 from scipy import integrate, stats
 
 from solver.exposure.kde import NaturalisticDensity
-from solver.exposure.proposal import DefensiveMixture, NormalProposal, Proposal, ProposalError
+from solver.exposure.proposal import (
+    DefensiveMixture,
+    NormalProposal,
+    Proposal,
+    ProposalError,
+    TwoSidedNormalProposal,
+)
 
 
 def test_normal_proposal_is_a_proposal_and_a_normal() -> None:
@@ -50,3 +56,38 @@ def test_defensive_mixture_caps_the_weights() -> None:
     assert q.describe()["kind"] == "defensive-mixture"
     with pytest.raises(ProposalError):
         DefensiveMixture(p, NormalProposal(), alpha=1.0)
+
+
+def test_two_sided_proposal_is_a_symmetric_mixture_of_normals() -> None:
+    q = TwoSidedNormalProposal(centre_s=1.8, std_s=0.45)
+    assert isinstance(q, Proposal)
+    psi = np.array([-2.5, -1.8, 0.0, 0.9, 2.2])
+    expected = 0.5 * (stats.norm.pdf(psi, -1.8, 0.45) + stats.norm.pdf(psi, 1.8, 0.45))
+    np.testing.assert_allclose(q.pdf(psi), expected)
+    np.testing.assert_allclose(np.exp(q.logpdf(psi)), expected)
+    total, _ = integrate.quad(lambda x: float(q.pdf(x)), -10.0, 10.0, points=[-1.8, 1.8])
+    assert total == pytest.approx(1.0, abs=1e-6)
+    draws = q.sample(20_000, np.random.default_rng(2))
+    assert abs(np.mean(draws < 0) - 0.5) < 0.02
+    assert np.abs(np.abs(draws).mean() - 1.8) < 0.02
+    assert np.mean(np.abs(draws) < 2.32) > 0.85
+    assert q.describe() == {"kind": "two-sided-normal", "centre_s": 1.8, "std_s": 0.45}
+
+
+def test_two_sided_proposal_centred_on_zero_is_the_normal() -> None:
+    q, n = TwoSidedNormalProposal(0.0, 1.4), NormalProposal(0.0, 1.4)
+    psi = np.array([-2.0, -0.3, 0.7, 3.0])
+    np.testing.assert_allclose(q.pdf(psi), n.pdf(psi))
+
+
+def test_two_sided_draws_do_not_depend_on_how_many_are_asked_for() -> None:
+    q = TwoSidedNormalProposal()
+    few = q.sample(3, np.random.default_rng(7))
+    many = q.sample(10, np.random.default_rng(7))
+    np.testing.assert_array_equal(few, many[:3])
+
+
+@pytest.mark.parametrize(("centre", "std"), [(1.8, 0.0), (-1.0, 0.3), (np.nan, 0.3), (1.0, -1)])
+def test_two_sided_proposal_validates(centre: float, std: float) -> None:
+    with pytest.raises(ProposalError):
+        TwoSidedNormalProposal(centre, std)
