@@ -34,7 +34,7 @@ class CampaignCreate(BaseModel):
         None,
         ge=0.0,
         le=PET_BOUND_S,
-        description="Centre |ψ| of q on each side of the 1 s floor (s); proposal only.",
+        description="Centre |ψ| of q, a normal for each passing order (s); proposal only.",
     )
     proposal_std_s: float | None = Field(
         None, ge=MIN_PROPOSAL_STD_S, le=PET_BOUND_S, description="Std of q (s); proposal only."

@@ -507,7 +507,7 @@ export interface components {
             pet_s?: number | null;
             /**
              * Proposal Mean S
-             * @description Mean of q (s); proposal only.
+             * @description Centre |ψ| of q, a normal for each passing order (s); proposal only.
              */
             proposal_mean_s?: number | null;
             /**
