@@ -68,20 +68,29 @@ describe("FieldPanel link health", () => {
     expect(screen.getByTestId("fix-b").className).toContain("bad");
     expect(screen.getByTestId("watchdog-b").textContent).toBe("tripped");
     expect(screen.getByTestId("watchdog-b").className).toContain("bad");
-    expect(screen.getByTestId("participant-b").textContent).toContain("3");
+    expect(screen.getByTestId("rate-b").textContent).toBe("20.0 Hz, 3 lost");
+    expect(screen.getByTestId("rate-b").className).toContain("late");
+    expect(screen.getByTestId("rate-a").textContent).toBe("20.0 Hz");
   });
 
-  it("says why the field cannot arm and that an e-stop is latched", () => {
+  it("says why the field cannot arm", () => {
+    const field = makeField({ state: "idle", reason: "cannot arm: t1: 3.2 m from its start pose" });
+    render(<FieldPanel field={{ value: field, receivedAt: 100 }} now={100} />);
+    expect(screen.getByTestId("field-panel-reason").textContent).toBe(
+      "Field idle: cannot arm: t1: 3.2 m from its start pose",
+    );
+    expect(screen.queryByTestId("estop-latched")).toBeNull();
+  });
+
+  it("says once that an e-stop is latched", () => {
     const field = makeField({
-      state: "idle",
-      reason: "t1: not at its start pose (3.2 m off)",
+      state: "estopped",
+      reason: "emergency stop latched: an instructor must reset the field",
       estop_latched: true,
     });
     render(<FieldPanel field={{ value: field, receivedAt: 100 }} now={100} />);
-    expect(screen.getByTestId("field-panel-reason").textContent).toBe(
-      "Field idle: t1: not at its start pose (3.2 m off)",
-    );
     expect(screen.getByTestId("estop-latched")).toBeTruthy();
+    expect(screen.queryByTestId("field-panel-reason")).toBeNull();
   });
 });
 
@@ -139,7 +148,7 @@ describe("FieldPanel readiness", () => {
       ],
     });
     render(<FieldPanel field={{ value: field, receivedAt: 100 }} now={100} />);
-    expect(screen.getByTestId("clock-a").textContent).toBe("-2987 ms ±4");
+    expect(screen.getByTestId("clock-a").textContent).toBe("-2987±4 ms");
     expect(screen.getByTestId("clock-b").textContent).toBe("—");
   });
 });

@@ -74,8 +74,11 @@ function ClockCell({ p }: { p: Participant }) {
       data-testid={`clock-${p.id}`}
       title="add to the participant's timestamps to get the cloud's clock (includes the link's fastest latency)"
     >
-      {offset === null ? DASH : `${offset >= 0 ? "+" : ""}${(offset * 1000).toFixed(0)} ms`}
-      {offset !== null && spread !== null ? ` ±${(spread * 1000).toFixed(0)}` : ""}
+      {offset === null
+        ? DASH
+        : `${offset >= 0 ? "+" : ""}${(offset * 1000).toFixed(0)}${
+            spread === null ? "" : `±${(spread * 1000).toFixed(0)}`
+          } ms`}
     </td>
   );
 }
@@ -100,16 +103,19 @@ function ParticipantRow({
         {age === null ? DASH : `${age.toFixed(1)} s`}
         {fresh === "stale" ? " stale" : ""}
       </td>
-      <td className="num">{p.rate_hz.toFixed(1)} Hz</td>
+      <td
+        className={`num ${p.lost > 0 ? "late" : ""}`}
+        data-testid={`rate-${p.id}`}
+        title="state messages per second; lost: missing by sequence number"
+      >
+        {p.rate_hz.toFixed(1)} Hz{p.lost > 0 ? `, ${p.lost} lost` : ""}
+      </td>
       <td
         className={`num ${latencyClass(p.latency_s)}`}
         data-testid={`latency-${p.id}`}
         title="sender timestamp to backend receipt, last message (includes clock offset)"
       >
         {p.latency_s === null ? DASH : `${(p.latency_s * 1000).toFixed(0)} ms`}
-      </td>
-      <td className={`num ${p.lost > 0 ? "late" : ""}`} title="messages missing by sequence number">
-        {p.lost}
       </td>
       <td className={p.fix ? FIX_CLASS[p.fix] : "muted"} data-testid={`fix-${p.id}`}>
         {p.fix ?? DASH}
@@ -167,7 +173,7 @@ export function FieldPanel({ field, now }: Props) {
           Emergency stop latched: nothing arms until an instructor resets the field.
         </p>
       )}
-      {status?.reason && (
+      {status?.reason && !status.estop_latched && (
         <p className="late" data-testid="field-panel-reason">
           Field {status.state}: {status.reason}
         </p>
@@ -186,7 +192,6 @@ export function FieldPanel({ field, now }: Props) {
               <th>last msg</th>
               <th>rate</th>
               <th>latency</th>
-              <th>lost</th>
               <th>fix</th>
               <th>watchdog</th>
               <th>clock</th>
