@@ -1,10 +1,13 @@
 """One scenario, both clocks: lockstep (simulated clock, in-memory bus) and real time (wall
 clock, a real broker, the field in its own thread) give the same minimum PET within 0.2 s.
 
-The scenario is one where the VUT clearly has to yield (target 8 m from the conflict point):
-with the default 14 m the baseline puts the VUT right at its decision boundary, where a shift
-of 30 ms in the 10 Hz cycle's phase alone moves the lockstep PET by 0.2 s or flips the order,
-so no two runs on any clock could be expected to agree there.
+The scenario is one away from the VUT's decision boundaries: target 8 m from the conflict
+point, triggered when the VUT is 6-7 s from it, so it is already moving when the VUT first
+judges the gap (within 5 s of its waiting position, sim/generic_driver.py).  With the default
+trigger window (4.5-5.5 s) the target sets off just after that first judgement and the outcome
+is chaotic: over start distances 7.6-8.4 m and cruise speeds 7.9-8.1 m/s the lockstep PET ranges
+from -1.1 to -7.1 s (the VUT passes behind, or yields for good and waits); with 6-7 s it is
+-1.9 to -2.3 s, smoothly.  With a start of 14 m the baseline sat at such a boundary too.
 
 The two clocks see states of different age at a planning cycle: 10 ms in lockstep, 0-50 ms
 plus latency in real time, depending on the phase of the 10 Hz cycle against the 20 Hz states
@@ -31,7 +34,7 @@ from solver import catalog
 from solver.closedloop import RunLoop
 
 pytestmark = [pytest.mark.broker, pytest.mark.slow]
-PARAMS = {"target_start_distance_m": 8.0}
+PARAMS = {"target_start_distance_m": 8.0, "trigger_ttc_min_s": 6.0, "trigger_ttc_max_s": 7.0}
 
 
 def _realtime_pet(mqtt_url: str, field_id: str) -> dict:
