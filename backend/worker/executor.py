@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import time
+from typing import Any
 
 from backend.errors import Conflict
 from backend.runs import service as runs
@@ -16,6 +17,37 @@ from solver.closedloop import RunLoop
 from troublemaker.settings import Settings
 
 log = logging.getLogger(__name__)
+
+
+def run_metrics(result: dict[str, Any]) -> list[dict[str, Any]]:
+    """The run's metric rows: its PETs, and where it aimed at a ψ* (method troublemaker) the
+    signed PET against it as its expected value and the error |ψ − ψ*|."""
+    target = result.get("target_pet_s")
+    rows = [
+        {"name": "min_pet_s", "value": result.get("min_pet_s"), "expected": None, "units": "s"},
+        {
+            "name": "signed_pet_s",
+            "value": result.get("signed_pet_s"),
+            "expected": target,
+            "units": "s",
+        },
+        {
+            "name": "min_predicted_pet_s",
+            "value": result.get("min_predicted_pet_s"),
+            "expected": None,
+            "units": "s",
+        },
+    ]
+    if target is not None:
+        rows.append(
+            {
+                "name": "pet_error_s",
+                "value": result.get("pet_error_s"),
+                "expected": 0.0,
+                "units": "s",
+            }
+        )
+    return rows
 
 
 def execute(run_id: int, settings: Settings) -> None:
@@ -101,9 +133,6 @@ def _finish(settings: Settings, run_id: int, outcome: Outcome, loop: RunLoop) ->
         runs.record_metrics(
             session,
             run_id,
-            [
-                {"name": name, "value": result.get(name), "expected": None, "units": "s"}
-                for name in ("min_pet_s", "signed_pet_s", "min_predicted_pet_s")
-            ],
+            run_metrics(result),
         )
     log.info("run %s %s: %s (PET %s s)", run_id, outcome.state, outcome.reason, result["min_pet_s"])

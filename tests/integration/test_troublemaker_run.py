@@ -43,7 +43,10 @@ def test_troublemaker_run_completes_with_strategy_frames_and_a_measured_pet(
         planner = result["planner"]
         assert planner["cycles"] > 50, planner
         assert planner["failed_solves"] == 0, planner
-        assert {m["name"] for m in done["metrics"]} >= {"min_pet_s", "signed_pet_s"}
+        names = {m["name"]: m for m in done["metrics"]}
+        assert set(names) >= {"min_pet_s", "signed_pet_s", "pet_error_s"}
+        assert names["signed_pet_s"]["expected"] == PSI_TARGET_S
+        assert names["pet_error_s"]["value"] == pytest.approx(result["pet_error_s"])
 
     frames = _planner_frames(database_url, field_id, run_id)
     assert len(frames) > 50
