@@ -25,6 +25,9 @@ PAPER = {
     },
     "severe_conflict_rate": {"naturalistic": 0.2, "proposal": 0.9},
 }
+REPEAT_INVALID = 2
+"""An invalid run's draw is run again up to twice (same ψ*), so that the table has its >= 30
+valid runs per campaign without drawing anew."""
 COLUMNS = (
     "valid_runs",
     "mean_min_pet_error_s",
@@ -32,6 +35,7 @@ COLUMNS = (
     "velocity_hausdorff",
     "severe_conflict_rate",
     "collisions",
+    "repeated_runs",
 )
 
 
@@ -54,6 +58,7 @@ def run_table2(*, runs: int, profiles: list[str], methods: list[str], seed: int)
                         runs=runs,
                         vut=profile,
                         seed=seed,
+                        repeat_invalid=REPEAT_INVALID,
                     )
                 )
                 rows.append(

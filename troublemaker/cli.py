@@ -249,6 +249,9 @@ def campaign(
         str, typer.Option(help="cautious|nominal|assertive|PATH.py:Class|...")
     ] = "nominal",
     seed: int = 0,
+    repeat_invalid: Annotated[
+        int, typer.Option(min=0, max=10, help="Rerun an invalid run's draw up to N times.")
+    ] = 0,
     report: Annotated[Path | None, typer.Option(help="Also write the HTML report here.")] = None,
     realtime: Annotated[
         bool, typer.Option(help="Run on the real-time field through the API's queue instead.")
@@ -273,6 +276,7 @@ def campaign(
             pet_s=pet,
             vut=vut,
             seed=seed,
+            repeat_invalid=repeat_invalid,
         )
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None

@@ -20,7 +20,13 @@ from solver.exposure.io import PetObservations, load_pet_csv
 from solver.exposure.kde import NaturalisticDensity
 from solver.exposure.proposal import TwoSidedNormalProposal
 from solver.exposure.sampling import SampledScenario, draw_concrete
-from solver.metrics import CampaignMetrics, RunRecord, TargetTrack, campaign_metrics
+from solver.metrics import (
+    CampaignMetrics,
+    RunRecord,
+    TargetTrack,
+    campaign_metrics,
+    run_metrics,
+)
 from solver.pet import passage
 from solver.scenario import Scenario
 
@@ -51,10 +57,16 @@ class CampaignSpec:
     """Centre |ψ| of the proposal on each side of the floor (TwoSidedNormalProposal)."""
     proposal_std_s: float = 0.5
     data_path: Path = DATA
+    repeat_invalid: int = 0
+    """Run a draw whose run was invalid again, with the same ψ* and start (a new seed), up to
+    this many times.  Every attempt stays in the file and in the invalid counts; repeating the
+    same draw, rather than drawing anew, keeps the valid runs distributed as q (or p)."""
 
     def __post_init__(self) -> None:
         if self.runs < 1:
             raise ValueError("a campaign needs at least one run")
+        if not 0 <= self.repeat_invalid <= 10:
+            raise ValueError(f"repeat_invalid must be 0..10, got {self.repeat_invalid}")
         if (self.sampling == "fixed") != (self.pet_s is not None):
             raise ValueError("--pet is required with --sampling fixed, and only there")
 
@@ -299,15 +311,21 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
     started = time.perf_counter()
     for i, sample in enumerate(samples):
         concrete = scenario.concrete(run_params(scenario, spec.method, sample))
-        run = run_lockstep(concrete, method=spec.method, vut=spec.vut, seed=spec.seed + i)
-        record, entry = _record(f"r{i + 1:03d}", sample, run, spec.scenario)
-        records.append(record)
-        entries.append(entry)
+        for attempt in range(spec.repeat_invalid + 1):
+            seed = spec.seed + i + 100_003 * attempt
+            run = run_lockstep(concrete, method=spec.method, vut=spec.vut, seed=seed)
+            run_id = f"r{i + 1:03d}" + (f"-{attempt + 1}" if attempt else "")
+            record, entry = _record(run_id, sample, run, spec.scenario)
+            entry["draw"], entry["attempt"] = i + 1, attempt + 1
+            records.append(record)
+            entries.append(entry)
+            if run_metrics(record).valid:
+                break
         if progress is not None:
             progress(i + 1, len(samples), entry)
     metrics = campaign_metrics(records)
-    for entry, run_metrics in zip(entries, metrics.runs, strict=True):
-        entry["metrics"] = _jsonable(dataclasses.asdict(run_metrics))
+    for entry, measured in zip(entries, metrics.runs, strict=True):
+        entry["metrics"] = _jsonable(dataclasses.asdict(measured))
     return {
         "campaign_id": f"{spec.scenario}-{spec.method}-{spec.sampling}-{spec.vut}-s{spec.seed}",
         "method": spec.method,
@@ -327,7 +345,7 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
         ),
         "wall_time_s": round(time.perf_counter() - started, 2),
         "runs": entries,
-        "summary": campaign_summary(metrics),
+        "summary": {**campaign_summary(metrics), "repeated_runs": len(entries) - len(samples)},
     }
 
 

@@ -47,8 +47,50 @@ def test_fixed_campaign_requests_the_same_pet_every_run() -> None:
         ({"sampling": "fixed"}, "--pet is required"),
         ({"sampling": "proposal", "pet_s": 1.0}, "--pet is required"),
         ({"sampling": "proposal", "runs": 0}, "at least one run"),
+        ({"sampling": "proposal", "repeat_invalid": -1}, "repeat_invalid"),
     ],
 )
 def test_impossible_campaigns_are_refused(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         CampaignSpec(method="baseline", **{"runs": 2, **kwargs})
+
+
+PARKED_VUT = """
+from sim.vut import DriverCommand
+
+
+class Parked:
+    \"\"\"Never sets off: every run it is in is invalid (it never reaches the area).\"\"\"
+
+    default_cruise_speed_mps = 0.0
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, obs):
+        return DriverCommand(-1.0, decision="parked")
+"""
+
+
+@pytest.mark.slow
+def test_invalid_runs_are_repeated_with_the_same_draw_and_all_kept(tmp_path: Path) -> None:
+    model = tmp_path / "parked.py"
+    model.write_text(PARKED_VUT)
+    campaign = run_campaign(
+        CampaignSpec(
+            method="baseline",
+            sampling="proposal",
+            runs=1,
+            seed=4,
+            vut=f"{model}:Parked",
+            repeat_invalid=2,
+        )
+    )
+    runs, summary = campaign["runs"], campaign["summary"]
+    assert [r["attempt"] for r in runs] == [1, 2, 3] and {r["draw"] for r in runs} == {1}
+    assert len({r["psi_target_s"] for r in runs}) == 1  # the same draw every time
+    assert [r["run_id"] for r in runs] == ["r001", "r001-2", "r001-3"]
+    assert all(not r["metrics"]["validity"]["valid"] for r in runs)
+    assert summary["runs"] == 3 and summary["valid_runs"] == 0
+    assert summary["repeated_runs"] == 2
+    assert summary["invalid_by_reason"], summary
