@@ -297,8 +297,9 @@ def first_collision(
 
 @dataclass(frozen=True)
 class TargetLimits:
-    """What an object target may do (the game's leader limits, solver/game/types.py) plus the
-    tolerances allowed for tracking error and measurement noise."""
+    """What an object target may do (its platform's envelope: the game's leader limits of
+    solver/game/types.py, whose planned a_max of 2 m/s² is the simulated chassis's drive and
+    lies inside the 3 m/s² allowed here) plus the tolerances for tracking error and noise."""
 
     v_max_mps: float = 8.0
     a_min_mps2: float = -3.0
