@@ -41,6 +41,7 @@ from db.session import engine_for, session_scope
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.commands import Commander
 from mqtt_bridge.live import LiveHub
+from mqtt_bridge.livefeed import fast_subscriber
 from solver import catalog
 from troublemaker.settings import Settings
 
@@ -75,8 +76,17 @@ def create_app(settings: Settings) -> FastAPI:
             username=mqtt_user,
             password=mqtt_password,
         )
-        hub.attach(link)
         await asyncio.to_thread(link.connect)
+        # The live hub has its own receive-only connection on the fast path: at a thousand
+        # participants paho and the pydantic codec alone would take a core (docs/protocol.md).
+        feed = fast_subscriber(
+            hub,
+            settings.effective_mqtt_url,
+            client_id="tm-api-live",
+            username=mqtt_user,
+            password=mqtt_password,
+        )
+        await asyncio.to_thread(feed.start)
         commander = Commander(link, settings.field_id)
         supervisor = FieldSupervisor(
             database_url=settings.database_url,  # type: ignore[arg-type]
@@ -106,6 +116,7 @@ def create_app(settings: Settings) -> FastAPI:
                 supervisor.stop()
                 await task
                 await viewers.aclose()
+                feed.stop()
                 link.close()
                 engine_for(settings.database_url).dispose()  # type: ignore[arg-type]
 

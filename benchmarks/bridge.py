@@ -1,17 +1,19 @@
 """Scale benchmark of the bridge: N simulated participants at 20 Hz through a real broker and the
-bridge into Postgres, with the live stream listening beside it.
+bridge into Postgres, with the API's live stream and a WebSocket client of it beside it.
 
     python -m benchmarks.bridge --participants 1000 --seconds 60 --json bench/bridge.json
 
 Processes, as in production: publishers (``--publishers`` processes, each participant a stream
 of ``state`` messages at QoS 0; ``PARTICIPANTS_PER_CONNECTION`` of them share one connection to
-keep the load generator cheap), the bridge (``mqtt_bridge.recorder.run_bridge``) and the live
-stream (a ``LiveHub`` as the API runs it, fed by the fast subscriber and codec, with one consumer
-standing in for a WebSocket).  Measured:
+keep the load generator cheap), the bridge (``mqtt_bridge.recorder.run_bridge``), the API
+(``backend.app.create_app`` under uvicorn: live hub, field supervisor, job queue) and one
+client of its ``/api/live`` WebSocket, logged in as a browser would be.  Measured:
 
 - ``lost``: states sent minus rows in ``telemetry`` for the run's field (counted in SQL);
 - ``db_lag_ms``: commit time minus the sender's ``t``, per row, in the bridge;
-- ``stream_lag_ms``: time the consumer got the frame minus the sender's ``t``;
+- ``stream_lag_ms``: arrival of a state frame at the WebSocket client minus the sender's ``t``
+  (``stream_lost``: states the client never got, superseded by a newer one of the same
+  participant while it was behind);
 - ``max_sustained_msgs_per_s``: the highest rate found at which the bridge loses nothing and
   keeps p99 database lag ≤ 1 s (a short search of ``--step-seconds`` runs around N);
 - ``bare_subscriber_msgs_per_s``: the same search with a plain paho client that only counts
@@ -26,7 +28,6 @@ on ``database_url``'s server (else the embedded Postgres), migrated, dropped aft
 from __future__ import annotations
 
 import argparse
-import asyncio
 import contextlib
 import json
 import math
@@ -277,63 +278,213 @@ def _bridge_process(
     result.put({**recorder.snapshot(), "cpu_s": time.process_time() - cpu0})
 
 
-def _live_process(
-    mqtt_url: str, field_id: str, variant: str, stop: Any, ready: Any, result: Any
+def _api_process(
+    database_url: str, mqtt_url: str, field_id: str, port: int, stop: Any, ready: Any, result: Any
 ) -> None:
-    """The API's live stream with one consumer standing in for a WebSocket.
+    """The real API (``backend.app.create_app`` under uvicorn, as ``troublemaker api`` runs it):
+    its live hub on the fast feed, the field supervisor, the job queue, ``/api/live``."""
+    import threading
 
-    ``variant``: ``coalescing`` (fast subscriber, fast codec, ``CoalescingLiveHub``: the
-    proposed path), ``fast`` (the same into today's ``LiveHub``), ``paho`` (today's path:
-    ``MqttLink`` and ``LiveHub.attach``)."""
-    from mqtt_bridge.client import MqttLink
-    from mqtt_bridge.linkstats import LagHistogram
-    from mqtt_bridge.live import LiveHub
-    from mqtt_bridge.livefeed import CoalescingLiveHub, fast_subscriber
+    import uvicorn
 
-    hub = CoalescingLiveHub(field_id) if variant == "coalescing" else LiveHub(field_id)
-    lag = LagHistogram()
-    frames = 0
+    from backend.app import create_app
+    from troublemaker.settings import Settings
 
-    async def consume() -> None:
-        nonlocal frames
-        queue = hub.subscribe()
+    settings = Settings(
+        database_url=database_url,
+        mqtt_url=mqtt_url,
+        field_id=field_id,
+        api_port=port,
+        viser_port=0,
+    )
+    server = uvicorn.Server(
+        uvicorn.Config(
+            create_app(settings),
+            host="127.0.0.1",
+            port=port,
+            log_level="warning",
+            timeout_graceful_shutdown=5,
+        )
+    )
+
+    def watch() -> None:
+        while not server.started and not stop.is_set():
+            time.sleep(0.05)
         ready.set()
-        lags: list[float] = []
+        stop.wait()
+        server.should_exit = True
+
+    cpu0 = time.process_time()
+    threading.Thread(target=watch, daemon=True).start()
+    server.run()
+    result.put({"api": True, "cpu_s": time.process_time() - cpu0})
+
+
+class LiveClient:
+    """A lean client of ``/api/live`` standing in for the browser's native WebSocket: the
+    handshake as Chromium sends it (offering permessage-deflate, which uvicorn accepts, so the
+    server compresses every frame as it does for a browser), then frames cut from 256 KiB reads
+    and inflated in C.  The ``websockets`` library costs some 25 µs of Python per frame on the
+    2-core reference machine, which would measure the client, not the server."""
+
+    def __init__(self, host: str, port: int, path: str) -> None:
+        import base64
+        import zlib
+
+        self.sock = socket.create_connection((host, port), timeout=10)
+        key = base64.b64encode(os.urandom(16)).decode()
+        self.sock.sendall(
+            (
+                f"GET {path} HTTP/1.1\r\nHost: {host}:{port}\r\nUpgrade: websocket\r\n"
+                f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                "Sec-WebSocket-Version: 13\r\n"
+                "Sec-WebSocket-Extensions: permessage-deflate; client_max_window_bits\r\n\r\n"
+            ).encode()
+        )
+        head = b""
+        while b"\r\n\r\n" not in head:
+            chunk = self.sock.recv(4096)
+            if not chunk:
+                raise RuntimeError("the API closed the WebSocket handshake")
+            head += chunk
+        head, _, self.buf = head.partition(b"\r\n\r\n")
+        if not head.startswith(b"HTTP/1.1 101"):
+            raise RuntimeError(f"WebSocket refused: {head.splitlines()[0]!r}")
+        extensions = [
+            line.split(b":", 1)[1].decode().lower()
+            for line in head.split(b"\r\n")
+            if line.lower().startswith(b"sec-websocket-extensions:")
+        ]
+        self.deflate = any("permessage-deflate" in e for e in extensions)
+        self.reset_context = any("server_no_context_takeover" in e for e in extensions)
+        self.inflater = zlib.decompressobj(-15)
+        self.sock.settimeout(0.25)
+
+    def _pong(self, payload: bytes) -> None:
+        mask = os.urandom(4)
+        masked = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
+        self.sock.sendall(bytes([0x8A, 0x80 | len(payload)]) + mask + masked)
+
+    def messages(self) -> list[str]:
+        """The text messages of one read (may be empty after a timeout); raises EOFError once
+        the server closed."""
+        import zlib
+
+        try:
+            chunk = self.sock.recv(256 * 1024)
+        except TimeoutError:
+            return []
+        if not chunk:
+            raise EOFError
+        data = self.buf + chunk
+        out: list[str] = []
+        pos, end = 0, len(data)
+        while pos + 2 <= end:
+            b0, b1 = data[pos], data[pos + 1]
+            length, i = b1 & 0x7F, pos + 2
+            if length == 126:
+                if i + 2 > end:
+                    break
+                length, i = struct.unpack_from("!H", data, i)[0], i + 2
+            elif length == 127:
+                if i + 8 > end:
+                    break
+                length, i = struct.unpack_from("!Q", data, i)[0], i + 8
+            if i + length > end:
+                break
+            payload = data[i : i + length]
+            pos = i + length
+            opcode = b0 & 0x0F
+            if opcode == 0x8:
+                raise EOFError
+            if opcode == 0x9:
+                self._pong(payload)
+                continue
+            if opcode != 0x1:
+                continue  # uvicorn sends whole text messages: no continuation frames
+            if b0 & 0x40:  # RSV1: compressed
+                payload = self.inflater.decompress(payload + b"\x00\x00\xff\xff")
+                if self.reset_context:
+                    self.inflater = zlib.decompressobj(-15)
+            out.append(payload.decode())
+        self.buf = data[pos:]
+        return out
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            mask = os.urandom(4)
+            self.sock.sendall(bytes([0x88, 0x82]) + mask + bytes([0x03 ^ mask[0], 0xE8 ^ mask[1]]))
+            self.sock.close()
+
+
+def _ws_process(port: int, batched: bool, stop: Any, ready: Any, result: Any) -> None:
+    """A consumer of ``/api/live`` as the browser is one: logs in over HTTP, opens the
+    WebSocket (``LiveClient``), parses every frame as JSON; ``stream_lag_ms`` = arrival of a
+    state frame here − its sender's ``t`` (one clock: the same machine)."""
+    import urllib.request
+
+    from mqtt_bridge.linkstats import LagHistogram
+
+    decode = json.JSONDecoder().decode
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            request = urllib.request.Request(
+                f"http://127.0.0.1:{port}/api/auth/login",
+                data=json.dumps({"username": "admin", "password": "admin"}).encode(),
+                headers={"content-type": "application/json"},
+            )
+            with urllib.request.urlopen(request, timeout=5) as response:
+                token = json.loads(response.read())["access_token"]
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
+    lag = LagHistogram()
+    counts = {"frames": 0, "state_frames": 0, "gaps": 0}
+    last_seq: dict[str, int] = {}
+    cpu0 = time.process_time()
+    path = f"/api/live?token={token}" + ("&frames=batch" if batched else "")
+    client = LiveClient("127.0.0.1", port, path)
+    lags: list[float] = []
+    try:
         while not stop.is_set():
-            if queue.empty():  # wait_for costs a task: only when there is nothing to take
-                try:
-                    frame = await asyncio.wait_for(queue.get(), 0.2)
-                except TimeoutError:
+            texts = client.messages()
+            now = time.time()
+            frames = [decode(text) for text in texts]
+            if batched:
+                frames = [f for batch in frames for f in batch["frames"]]
+            for frame in frames:
+                counts["frames"] += 1
+                kind = frame["type"]
+                if kind == "field":
+                    ready.set()
+                if kind != "state":
                     continue
-            else:
-                frame = queue.get_nowait()
-            lags.append(time.time() - frame["t"])
-            frames += 1
+                counts["state_frames"] += 1
+                lags.append(now - frame["t"])
+                pid, seq = frame["participant"], frame["seq"]
+                previous = last_seq.get(pid)
+                if previous is not None and seq > previous + 1:
+                    counts["gaps"] += seq - previous - 1
+                last_seq[pid] = seq
             if len(lags) >= 5000:
                 lag.add(lags)
                 lags = []
-        hub.unsubscribe(queue)
-        lag.add(lags)
-
-    cpu0 = time.process_time()
-    if variant == "paho":
-        link = MqttLink(mqtt_url, client_id="bench-live")
-        hub.attach(link)
-        link.connect()
-        close = link.close
-    else:
-        close = fast_subscriber(hub, mqtt_url, client_id="bench-live").start().stop
-    try:
-        asyncio.run(consume())
+    except EOFError:
+        pass  # the API stopped first
     finally:
-        close()
+        client.close()
+    lag.add(lags)
     result.put(
         {
-            "frames": frames,
+            **counts,
             "stream_lag_ms": lag.summary(),
-            "seq_lost": sum(link.lost for link in hub.links().values()),
+            "participants_seen": len(last_seq),
+            "deflate": client.deflate,
+            "batched": batched,
             "cpu_s": time.process_time() - cpu0,
-            "variant": variant,
         }
     )
 
@@ -427,10 +578,11 @@ def run_once(
     mqtt: Broker,
     database_url: str,
     publishers: int = 2,
-    live: str = "coalescing",
+    live_frames: str = "single",
 ) -> dict[str, Any]:
-    """One load level through one pipeline (``bridge``: bridge + live stream; ``bare``).
-    ``live`` picks the live-stream variant (see ``_live_process``)."""
+    """One load level through one pipeline (``bridge``: the bridge, the API and a WebSocket
+    consumer of its live stream; ``bare``: the bare subscriber).  ``live_frames``: ``single``
+    (one WebSocket message per frame, as the browser asks today) or ``batch``."""
     field_id = f"b{uuid.uuid4().hex[:8]}"
     stop = _CTX.Event()
     results = _CTX.Queue()
@@ -438,9 +590,11 @@ def run_once(
     cpu_broker0 = _cpu_s(mqtt.pid) if mqtt.pid else None
     readies = []
     if pipeline == "bridge":
+        api_port = _free_port()
         targets = [
             (_bridge_process, (database_url, mqtt.url, field_id, stop)),
-            (_live_process, (mqtt.url, field_id, live, stop)),
+            (_api_process, (database_url, mqtt.url, field_id, api_port, stop)),
+            (_ws_process, (api_port, live_frames == "batch", stop)),
         ]
     else:
         targets = [(_bare_process, (mqtt.url, field_id, stop))]
@@ -451,8 +605,11 @@ def run_once(
     for proc in systems:
         proc.start()
     for ready in readies:
-        if not ready.wait(30):
+        if not ready.wait(90):
+            for proc in systems:
+                proc.terminate()
             raise RuntimeError(f"a {pipeline} subscriber did not come up")
+    api_cpu0 = _cpu_s(systems[1].pid) if pipeline == "bridge" and systems[1].pid else None
     pub_results = _CTX.Queue()
     machine0 = _machine_cpu()
     pubs, start_at = _start_publishers(
@@ -463,6 +620,7 @@ def run_once(
         proc.join(timeout=10)
     ended_at = time.time()
     machine1 = _machine_cpu()
+    api_cpu1 = _cpu_s(systems[1].pid) if api_cpu0 is not None and systems[1].pid else None
     sent = sum(p["sent"] for p in pub_stats)
     out: dict[str, Any] = {
         "pipeline": pipeline,
@@ -494,7 +652,8 @@ def run_once(
         parts = _collect(results, len(systems), systems)
         bridge = next((p for p in parts if "persisted" in p), None)
         stream = next((p for p in parts if "frames" in p), None)
-        if bridge is None or stream is None:
+        api = next((p for p in parts if "api" in p), None)
+        if bridge is None or stream is None or api is None:
             for proc in systems:
                 proc.join(timeout=10)
             dead = [p.name for p in systems if p.exitcode not in (0, None)]
@@ -508,14 +667,24 @@ def run_once(
                 "bridge_dropped": bridge["dropped"],
                 "bridge_rejected": bridge["rejected"],
                 "db_lag_ms": bridge["db_lag_ms"],
-                "stream_frames": stream["frames"],
-                "stream_lost": sent - stream["frames"],
-                "stream_seq_lost": stream["seq_lost"],
+                # The live stream as the browser gets it: state frames over /api/live.  A
+                # consumer that falls 50 ms behind gets each participant's newest state only
+                # (mqtt_bridge/live.py): those superseded states are ``stream_lost``.
+                "stream_frames": stream["state_frames"],
+                "stream_lost": sent - stream["state_frames"],
+                "stream_seq_gaps": stream["gaps"],
+                "stream_participants_seen": stream["participants_seen"],
                 "stream_lag_ms": stream["stream_lag_ms"],
                 "bridge_cpu_s": bridge["cpu_s"],
                 "bridge_cpu_us_per_msg": 1e6 * bridge["cpu_s"] / max(1, sent),
-                "live_cpu_s": stream["cpu_s"],
-                "live_variant": stream["variant"],
+                # While publishing (start-up excluded); and the WebSocket client's own cost.
+                "api_cpu_s": None if api_cpu1 is None else api_cpu1 - (api_cpu0 or 0.0),
+                "api_cpu_us_per_msg": None
+                if api_cpu1 is None
+                else 1e6 * (api_cpu1 - (api_cpu0 or 0.0)) / max(1, sent),
+                "ws_client_cpu_s": stream["cpu_s"],
+                "ws_permessage_deflate": stream["deflate"],
+                "live_frames": "batch" if stream["batched"] else "single",
             }
         )
         out["ok"] = bool(
@@ -555,13 +724,19 @@ def search_max(
     database_url: str,
     known: dict[str, Any] | None = None,
     max_steps: int = 5,
+    live_frames: str = "single",
 ) -> tuple[float, list[dict[str, Any]]]:
     """Highest participants × 20 Hz that passes, by ×1.5 steps up or down, then one bisection."""
     steps: list[dict[str, Any]] = []
 
     def attempt(n: int) -> bool:
         result = run_once(
-            pipeline=pipeline, participants=n, seconds=seconds, mqtt=mqtt, database_url=database_url
+            pipeline=pipeline,
+            participants=n,
+            seconds=seconds,
+            mqtt=mqtt,
+            database_url=database_url,
+            live_frames=live_frames,
         )
         steps.append(result)
         print(json.dumps({k: result[k] for k in ("pipeline", "participants", "lost", "ok")}))
@@ -628,6 +803,7 @@ def run_bridge_bench(
     step_seconds: float = 10.0,
     telemetry_index: str = "migrations",
     max_queued_messages: int = 1000,
+    live_frames: str = "single",
 ) -> dict[str, Any]:
     """The benchmark (see the module docstring); returns the JSON-ready result."""
     started = time.time()
@@ -643,6 +819,7 @@ def run_bridge_bench(
             seconds=seconds,
             mqtt=mqtt,
             database_url=db_url,
+            live_frames=live_frames,
         )
         print(json.dumps({k: main[k] for k in ("participants", "lost", "ok")}))
         result: dict[str, Any] = {
@@ -676,6 +853,7 @@ def run_bridge_bench(
                 mqtt=mqtt,
                 database_url=db_url,
                 known=main if step == seconds else None,
+                live_frames=live_frames,
             )
             bare_rate, bare_steps = search_max(
                 pipeline="bare", start=participants, seconds=step, mqtt=mqtt, database_url=db_url
@@ -718,6 +896,13 @@ def main(argv: list[str] | None = None) -> int:
         default=1000,
         help="per-client queue of the Mosquitto started here (its default: 1000)",
     )
+    parser.add_argument(
+        "--live-frames",
+        choices=("single", "batch"),
+        default="single",
+        help="the WebSocket client's /api/live mode: a message per frame (the browser's) or"
+        " batches (?frames=batch)",
+    )
     args = parser.parse_args(argv)
     result = run_bridge_bench(
         participants=args.participants,
@@ -728,6 +913,7 @@ def main(argv: list[str] | None = None) -> int:
         telemetry_index=args.telemetry_index,
         max_queued_messages=args.max_queued_messages,
         step_seconds=args.step_seconds,
+        live_frames=args.live_frames,
     )
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(result, indent=2))

@@ -104,11 +104,19 @@ def to_state_msg(state: StateWire) -> StateMsg:
     )
 
 
-def decode_for_topic_fast(topic: str, payload: bytes) -> tuple[Topic, Message]:
-    """Drop-in for ``protocol.decode_for_topic``: same results, same ``ProtocolError`` texts."""
+def decode_fast(topic: str, payload: bytes) -> tuple[Topic, Message | StateWire]:
+    """``protocol.decode_for_topic``, except that a state the fast path accepts comes back as
+    a ``StateWire`` (no pydantic model is built: the high-rate receivers only read its fields).
+    Raises the codec's ``ProtocolError`` for exactly the payloads the codec rejects."""
     parsed = parse_topic(topic)
     if parsed.channel == "state":
         state = decode_state_wire(parsed, payload)
         if state is not None:
-            return parsed, to_state_msg(state)
+            return parsed, state
     return decode_for_topic(topic, payload)
+
+
+def decode_for_topic_fast(topic: str, payload: bytes) -> tuple[Topic, Message]:
+    """Drop-in for ``protocol.decode_for_topic``: same results, same ``ProtocolError`` texts."""
+    parsed, message = decode_fast(topic, payload)
+    return parsed, to_state_msg(message) if isinstance(message, StateWire) else message

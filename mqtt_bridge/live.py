@@ -1,34 +1,53 @@
 """The live view of a field: last state and status of every participant, link statistics, and
-a fan-out of decoded messages to any number of asyncio consumers (the WebSocket clients).
+a fan-out of frames to any number of asyncio consumers (the WebSocket clients of /api/live).
 
-Fed from paho's network thread; consumers read from asyncio queues on the API's event loop.
-A slow consumer loses its oldest frames (and is told how many), never blocks the others.
+Fed from an MQTT reader thread (``mqtt_bridge.livefeed.fast_subscriber``, or ``attach`` on a
+paho link); consumers read on the API's event loop.  Three things keep this cheap at 20,000
+states/s (docs/protocol.md, "Receiving at scale"):
+
+- a frame is encoded to JSON text once, in the hub, whatever the number of consumers;
+- a consumer's event loop is woken once per batch of frames, not once per frame;
+- a consumer holds at most one pending state per participant: a newer state supersedes an
+  unsent older one (counted in ``conflated``).  At 20 Hz that only happens to a consumer that
+  has not taken its frames for 50 ms, i.e. one that is behind; then it catches up with every
+  participant's newest state instead of a backlog of old ones.  Other frames (run, planner,
+  field, queue) are kept in order, the oldest dropped beyond ``OTHER_FRAMES_MAX``.
 """
 
 from __future__ import annotations
 
 import asyncio
+import bisect
 import collections
+import contextlib
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+import msgspec
 
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.health import SERVICE_IDS
 from mqtt_bridge.protocol import Message, PlannerMsg, StateMsg, StatusMsg
 from mqtt_bridge.topics import Topic, all_participants, field_topic
 
+if TYPE_CHECKING:
+    from mqtt_bridge.fastcodec import StateWire
+
 RATE_WINDOW_S = 2.0
-CONSUMER_QUEUE = 2000
+OTHER_FRAMES_MAX = 2000
+
+_encode = msgspec.json.Encoder().encode
 
 
 @dataclass
 class ParticipantLink:
-    """What the cloud knows of one participant right now."""
+    """What the cloud knows of one participant right now.  ``state`` is the codec's
+    ``StateMsg`` or the fast path's ``StateWire`` (the same fields, the same validation)."""
 
     id: str
-    state: StateMsg | None = None
+    state: StateMsg | StateWire | None = None
     state_received_at: float | None = None
     status: StatusMsg | None = None
     arrivals: collections.deque[float] = field(
@@ -39,14 +58,15 @@ class ParticipantLink:
     lost: int = 0
 
     def rate_hz(self, now: float) -> float:
-        recent = [t for t in self.arrivals if now - t <= RATE_WINDOW_S]
-        return len(recent) / RATE_WINDOW_S
+        # list() copies atomically: the reader thread appends while the API asks.
+        arrivals = list(self.arrivals)
+        return (len(arrivals) - bisect.bisect_left(arrivals, now - RATE_WINDOW_S)) / RATE_WINDOW_S
 
     def age_s(self, now: float) -> float | None:
         return None if self.state_received_at is None else now - self.state_received_at
 
 
-def state_frame(message: StateMsg, role: str | None) -> dict[str, Any]:
+def state_frame(message: StateMsg | StateWire, role: str | None) -> dict[str, Any]:
     return {
         "type": "state",
         "participant": message.participant,
@@ -74,35 +94,111 @@ def planner_frame(message: PlannerMsg) -> dict[str, Any]:
     }
 
 
+def encode_frame(frame: dict[str, Any]) -> str:
+    """A frame as the JSON text a WebSocket sends (datetimes as ISO 8601, NaN as null)."""
+    return _encode(frame).decode()
+
+
+class LiveConsumer:
+    """One consumer's pending frames (JSON text).  Offered from any thread, taken on the
+    consumer's event loop with ``await take()``."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
+        self.loop = loop
+        self._lock = threading.Lock()
+        self._states: dict[str, str] = {}
+        self._others: collections.deque[str] = collections.deque(maxlen=OTHER_FRAMES_MAX)
+        self._ready = asyncio.Event()
+        self._wake_scheduled = False
+        self.offered = 0
+        self.conflated = 0
+        self.dropped = 0
+
+    def offer_state(self, participant: str, text: str) -> None:
+        with self._lock:
+            self.offered += 1
+            if participant in self._states:
+                self.conflated += 1
+            self._states[participant] = text
+            wake = not self._wake_scheduled
+            self._wake_scheduled = True
+        if wake:
+            self._wake()
+
+    def offer(self, text: str) -> None:
+        with self._lock:
+            self.offered += 1
+            if len(self._others) == OTHER_FRAMES_MAX:
+                self.dropped += 1
+            self._others.append(text)
+            wake = not self._wake_scheduled
+            self._wake_scheduled = True
+        if wake:
+            self._wake()
+
+    def _wake(self) -> None:
+        # RuntimeError: the loop closed under us, so nobody is waiting any more.
+        with contextlib.suppress(RuntimeError):
+            self.loop.call_soon_threadsafe(self._ready.set)
+
+    def take_nowait(self) -> list[str]:
+        """Every pending frame, oldest first (other frames before states); may be empty."""
+        with self._lock:
+            frames = [*self._others, *self._states.values()]
+            self._others.clear()
+            self._states = {}
+            self._wake_scheduled = False
+            self._ready.clear()
+        return frames
+
+    async def take(self) -> list[str]:
+        """Wait until there is at least one frame, then return every pending one."""
+        while True:
+            frames = self.take_nowait()
+            if frames:
+                return frames
+            await self._ready.wait()
+
+
 class LiveHub:
     def __init__(self, field_id: str, roles: dict[str, str] | None = None) -> None:
         self.field_id = field_id
         self.roles = dict(roles or {})
         self._links: dict[str, ParticipantLink] = {}
         self._lock = threading.Lock()
-        self._consumers: list[tuple[asyncio.AbstractEventLoop, asyncio.Queue[dict[str, Any]]]] = []
+        self._consumers: tuple[LiveConsumer, ...] = ()
         self.last_planner: PlannerMsg | None = None
 
     def attach(self, link: MqttLink) -> None:
+        """Feed from a paho link (decoded messages).  The API uses the fast subscriber
+        (``mqtt_bridge.livefeed.fast_subscriber``) instead; this is for low rates and tests."""
         link.subscribe(all_participants(self.field_id, "state"), self.on_message)
         link.subscribe(all_participants(self.field_id, "status"), self.on_message, qos=1)
         link.subscribe(field_topic(self.field_id, "planner"), self.on_message)
 
     # -- input (network thread) ------------------------------------------------------------
+    def on_state(self, state: StateMsg | StateWire, received: float) -> None:
+        """A validated state (from either decoder), received at ``received`` (unix s)."""
+        pid = state.participant
+        with self._lock:
+            link = self._links.get(pid)
+            if link is None:
+                link = self._links[pid] = ParticipantLink(pid)
+            if link.last_seq is not None and state.seq > link.last_seq + 1:
+                link.lost += state.seq - link.last_seq - 1
+            link.last_seq = state.seq
+            link.state, link.state_received_at = state, received
+            link.arrivals.append(received)
+            link.latency_s = received - state.t
+        consumers = self._consumers
+        if consumers:
+            text = encode_frame(state_frame(state, self.roles.get(pid)))
+            for consumer in consumers:
+                consumer.offer_state(pid, text)
+
     def on_message(self, topic: Topic, message: Message, received: float) -> None:
-        frame: dict[str, Any] | None = None
         if isinstance(message, StateMsg):
-            with self._lock:
-                link = self._links.setdefault(
-                    message.participant, ParticipantLink(message.participant)
-                )
-                if link.last_seq is not None and message.seq > link.last_seq + 1:
-                    link.lost += message.seq - link.last_seq - 1
-                link.last_seq = message.seq
-                link.state, link.state_received_at = message, received
-                link.arrivals.append(received)
-                link.latency_s = received - message.t
-            frame = state_frame(message, self.roles.get(message.participant))
+            self.on_state(message, received)
         elif isinstance(message, StatusMsg):
             with self._lock:
                 link = self._links.setdefault(
@@ -111,26 +207,31 @@ class LiveHub:
                 link.status = message
         elif isinstance(message, PlannerMsg):
             self.last_planner = message
-            frame = planner_frame(message)
-        if frame is not None:
-            self.broadcast(frame)
+            self.broadcast(planner_frame(message))
 
     # -- output ----------------------------------------------------------------------------
     def broadcast(self, frame: dict[str, Any]) -> None:
-        for loop, queue in list(self._consumers):
-            loop.call_soon_threadsafe(_offer, queue, frame)
+        """Offer a (non-state) frame to every consumer; from any thread."""
+        consumers = self._consumers
+        if consumers:
+            text = encode_frame(frame)
+            for consumer in consumers:
+                consumer.offer(text)
 
-    def broadcast_to(self, queue: asyncio.Queue[dict[str, Any]], frame: dict[str, Any]) -> None:
-        """Offer a frame to one consumer (called on that consumer's event loop)."""
-        _offer(queue, frame)
+    def broadcast_to(self, consumer: LiveConsumer, frame: dict[str, Any]) -> None:
+        """Offer a frame to one consumer."""
+        consumer.offer(encode_frame(frame))
 
-    def subscribe(self) -> asyncio.Queue[dict[str, Any]]:
-        queue: asyncio.Queue[dict[str, Any]] = asyncio.Queue(maxsize=CONSUMER_QUEUE)
-        self._consumers.append((asyncio.get_running_loop(), queue))
-        return queue
+    def subscribe(self) -> LiveConsumer:
+        """A new consumer on the running event loop."""
+        consumer = LiveConsumer(asyncio.get_running_loop())
+        with self._lock:
+            self._consumers = (*self._consumers, consumer)
+        return consumer
 
-    def unsubscribe(self, queue: asyncio.Queue[dict[str, Any]]) -> None:
-        self._consumers = [(lp, q) for lp, q in self._consumers if q is not queue]
+    def unsubscribe(self, consumer: LiveConsumer) -> None:
+        with self._lock:
+            self._consumers = tuple(c for c in self._consumers if c is not consumer)
 
     def links(self) -> dict[str, ParticipantLink]:
         with self._lock:
@@ -181,9 +282,3 @@ class LiveHub:
                 }
             )
         return out
-
-
-def _offer(queue: asyncio.Queue[dict[str, Any]], frame: dict[str, Any]) -> None:
-    if queue.full():
-        queue.get_nowait()  # drop the oldest: live data, not history
-    queue.put_nowait(frame)

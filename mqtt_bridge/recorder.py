@@ -36,11 +36,10 @@ from psycopg import sql
 
 from db.session import libpq_url
 from mqtt_bridge.client import MqttLink
-from mqtt_bridge.fastcodec import StateWire, decode_state_wire, parse_topic
+from mqtt_bridge.fastcodec import StateWire, decode_fast
 from mqtt_bridge.fastsub import FastSubscriber
 from mqtt_bridge.linkstats import LagHistogram, LinkStats
 from mqtt_bridge.protocol import AckMsg, ControlMsg, Message, ProtocolError, StateMsg
-from mqtt_bridge.protocol import decode_for_topic as codec_decode
 from mqtt_bridge.topics import Topic, everything
 
 log = logging.getLogger(__name__)
@@ -184,13 +183,7 @@ class Recorder:
 
         An invalid payload is counted in ``stats.rejected`` and logged (at most every 5 s)."""
         try:
-            parsed = parse_topic(topic)
-            if parsed.channel == "state":
-                state = decode_state_wire(parsed, payload)
-                if state is not None:
-                    self._record_state(parsed.field, state, received)
-                    return
-            parsed, message = codec_decode(topic, payload)
+            parsed, message = decode_fast(topic, payload)
         except ProtocolError as exc:
             self.stats.rejected += 1
             if received - self._last_rejection_log > _REJECTION_LOG_EVERY_S:
@@ -199,7 +192,10 @@ class Recorder:
                     "rejected message on %s (%d so far): %s", topic, self.stats.rejected, exc
                 )
             return
-        self.on_message(parsed, message, received)
+        if isinstance(message, StateWire):
+            self._record_state(parsed.field, message, received)
+        else:
+            self.on_message(parsed, message, received)
 
     def on_message(self, topic: Topic, message: Message, received: float) -> None:
         """A decoded message (from ``MqttLink`` or ``on_raw``)."""

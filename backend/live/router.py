@@ -25,23 +25,32 @@ async def live(websocket: WebSocket, token: str = "") -> None:
         await websocket.close(code=4401, reason=exc.detail[:120])
         return
     await websocket.accept()
-    queue = ctx.hub.subscribe()
+    # ?frames=batch: one WebSocket message per batch, {"type": "batch", "frames": [...]}, for
+    # clients that take many participants (docs/architecture.md, "The live stream").
+    batched = websocket.query_params.get("frames") == "batch"
+    consumer = ctx.hub.subscribe()
 
     async def field_frames() -> None:
         while True:
             frame = {"type": "field", **field_service.status(ctx).model_dump()}
-            ctx.hub.broadcast_to(queue, frame)
+            ctx.hub.broadcast_to(consumer, frame)
             await asyncio.sleep(FIELD_FRAME_S)
 
     ticker = asyncio.create_task(field_frames())
     try:
         while True:
-            frame = await queue.get()
-            await websocket.send_json(frame)
+            # Frames come encoded and in batches (mqtt_bridge/live.py): one wake-up per batch,
+            # and a consumer that fell behind gets each participant's newest state only.
+            texts = await consumer.take()
+            if batched:
+                await websocket.send_text('{"type":"batch","frames":[' + ",".join(texts) + "]}")
+            else:
+                for text in texts:
+                    await websocket.send_text(text)
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:
         ticker.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await ticker
-        ctx.hub.unsubscribe(queue)
+        ctx.hub.unsubscribe(consumer)

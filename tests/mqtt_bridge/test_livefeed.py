@@ -1,10 +1,15 @@
+"""The live hub's fan-out (mqtt_bridge/live.py) and its fast feed (mqtt_bridge/livefeed.py)."""
+
 import asyncio
+import json
+import threading
 import time
 
 import pytest
 
 from mqtt_bridge.client import MqttLink
-from mqtt_bridge.livefeed import CoalescingLiveHub, fast_subscriber
+from mqtt_bridge.live import OTHER_FRAMES_MAX, LiveHub
+from mqtt_bridge.livefeed import fast_subscriber
 from mqtt_bridge.protocol import StateMsg
 from mqtt_bridge.topics import Topic, participant_topic
 
@@ -22,57 +27,120 @@ def _state(pid: str, seq: int) -> StateMsg:
     )
 
 
-async def test_coalesced_frames_reach_every_consumer_in_order() -> None:
-    hub = CoalescingLiveHub("field1")
+def _topic(pid: str) -> Topic:
+    return Topic(field="field1", participant=pid, channel="state")
+
+
+async def test_frames_from_another_thread_reach_every_consumer_in_order() -> None:
+    hub = LiveHub("field1", roles={"p7": "vut"})
     first, second = hub.subscribe(), hub.subscribe()
-    topic = Topic(field="field1", participant="t1", channel="state")
     loop = asyncio.get_running_loop()
-    # From another thread, as the MQTT reader does.
+    # From another thread, as the MQTT reader does: 500 participants, one state each.
     await loop.run_in_executor(
-        None, lambda: [hub.on_message(topic, _state("t1", k), 1.7e9 + k) for k in range(500)]
+        None,
+        lambda: [hub.on_message(_topic(f"p{k}"), _state(f"p{k}", k), 1.7e9) for k in range(500)],
     )
-    await asyncio.sleep(0.05)
-    for queue in (first, second):
-        seqs = [queue.get_nowait()["seq"] for _ in range(queue.qsize())]
-        assert seqs == list(range(500))
-    assert hub.link("t1").last_seq == 499
+    for consumer in (first, second):
+        frames = [json.loads(text) for text in await asyncio.wait_for(consumer.take(), 5)]
+        assert [f["participant"] for f in frames] == [f"p{k}" for k in range(500)]
+        assert frames[7]["role"] == "vut" and frames[7]["x"] == 7.0 and frames[7]["seq"] == 7
+        assert consumer.conflated == 0
+    assert hub.link("p499").last_seq == 499
 
 
-async def test_a_slow_consumer_keeps_the_newest_frames() -> None:
-    hub = CoalescingLiveHub("field1")
-    queue = hub.subscribe()
-    topic = Topic(field="field1", participant="t1", channel="state")
+async def test_a_consumer_that_keeps_up_gets_every_state() -> None:
+    hub = LiveHub("field1")
+    consumer = hub.subscribe()
+    got: list[int] = []
+
+    def publish() -> None:
+        for k in range(300):
+            hub.on_message(_topic("t1"), _state("t1", k), 1.7e9)
+            time.sleep(0.002)
+
+    thread = threading.Thread(target=publish)
+    thread.start()
+    while not got or got[-1] < 299:
+        got += [json.loads(text)["seq"] for text in await asyncio.wait_for(consumer.take(), 5)]
+    thread.join()
+    # Two states that arrive within one take are merged (the newer wins); at this pace that is
+    # rare, the order is kept, and the newest always arrives.
+    assert got == sorted(set(got)) and got[-1] == 299
+    assert len(got) + consumer.conflated == 300 and len(got) > 150
+
+
+async def test_a_consumer_that_is_behind_gets_each_participants_newest_state() -> None:
+    hub = LiveHub("field1")
+    consumer = hub.subscribe()
     for k in range(2500):
-        hub.on_message(topic, _state("t1", k), 1.7e9)
-    await asyncio.sleep(0.01)
-    seqs = [queue.get_nowait()["seq"] for _ in range(queue.qsize())]
-    assert seqs == list(range(500, 2500))
+        hub.on_message(_topic("t1"), _state("t1", k), 1.7e9)
+        hub.on_message(_topic("t2"), _state("t2", k), 1.7e9)
+    frames = [json.loads(text) for text in consumer.take_nowait()]
+    assert [(f["participant"], f["seq"]) for f in frames] == [("t1", 2499), ("t2", 2499)]
+    assert consumer.conflated == 2 * 2499 and consumer.offered == 5000
+    assert consumer.take_nowait() == []
+
+
+async def test_other_frames_keep_their_order_and_the_newest() -> None:
+    hub = LiveHub("field1")
+    consumer = hub.subscribe()
+    for k in range(OTHER_FRAMES_MAX + 10):
+        hub.broadcast({"type": "run", "n": k})
+    hub.on_message(_topic("t1"), _state("t1", 0), 1.7e9)
+    frames = [json.loads(text) for text in await asyncio.wait_for(consumer.take(), 5)]
+    assert [f["n"] for f in frames[:-1]] == list(range(10, OTHER_FRAMES_MAX + 10))
+    assert frames[-1]["type"] == "state" and consumer.dropped == 10
+
+
+async def test_take_waits_for_a_frame() -> None:
+    hub = LiveHub("field1")
+    consumer = hub.subscribe()
+    waiting = asyncio.create_task(consumer.take())
+    await asyncio.sleep(0.05)
+    assert not waiting.done()
+    hub.broadcast_to(consumer, {"type": "field", "ok": True})
+    assert [json.loads(t) for t in await asyncio.wait_for(waiting, 5)] == [
+        {"type": "field", "ok": True}
+    ]
 
 
 def test_broadcast_after_the_consumer_loop_closed_is_harmless() -> None:
-    hub = CoalescingLiveHub("field1")
+    hub = LiveHub("field1")
 
     async def subscribe_and_leave() -> None:
         hub.subscribe()
 
     asyncio.run(subscribe_and_leave())
-    topic = Topic(field="field1", participant="t1", channel="state")
-    hub.on_message(topic, _state("t1", 0), 1.7e9)
-    hub.on_message(topic, _state("t1", 1), 1.7e9)
+    hub.on_message(_topic("t1"), _state("t1", 0), 1.7e9)
+    hub.on_message(_topic("t1"), _state("t1", 1), 1.7e9)
     assert hub.link("t1").last_seq == 1
+
+
+def test_an_unsubscribed_consumer_gets_nothing() -> None:
+    hub = LiveHub("field1")
+
+    async def main() -> list[str]:
+        consumer = hub.subscribe()
+        hub.unsubscribe(consumer)
+        hub.on_message(_topic("t1"), _state("t1", 0), 1.7e9)
+        return consumer.take_nowait()
+
+    assert asyncio.run(main()) == []
 
 
 @pytest.mark.broker
 async def test_fast_subscriber_feeds_the_hub(mqtt_url: str, field_id: str) -> None:
-    hub = CoalescingLiveHub(field_id)
-    queue = hub.subscribe()
+    hub = LiveHub(field_id)
+    consumer = hub.subscribe()
     sub = fast_subscriber(hub, mqtt_url).start()
     pub = MqttLink(mqtt_url, client_id="test-pub").connect()
+    frames: list[dict] = []
     try:
         for k in range(50):
-            pub.publish(participant_topic(field_id, "vut", "state"), _state("vut", k), qos=1)
+            pub.publish(participant_topic(field_id, f"p{k}", "state"), _state(f"p{k}", k), qos=1)
         pub.publish_raw(participant_topic(field_id, "vut", "state"), b"[]", qos=1)
-        frames = [await asyncio.wait_for(queue.get(), 10) for _ in range(50)]
+        while len(frames) < 50:
+            frames += [json.loads(t) for t in await asyncio.wait_for(consumer.take(), 10)]
         deadline = time.monotonic() + 5
         while sub.rejected < 1 and time.monotonic() < deadline:
             await asyncio.sleep(0.02)
@@ -80,7 +148,7 @@ async def test_fast_subscriber_feeds_the_hub(mqtt_url: str, field_id: str) -> No
         pub.close()
         sub.stop()
     assert [f["seq"] for f in frames] == list(range(50))
-    assert frames[0]["type"] == "state" and frames[0]["participant"] == "vut"
+    assert frames[0]["type"] == "state" and frames[0]["participant"] == "p0"
     assert sub.rejected == 1
-    (row,) = hub.snapshot(["vut"])
-    assert row["lost"] == 0 and row["rate_hz"] > 0
+    (row,) = hub.snapshot(["p3"])[:1]
+    assert row["id"] == "p3" and row["lost"] == 0 and row["rate_hz"] > 0
