@@ -153,6 +153,7 @@ class Recorder:
         self.db_lag = LagHistogram()
         self._store_link_stats = True
         self._stats_due = time.monotonic() + stats_interval_s
+        self._next_flush = time.monotonic()
         self._last_rejection_log = 0.0
 
     # -- input -----------------------------------------------------------------------------
@@ -377,9 +378,17 @@ class Recorder:
 
     def run(self, stop: threading.Event) -> None:
         """Flush every ``flush_interval_s`` until ``stop`` is set, then ``drain()``."""
-        while not stop.wait(self.flush_interval_s):
+        while not stop.wait(self.until_next_flush()):
             self.flush()
         self.drain()
+
+    def until_next_flush(self) -> float:
+        """Seconds to wait before the next flush: flushes start every ``flush_interval_s``
+        (not ``flush_interval_s`` after the last one ended, which would add the COPY's own
+        duration to every row's lag), and at once when a flush ran over."""
+        now = time.monotonic()
+        self._next_flush = max(self._next_flush + self.flush_interval_s, now)
+        return self._next_flush - now
 
     def drain(self, timeout_s: float = 10.0) -> None:
         """Write what is left (retrying for up to ``timeout_s``), then close the connection."""
@@ -412,7 +421,7 @@ def run_bridge(
         on_started()
     next_log = time.monotonic() + log_every_s
     try:
-        while not stop.wait(recorder.flush_interval_s):
+        while not stop.wait(recorder.until_next_flush()):
             recorder.flush()
             if time.monotonic() >= next_log:
                 next_log += log_every_s

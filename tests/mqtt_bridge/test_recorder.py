@@ -171,3 +171,12 @@ def test_large_backlog_goes_in_batches(database_url: str) -> None:
     recorder.close()
     assert _count(database_url, "telemetry") == 3500
     assert recorder.links.totals() == {"states": 3500, "lost": 0, "duplicates": 0, "restarts": 0}
+
+
+def test_flushes_keep_their_rate_and_a_late_one_goes_at_once() -> None:
+    recorder = Recorder("postgresql://nobody@127.0.0.1:9/none", "field1", flush_interval_s=0.2)
+    assert 0.15 < recorder.until_next_flush() <= 0.2
+    time.sleep(0.5)  # a flush (or the machine) ran over: the next one is due now
+    assert recorder.until_next_flush() == 0.0
+    # Then back on the rate, counted from the late one, not from the end of a flush.
+    assert 0.15 < recorder.until_next_flush() <= 0.2
