@@ -1,5 +1,11 @@
 import { afterEach, beforeEach, describe, expect, it, vi } from "vitest";
-import { backoffDelayMs, LiveConnection, liveUrl, parseLiveMessage } from "./live";
+import {
+  backoffDelayMs,
+  LiveConnection,
+  liveUrl,
+  parseLiveMessage,
+  parseLiveMessages,
+} from "./live";
 
 class FakeSocket {
   static instances: FakeSocket[] = [];
@@ -51,10 +57,10 @@ const last = () => FakeSocket.instances[FakeSocket.instances.length - 1] as Fake
 describe("liveUrl", () => {
   it("follows the page's scheme and host and carries the token", () => {
     expect(liveUrl({ protocol: "http:", host: "localhost:5173" }, "a b")).toBe(
-      "ws://localhost:5173/api/live?token=a%20b",
+      "ws://localhost:5173/api/live?token=a%20b&frames=batch",
     );
     expect(liveUrl({ protocol: "https:", host: "tm.example" }, "x")).toBe(
-      "wss://tm.example/api/live?token=x",
+      "wss://tm.example/api/live?token=x&frames=batch",
     );
   });
 });
@@ -65,6 +71,22 @@ describe("backoffDelayMs", () => {
     expect(backoffDelayMs(3, 500, 10_000, () => 1)).toBe(4000);
     expect(backoffDelayMs(10, 500, 10_000, () => 1)).toBe(10_000);
     expect(backoffDelayMs(3, 500, 10_000, () => 0)).toBe(2000);
+  });
+});
+
+describe("parseLiveMessages", () => {
+  it("unpacks a batch in order and keeps only its known frames", () => {
+    const batch = JSON.stringify({
+      type: "batch",
+      frames: [{ type: "state", participant: "t1" }, { type: "other" }, 3, { type: "queue" }],
+    });
+    expect(parseLiveMessages(batch)).toEqual([
+      { type: "state", participant: "t1" },
+      { type: "queue" },
+    ]);
+    expect(parseLiveMessages('{"type":"batch","frames":"x"}')).toEqual([]);
+    expect(parseLiveMessages('{"type":"run","run":{}}')).toEqual([{ type: "run", run: {} }]);
+    expect(parseLiveMessages("not json")).toEqual([]);
   });
 });
 

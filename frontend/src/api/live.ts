@@ -8,9 +8,14 @@ import type { LiveMessage } from "./types";
 /** Close codes taken to mean "the token was refused": never retried, the user must log in. */
 export const AUTH_CLOSE_CODES: ReadonlySet<number> = new Set([1008, 4001, 4401, 4403]);
 
+/**
+ * The stream's URL.  `frames=batch`: the API sends what arrived together as one message
+ * (`{"type": "batch", "frames": [...]}`), one send and one parse per batch instead of per frame,
+ * which keeps the p99 lag well inside 100 ms at scale (docs/architecture.md, live stream).
+ */
 export function liveUrl(loc: Pick<Location, "protocol" | "host">, token: string): string {
   const scheme = loc.protocol === "https:" ? "wss" : "ws";
-  return `${scheme}://${loc.host}/api/live?token=${encodeURIComponent(token)}`;
+  return `${scheme}://${loc.host}/api/live?token=${encodeURIComponent(token)}&frames=batch`;
 }
 
 /**
@@ -30,18 +35,33 @@ export function backoffDelayMs(
 
 const KNOWN_TYPES = new Set(["state", "field", "run", "planner", "queue"]);
 
+function known(msg: unknown): LiveMessage | null {
+  const m = msg as { type?: unknown } | null;
+  return m && typeof m.type === "string" && KNOWN_TYPES.has(m.type) ? (m as LiveMessage) : null;
+}
+
 /** Parses one frame; returns null for anything that is not a known message. */
 export function parseLiveMessage(data: unknown): LiveMessage | null {
-  if (typeof data !== "string") return null;
+  return parseLiveMessages(data)[0] ?? null;
+}
+
+/** The known messages of one WebSocket message: a single frame or a batch of them; anything
+ * else (not JSON, unknown types, frames of a batch that are not known) is dropped. */
+export function parseLiveMessages(data: unknown): LiveMessage[] {
+  if (typeof data !== "string") return [];
+  let msg: unknown;
   try {
-    const msg = JSON.parse(data) as { type?: unknown };
-    if (msg && typeof msg.type === "string" && KNOWN_TYPES.has(msg.type)) {
-      return msg as LiveMessage;
-    }
+    msg = JSON.parse(data);
   } catch {
-    // Not JSON: ignored, the stream goes on.
+    return []; // Not JSON: ignored, the stream goes on.
   }
-  return null;
+  const batch = msg as { type?: unknown; frames?: unknown } | null;
+  if (batch && batch.type === "batch") {
+    if (!Array.isArray(batch.frames)) return [];
+    return batch.frames.map(known).filter((m): m is LiveMessage => m !== null);
+  }
+  const one = known(msg);
+  return one ? [one] : [];
 }
 
 export interface LiveOptions {
@@ -108,8 +128,7 @@ export class LiveConnection {
         gotMessage = true;
         this.attempt = 0;
       }
-      const msg = parseLiveMessage(ev.data);
-      if (msg) this.opts.onMessage(msg);
+      for (const msg of parseLiveMessages(ev.data)) this.opts.onMessage(msg);
     };
     ws.onclose = (ev: CloseEvent) => {
       this.ws = null;
