@@ -578,11 +578,11 @@ def run_once(
     mqtt: Broker,
     database_url: str,
     publishers: int = 2,
-    live_frames: str = "single",
+    live_frames: str = "batch",
 ) -> dict[str, Any]:
     """One load level through one pipeline (``bridge``: the bridge, the API and a WebSocket
     consumer of its live stream; ``bare``: the bare subscriber).  ``live_frames``: ``single``
-    (one WebSocket message per frame, as the browser asks today) or ``batch``."""
+    (one WebSocket message per frame) or ``batch`` (as the frontend asks)."""
     field_id = f"b{uuid.uuid4().hex[:8]}"
     stop = _CTX.Event()
     results = _CTX.Queue()
@@ -724,7 +724,7 @@ def search_max(
     database_url: str,
     known: dict[str, Any] | None = None,
     max_steps: int = 5,
-    live_frames: str = "single",
+    live_frames: str = "batch",
 ) -> tuple[float, list[dict[str, Any]]]:
     """Highest participants × 20 Hz that passes, by ×1.5 steps up or down, then one bisection."""
     steps: list[dict[str, Any]] = []
@@ -803,7 +803,7 @@ def run_bridge_bench(
     step_seconds: float = 10.0,
     telemetry_index: str = "migrations",
     max_queued_messages: int = 1000,
-    live_frames: str = "single",
+    live_frames: str = "batch",
 ) -> dict[str, Any]:
     """The benchmark (see the module docstring); returns the JSON-ready result."""
     started = time.time()
@@ -899,9 +899,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--live-frames",
         choices=("single", "batch"),
-        default="single",
-        help="the WebSocket client's /api/live mode: a message per frame (the browser's) or"
-        " batches (?frames=batch)",
+        default="batch",
+        help="the WebSocket client's /api/live mode: batches (?frames=batch, the browser's) or"
+        " a message per frame",
     )
     args = parser.parse_args(argv)
     result = run_bridge_bench(
