@@ -288,7 +288,7 @@ class RunLoop:
                 t0_s=float(traj.t[0]),
                 dt_s=float(traj.t[1] - traj.t[0]),
                 s_m=np.asarray(traj.s),
-                speed_mps=np.maximum(np.asarray(traj.v), 0.0),
+                speed_mps=np.asarray(traj.v),
                 accel_mps2=np.asarray(traj.a),
             )
             if plan is not None:

@@ -199,15 +199,8 @@ class MotionPlanner:
         t_rel: FloatArray = dt * np.arange(round(horizon_s / dt) + 1, dtype=float)
         decel = 0.5 * abs(self.limits.a_min_mps2)
         v0 = float(np.clip(v_mps, 0.0, self.limits.v_max_mps))
-        t_stop = v0 / decel
-        tt = np.minimum(t_rel, t_stop)
-        traj = Trajectory(
-            t=t_s + t_rel,
-            s=s_m + v0 * tt - 0.5 * decel * tt * tt,
-            l=np.zeros_like(t_rel),
-            v=np.maximum(v0 - decel * tt, 0.0),
-            a=np.where(t_rel < t_stop, -decel, 0.0),
-        )
+        s, v, a = _stop_profile(s_m, v0, decel, t_rel)
+        traj = Trajectory(t=t_s + t_rel, s=s, l=np.zeros_like(t_rel), v=v, a=a)
         validate(traj, self.limits)
         return traj
 
