@@ -100,8 +100,7 @@ def test_a_fixed_campaign_asks_every_run_for_the_same_pet(client: TestClient) ->
 def test_a_method_that_aims_at_a_pet_gets_psi_star_as_its_target(client: TestClient) -> None:
     scenario = catalog.get("left-turn")
     aiming = [m for m in scenario.methods if m != "baseline"]
-    if not aiming or "target_pet_s" not in {p.name for p in scenario.parameters}:
-        pytest.skip("left-turn has no method that aims at a PET")
+    assert aiming and "target_pet_s" in {p.name for p in scenario.parameters}
     headers = login(client)
     body = {"sampling": "fixed", "pet_s": -9.0, "runs": 1, "method": aiming[0]}
     (run,) = _create(client, headers, **body).json()["runs"]

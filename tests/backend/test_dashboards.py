@@ -16,7 +16,6 @@ from backend.app import create_app
 from backend.dashboards.service import LiveRerun
 from mqtt_bridge.live import LiveHub
 from mqtt_bridge.protocol import PlannerMsg, StateMsg
-from mqtt_bridge.rerun_log import rerun_cli
 from mqtt_bridge.topics import Topic
 from tests.backend.conftest import login
 from tests.mqtt_bridge.helpers import listening_addresses
@@ -24,11 +23,7 @@ from tests.mqtt_bridge.test_rerun_log import stream_entities
 from troublemaker.services import free_port
 from troublemaker.settings import Settings
 
-pytestmark = [
-    pytest.mark.database,
-    pytest.mark.broker,
-    pytest.mark.skipif(rerun_cli() is None, reason="the rerun CLI is not installed"),
-]
+pytestmark = [pytest.mark.database, pytest.mark.broker]
 
 
 @pytest.fixture
