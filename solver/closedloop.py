@@ -27,6 +27,7 @@ from solver.game import (
     StackelbergPlanner,
 )
 from solver.game.reference import RouteSpeed
+from solver.metrics import pet_error
 from solver.motion import MotionPlanner, SafeOutput, Trajectory, TrajectoryLimits
 from solver.pet import Passage, passage, pet, predicted_passage, time_to_point
 from solver.scenario import ConcreteScenario, ParticipantSpec
@@ -414,7 +415,7 @@ class RunLoop:
             "target_pet_s": self.target_pet_s,
             "pet_error_s": None
             if signed_pet_s is None
-            else round(abs(signed_pet_s - self.target_pet_s), 3),
+            else round(pet_error(signed_pet_s, self.target_pet_s).abs_error_s, 3),
             "planner": {
                 "cycles": log.cycles,
                 "failed_solves": log.failed_solves,
