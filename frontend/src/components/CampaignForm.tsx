@@ -8,6 +8,8 @@ import {
   type Scenario,
 } from "../api/types";
 import { roleHint } from "../lib/roles";
+import { scenarioChoices } from "../lib/scenarios";
+import { type Status, statusProps } from "../lib/status";
 import { SelectField } from "./SelectField";
 
 interface Props {
@@ -113,7 +115,7 @@ export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props)
     runs: "20",
     seed: "0",
   });
-  const [message, setMessage] = useState<{ ok: boolean; text: string; id?: number } | null>(null);
+  const [message, setMessage] = useState<(Status & { id?: number }) | null>(null);
   const [busy, setBusy] = useState(false);
   const hint = roleHint(userRole, "operator");
   const scenario = scenarios?.find((s) => s.key === inputs.scenario_key) ?? scenarios?.[0] ?? null;
@@ -162,7 +164,7 @@ export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props)
         label="Logical scenario"
         testId="campaign-scenario"
         value={scenario.key}
-        options={scenarios.map((s) => ({ value: s.key, label: s.name }))}
+        options={scenarioChoices(scenarios)}
         onChange={(v) => set({ scenario_key: v })}
       />
       <SelectField
@@ -254,11 +256,7 @@ export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props)
         Schedule campaign
       </button>
       {message && (
-        <p
-          className={message.ok ? "ok" : "error"}
-          role={message.ok ? "status" : "alert"}
-          data-testid="campaign-message"
-        >
+        <p {...statusProps(message.ok)} data-testid="campaign-message">
           {message.text}
           {message.id !== undefined && (
             <>

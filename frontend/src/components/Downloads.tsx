@@ -1,5 +1,6 @@
 import { useState } from "react";
 import { type ApiClient, type Download, errorText, saveDownload } from "../api/client";
+import { type Status, statusProps } from "../lib/status";
 
 interface Props {
   api: ApiClient;
@@ -20,7 +21,7 @@ function size(bytes: number): string {
  * such, so nobody goes looking for them.
  */
 export function Downloads({ api, runId, started, save = saveDownload }: Props) {
-  const [status, setStatus] = useState<{ ok: boolean; text: string } | null>(null);
+  const [status, setStatus] = useState<Status | null>(null);
   const [busy, setBusy] = useState(false);
 
   async function get(label: string, fetchFile: () => Promise<Download>) {
@@ -70,11 +71,7 @@ export function Downloads({ api, runId, started, save = saveDownload }: Props) {
         </button>
       </div>
       {status && (
-        <p
-          className={status.ok ? "ok" : "error"}
-          role={status.ok ? "status" : "alert"}
-          data-testid="download-status"
-        >
+        <p {...statusProps(status.ok)} data-testid="download-status">
           {status.text}
         </p>
       )}

@@ -1,5 +1,6 @@
 import { useState } from "react";
 import { errorText } from "../api/client";
+import type { Status } from "../lib/status";
 
 interface Props {
   /** Sends the e-stop; null when logged out (the e-stop is an authenticated command). */
@@ -13,7 +14,7 @@ interface Props {
  * instead of pretending to send it.
  */
 export function EstopButton({ onEstop }: Props) {
-  const [status, setStatus] = useState<{ ok: boolean; text: string } | null>(null);
+  const [status, setStatus] = useState<Status | null>(null);
   const loggedOut = onEstop === null;
 
   async function click() {

@@ -6,6 +6,7 @@ import type { RingBuffer } from "../lib/ringBuffer";
 import type { ParticipantColours } from "../live/drawMap";
 import { startRedrawLoop } from "../live/redrawLoop";
 import type { LiveStore } from "../live/store";
+import { baseOptions, fitWidth, lineSeries } from "./chartOptions";
 
 export interface ChartSeries {
   id: string;
@@ -86,15 +87,11 @@ export function LiveChart({
     let xMax = store.serverNow();
     const ids: string[] = [];
     const opts: uPlot.Options = {
-      width: Math.max(200, wrap.clientWidth),
-      height,
-      legend: { live: false },
-      cursor: { show: false },
+      ...baseOptions(wrap, height, yLabel),
       scales: {
         x: { time: true, range: () => [xMax - windowS, xMax] },
         y: { range: (_u, min, max) => rangeRef.current(min, max) },
       },
-      axes: [{}, { label: yLabel, size: 50 }],
       series: [{}],
       plugins: [bandsPlugin(JSON.parse(bandsKey) as YBand[])],
     };
@@ -105,12 +102,7 @@ export function LiveChart({
       for (const s of now) {
         if (!ids.includes(s.id)) {
           ids.push(s.id);
-          chart.addSeries({
-            label: s.id,
-            stroke: colours.of(s.id, s.role),
-            width: 1.5,
-            spanGaps: false,
-          });
+          chart.addSeries(lineSeries(s.id, s.role, colours));
         }
       }
       xMax = store.serverNow();
@@ -124,13 +116,10 @@ export function LiveChart({
     };
     const loop = startRedrawLoop(store, draw);
 
-    const ro = new ResizeObserver(() => {
-      chart.setSize({ width: Math.max(200, wrap.clientWidth), height });
-    });
-    ro.observe(wrap);
+    const unfit = fitWidth(chart, wrap, height);
     return () => {
       loop.stop();
-      ro.disconnect();
+      unfit();
       chart.destroy();
     };
   }, [store, colours, windowS, yLabel, height, bandsKey]);

@@ -3,6 +3,7 @@ import { errorText } from "../api/client";
 import type { FieldStatus, Run } from "../api/types";
 import { hasRole, roleHint } from "../lib/roles";
 import { canDo, type RunAction } from "../lib/runActions";
+import { type Status, statusProps } from "../lib/status";
 
 interface Props {
   /** The field's active run (armed or running), if any. */
@@ -21,7 +22,7 @@ interface Props {
  */
 export function LiveControls({ run, field, userRole, onAction, onReset }: Props) {
   const [busy, setBusy] = useState(false);
-  const [message, setMessage] = useState<{ ok: boolean; text: string } | null>(null);
+  const [message, setMessage] = useState<Status | null>(null);
   const instructor = hasRole(userRole, "instructor");
   const hint = roleHint(userRole, "instructor");
   const latched = field?.estop_latched ?? false;
@@ -71,11 +72,7 @@ export function LiveControls({ run, field, userRole, onAction, onReset }: Props)
       >
         Reset e-stop
       </button>
-      {message && (
-        <span className={message.ok ? "ok" : "error"} role={message.ok ? "status" : "alert"}>
-          {message.text}
-        </span>
-      )}
+      {message && <span {...statusProps(message.ok)}>{message.text}</span>}
     </div>
   );
 }

@@ -7,6 +7,7 @@ import { coverage, plannerAt, poseAt, REPLAY_MAX_GAP_S, replaySpan } from "../li
 import { VEHICLE_STALE_AFTER_S } from "../lib/staleness";
 import { type ParticipantColours, shapeFor } from "../live/drawMap";
 import { onDemandLoop } from "../live/redrawLoop";
+import { baseOptions, fitWidth, lineSeries } from "./chartOptions";
 import { MapCanvas, type MapScene } from "./MapCanvas";
 
 interface Props {
@@ -58,21 +59,9 @@ function ReplayChart({
     const data = tables.length > 0 ? uPlot.join(tables) : ([[]] as uPlot.AlignedData);
     const chart = new uPlot(
       {
-        width: Math.max(200, wrap.clientWidth),
-        height: CHART_HEIGHT_PX,
-        legend: { live: false },
-        cursor: { show: false },
+        ...baseOptions(wrap, CHART_HEIGHT_PX, yLabel),
         scales: { x: { time: true, range: () => span } },
-        axes: [{}, { label: yLabel, size: 50 }],
-        series: [
-          {},
-          ...lines.map((l) => ({
-            label: l.id,
-            stroke: colours.of(l.id, l.role),
-            width: 1.5,
-            spanGaps: false,
-          })),
-        ],
+        series: [{}, ...lines.map((l) => lineSeries(l.id, l.role, colours))],
         hooks: {
           draw: [
             (u: uPlot) => {
@@ -94,12 +83,9 @@ function ReplayChart({
       wrap,
     );
     chartRef.current = chart;
-    const ro = new ResizeObserver(() =>
-      chart.setSize({ width: Math.max(200, wrap.clientWidth), height: CHART_HEIGHT_PX }),
-    );
-    ro.observe(wrap);
+    const unfit = fitWidth(chart, wrap, CHART_HEIGHT_PX);
     return () => {
-      ro.disconnect();
+      unfit();
       chart.destroy();
       chartRef.current = null;
     };
@@ -221,7 +207,7 @@ export function Replay({ telemetry, map, colours }: Props) {
       })),
     [telemetry, map],
   );
-  const version = useMemo(() => Math.round(t * 1000), [t]);
+  const version = Math.round(t * 1000);
 
   if (!span) {
     return (

@@ -2,6 +2,8 @@ import { type FormEvent, useEffect, useState } from "react";
 import { errorText } from "../api/client";
 import type { CreateRunRequest, Run, Scenario, ScenarioParameter } from "../api/types";
 import { roleHint } from "../lib/roles";
+import { scenarioChoices } from "../lib/scenarios";
+import { type Status, statusProps } from "../lib/status";
 import { SelectField } from "./SelectField";
 
 interface Props {
@@ -55,7 +57,7 @@ export function SchedulePanel({
   const [values, setValues] = useState<Record<string, string>>({});
   const [count, setCount] = useState("1");
   const hint = roleHint(userRole, "operator");
-  const [message, setMessage] = useState<{ ok: boolean; text: string } | null>(null);
+  const [message, setMessage] = useState<Status | null>(null);
   const [busy, setBusy] = useState(false);
 
   // By key: the scenario list is re-read every minute, and an equal copy of the scenario must
@@ -117,7 +119,7 @@ export function SchedulePanel({
             label="Logical scenario"
             name="scenario"
             value={selectedKey ?? ""}
-            options={scenarios.map((s) => ({ value: s.key, label: s.name }))}
+            options={scenarioChoices(scenarios)}
             onChange={onSelect}
           />
           {scenario && (
@@ -195,11 +197,7 @@ export function SchedulePanel({
               </p>
             </>
           )}
-          {message && (
-            <p className={message.ok ? "ok" : "error"} role={message.ok ? "status" : "alert"}>
-              {message.text}
-            </p>
-          )}
+          {message && <p {...statusProps(message.ok)}>{message.text}</p>}
         </form>
       )}
     </section>

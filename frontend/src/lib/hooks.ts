@@ -78,3 +78,16 @@ export function usePolling<T>(fetcher: () => Promise<T>, intervalMs: number): Po
   const refresh = useCallback(() => void run(), [run]);
   return { data, error, refresh };
 }
+
+/**
+ * The offset of a paged, filtered list. `filter` wraps a filter's setter so that changing the
+ * filter goes back to the first page.
+ */
+export function usePageOffset() {
+  const [offset, setOffset] = useState(0);
+  const filter = (set: (v: string) => void) => (v: string) => {
+    set(v);
+    setOffset(0);
+  };
+  return { offset, setOffset, filter };
+}

@@ -5,6 +5,7 @@ import { describeSampling, ProgressBar } from "../components/CampaignList";
 import { DASH, formatTimestamp, formatValue } from "../lib/format";
 import { usePolling } from "../lib/hooks";
 import { hasRole, roleHint } from "../lib/roles";
+import type { Status } from "../lib/status";
 
 interface Props {
   api: ApiClient;
@@ -121,7 +122,7 @@ function Report({
   save: (d: Download) => void;
   openTab: () => Window | null;
 }) {
-  const [status, setStatus] = useState<{ ok: boolean; text: string } | null>(null);
+  const [status, setStatus] = useState<Status | null>(null);
   const [busy, setBusy] = useState(false);
   const ready = campaign.summary !== null;
 
@@ -195,7 +196,7 @@ export function CampaignView({
     useCallback(() => api.campaign(campaignId), [api, campaignId]),
     POLL_MS,
   );
-  const [cancelStatus, setCancelStatus] = useState<{ ok: boolean; text: string } | null>(null);
+  const [cancelStatus, setCancelStatus] = useState<Status | null>(null);
   const campaign = detail.data?.id === campaignId ? detail.data : null;
   const hint = roleHint(userRole, "operator");
 

@@ -8,8 +8,10 @@ import {
 } from "../api/types";
 import { CampaignForm } from "../components/CampaignForm";
 import { CampaignList } from "../components/CampaignList";
+import { Pager } from "../components/Pager";
 import { SelectField } from "../components/SelectField";
-import { usePolling } from "../lib/hooks";
+import { usePageOffset, usePolling } from "../lib/hooks";
+import { allMethods, scenarioChoices, useScenarios } from "../lib/scenarios";
 
 interface Props {
   api: ApiClient;
@@ -17,7 +19,6 @@ interface Props {
 }
 
 const POLL_MS = 5000;
-const SCENARIOS_POLL_MS = 60_000;
 const PAGE = 50;
 
 /**
@@ -26,15 +27,11 @@ const PAGE = 50;
  * summary, its runs and its report.
  */
 export function CampaignsView({ api, userRole }: Props) {
-  const scenarios = usePolling(
-    useCallback(() => api.scenarios(), [api]),
-    SCENARIOS_POLL_MS,
-  );
-  const methods = [...new Set((scenarios.data ?? []).flatMap((s) => s.methods))];
+  const scenarios = useScenarios(api);
   const [scenario, setScenario] = useState("");
   const [method, setMethod] = useState("");
   const [sampling, setSampling] = useState<Sampling | "">("");
-  const [offset, setOffset] = useState(0);
+  const { offset, setOffset, filter } = usePageOffset();
 
   const campaigns = usePolling(
     useCallback(() => {
@@ -55,10 +52,6 @@ export function CampaignsView({ api, userRole }: Props) {
     },
     [api, refresh],
   );
-  const filter = (set: (v: string) => void) => (v: string) => {
-    set(v);
-    setOffset(0);
-  };
   const page = campaigns.data ?? [];
 
   return (
@@ -74,7 +67,7 @@ export function CampaignsView({ api, userRole }: Props) {
             label="Scenario"
             testId="campaign-filter-scenario"
             value={scenario}
-            options={(scenarios.data ?? []).map((s) => ({ value: s.key, label: s.name }))}
+            options={scenarioChoices(scenarios.data)}
             onChange={filter(setScenario)}
             any="any"
           />
@@ -82,7 +75,7 @@ export function CampaignsView({ api, userRole }: Props) {
             label="Method"
             testId="campaign-filter-method"
             value={method}
-            options={methods}
+            options={allMethods(scenarios.data)}
             onChange={filter(setMethod)}
             any="any"
           />
@@ -101,22 +94,7 @@ export function CampaignsView({ api, userRole }: Props) {
         ) : (
           <CampaignList campaigns={page} />
         )}
-        <div className="pager">
-          <button
-            type="button"
-            disabled={offset === 0}
-            onClick={() => setOffset(Math.max(0, offset - PAGE))}
-          >
-            ← newer
-          </button>
-          <button
-            type="button"
-            disabled={page.length < PAGE}
-            onClick={() => setOffset(offset + PAGE)}
-          >
-            older →
-          </button>
-        </div>
+        <Pager offset={offset} pageSize={PAGE} count={page.length} onOffset={setOffset} />
       </section>
     </main>
   );

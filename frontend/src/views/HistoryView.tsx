@@ -1,9 +1,11 @@
 import { useCallback, useState } from "react";
 import type { ApiClient } from "../api/client";
 import type { RunFilters, RunState } from "../api/types";
+import { Pager } from "../components/Pager";
 import { RunsTable } from "../components/RunsHistory";
 import { SelectField } from "../components/SelectField";
-import { usePolling } from "../lib/hooks";
+import { usePageOffset, usePolling } from "../lib/hooks";
+import { allMethods, scenarioChoices, useScenarios } from "../lib/scenarios";
 
 interface Props {
   api: ApiClient;
@@ -12,7 +14,6 @@ interface Props {
 const PAGE_SIZES = [25, 50, 100, 200] as const;
 const STATES: RunState[] = ["queued", "armed", "running", "completed", "aborted", "cancelled"];
 const POLL_MS = 10_000;
-const SCENARIOS_POLL_MS = 60_000;
 /** The newest campaigns offered in the campaign filter. */
 const CAMPAIGNS_LISTED = 200;
 
@@ -23,13 +24,9 @@ export function HistoryView({ api }: Props) {
   const [scenario, setScenario] = useState("");
   const [campaign, setCampaign] = useState("");
   const [limit, setLimit] = useState<number>(50);
-  const [offset, setOffset] = useState(0);
+  const { offset, setOffset, filter } = usePageOffset();
 
-  const scenarios = usePolling(
-    useCallback(() => api.scenarios(), [api]),
-    SCENARIOS_POLL_MS,
-  );
-  const methods = [...new Set((scenarios.data ?? []).flatMap((s) => s.methods))];
+  const scenarios = useScenarios(api);
   const campaigns = usePolling(
     useCallback(() => api.campaigns({ limit: CAMPAIGNS_LISTED }), [api]),
     POLL_MS,
@@ -47,10 +44,6 @@ export function HistoryView({ api }: Props) {
     POLL_MS,
   );
 
-  const filter = (set: (v: string) => void) => (v: string) => {
-    set(v);
-    setOffset(0);
-  };
   const page = runs.data ?? [];
 
   return (
@@ -70,7 +63,7 @@ export function HistoryView({ api }: Props) {
             label="Method"
             testId="filter-method"
             value={method}
-            options={methods}
+            options={allMethods(scenarios.data)}
             onChange={filter(setMethod)}
             any="any"
           />
@@ -78,7 +71,7 @@ export function HistoryView({ api }: Props) {
             label="Scenario"
             testId="filter-scenario"
             value={scenario}
-            options={(scenarios.data ?? []).map((s) => ({ value: s.key, label: s.name }))}
+            options={scenarioChoices(scenarios.data)}
             onChange={filter(setScenario)}
             any="any"
           />
@@ -102,26 +95,17 @@ export function HistoryView({ api }: Props) {
         </form>
         {runs.error && <p className="error">Runs not updated: {runs.error}</p>}
         {!runs.data ? <p className="muted">Loading runs…</p> : <RunsTable runs={page} />}
-        <div className="pager">
-          <button
-            type="button"
-            disabled={offset === 0}
-            onClick={() => setOffset(Math.max(0, offset - limit))}
-          >
-            ← newer
-          </button>
+        <Pager
+          offset={offset}
+          pageSize={limit}
+          count={page.length}
+          onOffset={setOffset}
+          olderTestId="history-older"
+        >
           <span className="muted" data-testid="history-range">
             {page.length === 0 ? "none" : `runs ${offset + 1}–${offset + page.length}`}
           </span>
-          <button
-            type="button"
-            data-testid="history-older"
-            disabled={page.length < limit}
-            onClick={() => setOffset(offset + limit)}
-          >
-            older →
-          </button>
-        </div>
+        </Pager>
       </section>
     </main>
   );

@@ -13,6 +13,7 @@ import { SpeedChart } from "../components/SpeedChart";
 import { usePolling } from "../lib/hooks";
 import { requestedPet } from "../lib/psi";
 import type { RunAction } from "../lib/runActions";
+import { useScenarios } from "../lib/scenarios";
 import { useScenarioMap } from "../lib/useScenarioMap";
 import { ParticipantColours } from "../live/drawMap";
 import type { PaintLagProbe } from "../live/paintLag";
@@ -29,7 +30,6 @@ interface Props {
 
 const QUEUE_POLL_MS = 1000;
 const RUNS_POLL_MS = 5000;
-const SCENARIOS_POLL_MS = 60_000;
 const RECENT_RUNS = 20;
 
 /**
@@ -37,10 +37,7 @@ const RECENT_RUNS = 20;
  * live run (map, charts, planner, controls), with the latest runs below.
  */
 export function LiveView({ api, store, probe, userRole, now }: Props) {
-  const scenarios = usePolling(
-    useCallback(() => api.scenarios(), [api]),
-    SCENARIOS_POLL_MS,
-  );
+  const scenarios = useScenarios(api);
   const queue = usePolling(
     useCallback(() => api.queue(), [api]),
     QUEUE_POLL_MS,
