@@ -149,6 +149,24 @@ TELEMETRY_INDEXES = {
 
 
 @contextlib.contextmanager
+def scratch_database(server: str) -> Iterator[str]:
+    """A new, empty database ``tm_bench_…`` on the server of libpq URL ``server``; yields its
+    URL and drops it (with force) afterwards."""
+    import psycopg
+
+    name = f"tm_bench_{uuid.uuid4().hex[:8]}"
+    base, _, query = server.partition("?")
+    url = f"{base.rsplit('/', 1)[0]}/{name}" + (f"?{query}" if query else "")
+    with psycopg.connect(server, autocommit=True) as conn:
+        conn.execute(f'create database "{name}"')
+    try:
+        yield url
+    finally:
+        with psycopg.connect(server, autocommit=True) as conn:
+            conn.execute(f'drop database if exists "{name}" with (force)')
+
+
+@contextlib.contextmanager
 def database(database_url: str | None, telemetry_index: str = "migrations") -> Iterator[str]:
     """A new, migrated database on the given server (or the embedded one), dropped afterwards.
     ``telemetry_index``: a key of ``TELEMETRY_INDEXES``."""
@@ -164,32 +182,15 @@ def database(database_url: str | None, telemetry_index: str = "migrations") -> I
 
         data_dir = Path(tempfile.mkdtemp(prefix="tm-bench-pg-"))
         server = embedded_database_url(data_dir, database="postgres")
-    name = f"tm_bench_{uuid.uuid4().hex[:8]}"
-    base, _, query = server.partition("?")
-    url = f"{base.rsplit('/', 1)[0]}/{name}" + (f"?{query}" if query else "")
-    with psycopg.connect(server, autocommit=True) as conn:
-        conn.execute(f'create database "{name}"')
-    try:
+    with scratch_database(server) as url:
         migrate.upgrade(url)
         with psycopg.connect(url, autocommit=True) as conn:
             for statement in TELEMETRY_INDEXES[telemetry_index] or ():
                 conn.execute(statement)
         yield url
-    finally:
-        with psycopg.connect(server, autocommit=True) as conn:
-            conn.execute(f'drop database if exists "{name}" with (force)')
 
 
 # -- the load: participants publishing states ---------------------------------------------------
-def _remaining_length(n: int) -> bytes:
-    out = bytearray()
-    while True:
-        byte, n = n % 128, n // 128
-        out.append(byte | (0x80 if n else 0))
-        if not n:
-            return bytes(out)
-
-
 def _connect(host: str, port: int, client_id: str) -> socket.socket:
     from mqtt_bridge.fastsub import connect_packet
 
@@ -213,6 +214,7 @@ def _publisher(
 ) -> None:
     """``count`` participants ``p<first>`` ... at 20 Hz each, phases spread over the period."""
     from mqtt_bridge.client import BrokerAddress
+    from mqtt_bridge.fastsub import remaining_length
 
     address = BrokerAddress.from_url(url)
     ids = [f"p{first + k}" for k in range(count)]
@@ -252,7 +254,7 @@ def _publisher(
                 ).encode()
                 body_len = len(topics[k]) + len(payload)
                 batches.setdefault(k // PARTICIPANTS_PER_CONNECTION, []).append(
-                    b"\x30" + _remaining_length(body_len) + topics[k] + payload
+                    b"\x30" + remaining_length(body_len) + topics[k] + payload
                 )
                 sent += 1
             for index, packets in batches.items():

@@ -41,8 +41,8 @@ from typing import Any
 
 import httpx
 import numpy as np
-import psycopg
 
+from benchmarks.bridge import scratch_database
 from db.session import libpq_url
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.protocol import StateMsg, StatusMsg
@@ -151,17 +151,8 @@ def _database() -> Iterator[str | None]:
     if not server:
         yield None
         return
-    server = libpq_url(server)
-    name = f"tm_bench_{uuid.uuid4().hex[:8]}"
-    base, _, query = server.partition("?")
-    url = f"{base.rsplit('/', 1)[0]}/{name}" + (f"?{query}" if query else "")
-    with psycopg.connect(server, autocommit=True) as conn:
-        conn.execute(f'create database "{name}"')
-    try:
+    with scratch_database(libpq_url(server)) as url:
         yield url
-    finally:
-        with psycopg.connect(server, autocommit=True) as conn:
-            conn.execute(f'drop database if exists "{name}" with (force)')
 
 
 @contextlib.contextmanager

@@ -41,7 +41,8 @@ _CONNACK_CODES = {
 }
 
 
-def _remaining_length(n: int) -> bytes:
+def remaining_length(n: int) -> bytes:
+    """MQTT's variable-length encoding of a packet's remaining length (1 to 4 bytes)."""
     out = bytearray()
     while True:
         byte, n = n % 128, n // 128
@@ -67,14 +68,14 @@ def connect_packet(
             flags |= 0x40
             payload += _utf8(password)
     body = _utf8("MQTT") + bytes([4, flags]) + struct.pack("!H", keepalive_s) + payload
-    return b"\x10" + _remaining_length(len(body)) + body
+    return b"\x10" + remaining_length(len(body)) + body
 
 
 def subscribe_packet(packet_id: int, filters: dict[str, int]) -> bytes:
     body = struct.pack("!H", packet_id) + b"".join(
         _utf8(f) + bytes([qos]) for f, qos in filters.items()
     )
-    return b"\x82" + _remaining_length(len(body)) + body
+    return b"\x82" + remaining_length(len(body)) + body
 
 
 class FastSubscriber:

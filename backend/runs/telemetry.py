@@ -14,6 +14,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from db.models import CommandRecord, Run, TelemetrySample
+from mqtt_bridge.recorder import TELEMETRY_COLUMNS
 
 
 class Series(BaseModel):
@@ -48,18 +49,8 @@ class RunTelemetry(BaseModel):
     )
 
 
-EXPORT_COLUMNS = (
-    "participant",
-    "seq",
-    "t_sent",
-    "t_recv",
-    "x_m",
-    "y_m",
-    "yaw_rad",
-    "speed_mps",
-    "accel_mps2",
-    "fix",
-)
+EXPORT_COLUMNS = tuple(c for c in TELEMETRY_COLUMNS if c != "field_id")
+"""The recorder's telemetry columns but the field (a run is on one field)."""
 
 
 def _samples(session: Session, run: Run) -> list[TelemetrySample]:
