@@ -75,6 +75,13 @@ class ClockOffset:
         while self._mins[0][0] <= newest - self.buckets:
             self._mins.popleft()
 
+    def offset_s(self) -> float | None:
+        """``estimate().offset_s`` without the rest of the estimate (per message: O(buckets),
+        no allocation of an estimate); None before the first message."""
+        if not self._mins:
+            return None
+        return min(low for _, low, _ in self._mins)
+
     def estimate(self) -> OffsetEstimate | None:
         """The current estimate, None before the first message."""
         if not self._mins:
@@ -113,8 +120,10 @@ class ClockBook:
             return None if clock is None else clock.estimate()
 
     def offset_s(self, sender: str) -> float:
-        estimate = self.estimate(sender)
-        return 0.0 if estimate is None else estimate.offset_s
+        with self._lock:
+            clock = self._clocks.get(sender)
+            offset = None if clock is None else clock.offset_s()
+        return 0.0 if offset is None else offset
 
     def to_local(self, sender: str, t_sender: float) -> float:
         """A time on ``sender``'s clock, on ours (s)."""

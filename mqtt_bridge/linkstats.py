@@ -168,7 +168,9 @@ class LagHistogram:
         if lags_ms.size == 0:
             return
         index = np.clip(lags_ms / self.resolution_ms, 0, self._bins - 1).astype(np.int64)
-        self._counts += np.bincount(index, minlength=self._bins)
+        # In place: a bincount would allocate and add all the bins (600,001 by default,
+        # ~1 ms) for every batch, however few lags it holds.
+        np.add.at(self._counts, index, 1)
         self.count += int(lags_ms.size)
         self.max_ms = max(self.max_ms, float(lags_ms.max()))
 

@@ -200,10 +200,11 @@ class LiveHub:
         if isinstance(message, StateMsg):
             self.on_state(message, received)
         elif isinstance(message, StatusMsg):
+            pid = message.participant
             with self._lock:
-                link = self._links.setdefault(
-                    message.participant, ParticipantLink(message.participant)
-                )
+                link = self._links.get(pid)
+                if link is None:
+                    link = self._links[pid] = ParticipantLink(pid)
                 link.status = message
         elif isinstance(message, PlannerMsg):
             self.last_planner = message
