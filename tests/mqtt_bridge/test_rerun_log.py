@@ -21,7 +21,11 @@ from solver import catalog
 from tests.mqtt_bridge.helpers import listening_addresses
 from troublemaker.services import free_port
 
-needs_cli = pytest.mark.skipif(rerun_cli() is None, reason="the rerun CLI is not installed")
+
+def test_the_rerun_cli_ships_with_the_sdk() -> None:
+    """The tests below run it: the rerun-sdk wheel brings it, so its absence is a broken install."""
+    cli = rerun_cli()
+    assert cli is not None and cli.exists()
 
 
 @dataclass
@@ -81,7 +85,6 @@ def test_rerun_env_points_into_the_project_with_analytics_off(tmp_path: Path) ->
     assert settings["analytics_enabled"] is False
 
 
-@needs_cli
 def test_a_run_recording_verifies_and_has_the_entity_tree(tmp_path: Path) -> None:
     scenario = catalog.get("left-turn")
     target = scenario.targets[0].id
@@ -123,7 +126,6 @@ def test_a_run_recording_verifies_and_has_the_entity_tree(tmp_path: Path) -> Non
     assert not list((home / "data").rglob("*.json"))
 
 
-@needs_cli
 def test_a_broken_file_fails_verification(tmp_path: Path) -> None:
     bad = tmp_path / "bad.rrd"
     bad.write_bytes(b"RRF2" + b"\0" * 100)
@@ -149,7 +151,6 @@ def stream_entities(url: str, home: Path, out: Path, *, seconds: float = 3.0) ->
     return set().union(*(rrd_entities(rrd, home) for rrd in out.glob("*.rrd")))
 
 
-@needs_cli
 def test_live_stream_goes_to_a_loopback_server_and_its_web_viewer(tmp_path: Path) -> None:
     grpc_port, web_port = free_port(), free_port()
     home = tmp_path / "rerun"
