@@ -233,7 +233,7 @@ def test_troublemaker_run_live_and_in_history(
         re.compile(r"(rush|yield) \d+")
     )
     expect(page.get_by_test_id("metric-signed_pet_s")).to_contain_text(
-        f"{run['result']['signed_pet_s']}"
+        f"{run['result']['signed_pet_s']:.3f}"
     )
     # The replay has the planner's output too: its plan, strategy and predicted PET then.
     frames = stack.get(f"/api/runs/{run_id}/telemetry")["planner"]

@@ -24,7 +24,10 @@ describe("RunDetailPanel", () => {
             end_reason: "every participant has left the conflict area",
             samples: { vut: 389, t1: 388 },
           },
-          metrics: [{ name: "min_pet_s", value: 2.155, expected: null, units: "s" }],
+          metrics: [
+            { name: "min_pet_s", value: 2.155, expected: null, units: "s" },
+            { name: "signed_pet_s", value: 2, expected: 2, units: "s" },
+          ],
           events: [
             { at: 1_700_000_000, from_state: null, to_state: "queued", actor: "op", reason: null },
             {
@@ -44,6 +47,8 @@ describe("RunDetailPanel", () => {
     expect(screen.getByText("+8.4 s")).toBeTruthy();
     expect(screen.getByText("vut: 389, t1: 388")).toBeTruthy();
     expect(screen.getByTestId("metric-min_pet_s").textContent).toContain("2.155");
+    // A whole number keeps the table's precision, so 2 s reads as a measured 2.000.
+    expect(screen.getByTestId("metric-signed_pet_s").textContent).toBe("signed_pet_s2.0002.000s");
     expect(screen.getByTestId("event-completed").textContent).toContain(
       "by worker: every participant has left the conflict area",
     );

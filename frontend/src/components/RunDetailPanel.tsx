@@ -1,5 +1,5 @@
 import type { PlannerSummary, RunDetail, RunResult, Spread } from "../api/types";
-import { DASH, formatParams, formatSeconds, formatTimestamp } from "../lib/format";
+import { DASH, formatParams, formatSeconds, formatTimestamp, formatValue } from "../lib/format";
 
 interface Props {
   run: RunDetail;
@@ -160,8 +160,8 @@ export function RunDetailPanel({ run }: Props) {
               {run.metrics.map((m) => (
                 <tr key={m.name} data-testid={`metric-${m.name}`}>
                   <td>{m.name}</td>
-                  <td className="num">{m.value ?? DASH}</td>
-                  <td className="num">{m.expected ?? DASH}</td>
+                  <td className="num">{formatValue(m.value, 3)}</td>
+                  <td className="num">{formatValue(m.expected, 3)}</td>
                   <td>{m.units ?? DASH}</td>
                 </tr>
               ))}
