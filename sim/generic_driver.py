@@ -285,6 +285,11 @@ class GenericDriver:
         if cmd.emergency:
             self._out_accel = cmd.accel_mps2
             return cmd
+        if obs.own.speed_mps < _MOVING_MPS and self._out_accel < 0.0:
+            # At rest a negative command is the brake holding the car, not a deceleration the
+            # drive must unwind: moving off starts from 0 (else a 9 m/s² AEB stop would take
+            # 5 s at the jerk limit before the car could creep).
+            self._out_accel = 0.0
         step = self.profile.jerk_max_mps3 * obs.dt_s
         self._out_accel = clip(cmd.accel_mps2, self._out_accel - step, self._out_accel + step)
         return DriverCommand(self._out_accel, decision=cmd.decision)

@@ -119,6 +119,29 @@ def test_emergency_braking_when_the_target_cuts_in():
     assert not trace.overlapped()
 
 
+def test_it_moves_off_promptly_after_an_emergency_stop():
+    """Stopped by AEB for a target that cut in, it sets off once the target has cleared the
+    area: within its reaction time and a jerk-limited ramp from rest, not after unwinding the
+    9 m/s² brake command at the jerk limit first (2.8 s here before the fix)."""
+    trace = left_turn(
+        "nominal",
+        target_distance_m=10.0,
+        target_speed_mps=8.0,
+        duration_s=22.0,
+        target_delay_s=10.5,
+    )
+    assert "emergency braking for t1" in trace.decisions
+    t = np.asarray(trace.t_s)
+    v = np.asarray(trace.speed_mps["vut"])
+    out_m = catalog.get("left-turn").occupancy("t1").s_out_m
+    cleared = t[np.argmax(np.asarray(trace.s_m["t1"]) > out_m)]
+    stopped = t[(v < 0.05) & (t < cleared + 0.1)]
+    assert stopped.size, "it stopped before the target cleared"
+    moving = t[(t > stopped[-1]) & (v > 0.5)]
+    assert moving.size and moving[0] - cleared < 2.0, (cleared, stopped[-1], moving[:1])
+    assert not trace.overlapped()
+
+
 def test_committed_when_it_is_too_late_to_stop():
     trace = left_turn(
         "nominal",

@@ -78,23 +78,30 @@ def baseline() -> dict[str, Any]:
     return lockstep_run("baseline", {}).result
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("psi_target", [-4.0, 2.0, 3.0])
-def test_troublemaker_realises_the_requested_pet_far_better_than_the_baseline(
-    baseline: dict[str, Any], psi_target: float
-) -> None:
-    # The baseline's PET is whatever its trigger gives (about -2.8 s here); the game aims at ψ*.
-    # ψ* near -1.5 s is not reachable against this VUT: it yields unless the target clears its
-    # path at least 1.5 s before it arrives, and then restarts (docs/method.md §8).
+def _realised(psi_target: float) -> Run:
     run = lockstep_run("troublemaker", {"target_pet_s": psi_target})
     r = run.result
     assert r["valid"], r
     assert r["target_pet_s"] == psi_target
+    assert abs(r["signed_pet_s"] - psi_target) <= 0.25, r
+    assert r["first"] == ("vut" if psi_target > 0 else "target")
+    return run
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("psi_target", [-2.0, 2.0, 3.0])
+def test_troublemaker_realises_the_requested_pet_far_better_than_the_baseline(
+    baseline: dict[str, Any], psi_target: float
+) -> None:
+    # The baseline's PET is whatever its trigger gives (about -3.5 s here); the game aims at ψ*.
+    # ψ* near -1.5 s is not reachable against this VUT: it yields unless the target clears its
+    # path at least 1.5 s before it arrives, and then restarts (docs/method.md §8).
+    run = _realised(psi_target)
+    r = run.result
     error = abs(r["signed_pet_s"] - psi_target)
     baseline_error = abs(baseline["signed_pet_s"] - psi_target)
-    assert error <= 0.25, r
+    assert baseline_error > 1.0, baseline  # else this is no comparison: pick another ψ*
     assert error < baseline_error / 4.0, (error, baseline_error)
-    assert r["first"] == ("vut" if psi_target > 0 else "target")
     planner = r["planner"]
     assert planner["failed_solves"] == 0 and planner["fallbacks"] == 0, planner
     assert planner["cycles"] == len(run.outputs)
@@ -104,6 +111,15 @@ def test_troublemaker_realises_the_requested_pet_far_better_than_the_baseline(
         "t1" in out.trajectories and out.strategy in ("rush", "yield") for out in run.outputs
     )
     assert all(out.predicted_signed_pet_s is not None for out in run.outputs)
+    assert not r["rationality_check_fired"]
+
+
+@pytest.mark.slow
+def test_a_deep_rush_is_realised_too() -> None:
+    """ψ* = -4 s: the target passes well before the VUT (no baseline comparison here: its
+    trigger happens to land near -3.5 s)."""
+    r = _realised(-4.0).result
+    assert r["planner"]["final_strategy"] == "rush"
     assert not r["rationality_check_fired"]
 
 
