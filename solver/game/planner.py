@@ -119,12 +119,17 @@ def leader_standoff(
     leader: FrenetState,
     geometry: ConflictGeometry,
     stop_at_m: float,
+    held_m: float | None = None,
 ) -> tuple[float, float] | None:
     """(θ_s, Δ) for ``LeaderQP.crossing``: the target covers θ_s..θ (the last
     ``leader_approach_m`` before the area, and in rush the area) within the time a start from
     rest at ``leader_approach_accel_mps2`` needs, i.e. it waits at the standoff θ_s rather than
     creeping (docs/method.md §4).  Inside the approach θ_s is where it can still stop; None once
-    it cannot stop before the area any more.  ``stop_at_m``: where braking now would stop it."""
+    it cannot stop before the area any more.  ``stop_at_m``: where braking now would stop it.
+    ``held_m``: the standoff of the previous cycle, kept while the target can still stop there;
+    recomputed from ``stop_at_m`` every cycle, the standoff would move on by the room each time
+    and the target creep on towards the area instead of waiting (and a VUT waits for a target
+    that keeps coming)."""
     g, rush = geometry, strategy == "rush"
     theta = g.leader_out_m if rush else g.leader_in_m
     if leader.s_m >= g.leader_in_m:
@@ -132,6 +137,8 @@ def leader_standoff(
     # Inside the approach already: wait where it can still stop (if that is before the area),
     # with a little room so that braking at the limit is not the only feasible plan.
     theta_s = max(g.leader_in_m - config.leader_approach_m, stop_at_m + _STOP_ROOM_M)
+    if held_m is not None and held_m >= stop_at_m:
+        theta_s = min(theta_s, held_m)
     if theta_s >= g.leader_in_m:
         return None
     distance = theta - theta_s
@@ -164,7 +171,13 @@ class _Strategy:
         self.theta_f = geometry.follower_in_m if self.rush else geometry.follower_out_m
         self.evaluations = 0
         stop_at = planner._leader.stop_position(s_m=leader.s_m, v_mps=leader.s_dot_mps)
-        self.standoff = leader_standoff(planner.config, strategy, leader, geometry, stop_at)
+        self.standoff = leader_standoff(
+            planner.config, strategy, leader, geometry, stop_at, planner._standoff.get(strategy)
+        )
+        if self.standoff is None:
+            planner._standoff.pop(strategy, None)
+        else:
+            planner._standoff[strategy] = self.standoff[0]
 
     # -- one point ------------------------------------------------------------------------
     def evaluate(self, T: float, leader_plan: LeaderPlan | None = None) -> _Eval:
@@ -330,6 +343,7 @@ class StackelbergPlanner:
         """Forget warm starts, the previous strategy and the crossing log (start of a run)."""
         self._warm: dict[Strategy, float] = {}
         self._previous: Strategy | None = None
+        self._standoff: dict[Strategy, float] = {}
         self._log = _CrossingLog()
 
     @property
@@ -369,6 +383,7 @@ class StackelbergPlanner:
             raise GameError(f"game: non-finite psi_target_s = {psi_target_s} or t_s = {t_s}")
         if geometry != self._log.geometry:
             self._warm.clear()
+            self._standoff.clear()
         self._log.update(t_s, leader.s_m, follower.s_m, geometry)
         terminated = interaction_elapsed_s >= self.config.delta_s
         v_ref_f = (

@@ -285,3 +285,39 @@ def test_inputs_are_validated() -> None:
         GameConfig(horizon=1)
     with pytest.raises(GameError):
         GameConfig(gate_speed_mps=10.0)  # slower than the VUT model
+
+
+def test_a_waiting_target_holds_its_standoff_instead_of_creeping_on(
+    geometry: Callable[[float, float], ConflictGeometry],
+) -> None:
+    """Inside its approach the standoff is where the target can still stop; recomputed every
+    cycle it would move on with the target (by the room for braking each time), so a target
+    told to wait creeps towards the area.  Held from the cycle before, it stays put, unless the
+    target can no longer stop there."""
+    planner = StackelbergPlanner()
+    cfg, lq, geo = planner.config, planner._leader, geometry(10.0, 30.0)
+
+    def standoff(s_m: float, held: float | None = None) -> float:
+        stop_at = lq.stop_position(s_m=s_m, v_mps=0.3)
+        out = leader_standoff(cfg, "yield", FrenetState(s_m, 0.3), geo, stop_at, held)
+        assert out is not None
+        return out[0]
+
+    first = standoff(8.0)  # 2 m before the area, inside the 3 m approach
+    assert first > 8.0
+    later = 8.0 + 0.03  # a cycle on at 0.3 m/s
+    assert standoff(later) > first  # recomputed: the standoff has moved on with it
+    assert standoff(later, held=first) == first  # held: it waits where it was told to
+    beyond = first + 0.2  # already past it: the held standoff is no longer reachable
+    assert standoff(beyond, held=first) == standoff(beyond)
+    planner.plan(
+        leader=FrenetState(8.0, 0.3),
+        follower=FrenetState(0.0, 8.0),
+        geometry=geo,
+        psi_target_s=2.0,
+        t_s=0.0,
+        interaction_elapsed_s=0.0,
+    )
+    assert planner._standoff["yield"] == first  # a cycle of the game keeps what it used
+    planner.reset()  # a new run starts from nothing held
+    assert planner._standoff == {}
