@@ -256,6 +256,13 @@ def campaign(
     realtime: Annotated[
         bool, typer.Option(help="Run on the real-time field through the API's queue instead.")
     ] = False,
+    calibrate: Annotated[
+        bool,
+        typer.Option(
+            help="Correct the ψ commanded to the planner by what earlier runs realised "
+            "(docs/method.md §9)."
+        ),
+    ] = True,
 ) -> None:
     """A campaign of concrete scenarios, in lockstep (as fast as the CPU allows) by default."""
     from backend.campaigns.runner import CampaignSpec, run_campaign
@@ -277,6 +284,7 @@ def campaign(
             vut=vut,
             seed=seed,
             repeat_invalid=repeat_invalid,
+            calibrate=calibrate,
         )
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None

@@ -15,6 +15,7 @@ import numpy as np
 
 from backend.campaigns.lockstep import LockstepRun, run_lockstep
 from solver import catalog
+from solver.calibration import PetCalibration
 from solver.exposure.estimate import EstimateError, severe_probability
 from solver.exposure.io import PetObservations, load_pet_csv
 from solver.exposure.kde import NaturalisticDensity
@@ -61,6 +62,9 @@ class CampaignSpec:
     """Run a draw whose run was invalid again, with the same ψ* and start (a new seed), up to
     this many times.  Every attempt stays in the file and in the invalid counts; repeating the
     same draw, rather than drawing anew, keeps the valid runs distributed as q (or p)."""
+    calibrate: bool = True
+    """Command the planner a ψ corrected by what the campaign's earlier valid runs realised
+    (solver.calibration); errors, severity and weights stay those of ψ*."""
 
     def __post_init__(self) -> None:
         if self.runs < 1:
@@ -309,17 +313,32 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
     )
     records, entries = [], []
     started = time.perf_counter()
+    calibration = PetCalibration() if spec.calibrate else None
     for i, sample in enumerate(samples):
-        concrete = scenario.concrete(run_params(scenario, spec.method, sample))
+        params = run_params(scenario, spec.method, sample)
+        command: float | None = None
+        if calibration is not None and TARGET_PET_PARAMETER in params:
+            command = float(
+                np.clip(
+                    calibration.command_s(params[TARGET_PET_PARAMETER]),
+                    *_range(scenario, TARGET_PET_PARAMETER),
+                )
+            )
+            params[TARGET_PET_PARAMETER] = command
+        concrete = scenario.concrete(params)
         for attempt in range(spec.repeat_invalid + 1):
             seed = spec.seed + i + 100_003 * attempt
             run = run_lockstep(concrete, method=spec.method, vut=spec.vut, seed=seed)
             run_id = f"r{i + 1:03d}" + (f"-{attempt + 1}" if attempt else "")
             record, entry = _record(run_id, sample, run, spec.scenario)
             entry["draw"], entry["attempt"] = i + 1, attempt + 1
+            entry["psi_command_s"] = command
             records.append(record)
             entries.append(entry)
             if run_metrics(record).valid:
+                realised = record.signed_pet_s
+                if calibration is not None and command is not None and realised is not None:
+                    calibration = calibration.observe(command, realised)
                 break
         if progress is not None:
             progress(i + 1, len(samples), entry)
@@ -343,6 +362,7 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
             if spec.sampling == "proposal"
             else None,
         ),
+        "calibration": None if calibration is None else calibration.describe(),
         "wall_time_s": round(time.perf_counter() - started, 2),
         "runs": entries,
         "summary": {**campaign_summary(metrics), "repeated_runs": len(entries) - len(samples)},

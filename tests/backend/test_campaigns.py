@@ -94,3 +94,38 @@ def test_invalid_runs_are_repeated_with_the_same_draw_and_all_kept(tmp_path: Pat
     assert summary["runs"] == 3 and summary["valid_runs"] == 0
     assert summary["repeated_runs"] == 2
     assert summary["invalid_by_reason"], summary
+
+
+@pytest.mark.slow
+def test_calibration_learns_what_the_vut_repeats() -> None:
+    """Against the assertive VUT a rush at ψ* = -2.5 s ends about 0.4 s late, every time: the
+    calibrated campaign commands the planner less and lands closer from its second run on; the
+    uncalibrated one sends ψ* as it is and keeps missing."""
+
+    def campaign(calibrate: bool) -> dict:
+        spec = CampaignSpec(
+            method="troublemaker",
+            sampling="fixed",
+            pet_s=-2.5,
+            runs=4,
+            vut="assertive",
+            calibrate=calibrate,
+        )
+        return run_campaign(spec)
+
+    plain, calibrated = campaign(False), campaign(True)
+    assert plain["calibration"] is None
+    assert all(r["psi_command_s"] is None for r in plain["runs"])
+    assert calibrated["calibration"]["kind"] == "kernel-run-to-run"
+    commands = [r["psi_command_s"] for r in calibrated["runs"]]
+    assert commands[0] == -2.5  # nothing learnt yet
+    assert all(c > -2.5 for c in commands[1:]), commands
+    assert all(r["psi_target_s"] == -2.5 for r in calibrated["runs"])  # errors are against ψ*
+
+    def late_errors(c: dict) -> list[float]:
+        return [r["metrics"]["pet_error"]["abs_error_s"] for r in c["runs"][2:]]
+
+    assert max(late_errors(calibrated)) < min(late_errors(plain)), (
+        late_errors(calibrated),
+        late_errors(plain),
+    )
