@@ -18,6 +18,7 @@ from sqlalchemy import (
     String,
     Text,
     UniqueConstraint,
+    false,
 )
 from sqlalchemy.dialects.postgresql import JSONB
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
@@ -68,6 +69,9 @@ class Campaign(Base):
     """ψ* of every run in fixed mode (s)."""
     proposal_mean_s: Mapped[float | None] = mapped_column(Double)
     proposal_std_s: Mapped[float | None] = mapped_column(Double)
+    calibrate: Mapped[bool] = mapped_column(Boolean, server_default=false())
+    """Whether each run's ψ commanded to the planner is corrected by what the campaign's
+    earlier runs realised (solver.calibration); ψ* stays the request."""
     data_source: Mapped[str] = mapped_column(String(200))
     data_provenance: Mapped[str] = mapped_column(String(16))
     draws: Mapped[list[dict[str, Any]]] = mapped_column(JSONB)

@@ -143,7 +143,10 @@ class RunLoop:
         method: str,
         t_start_s: float,
         game_config: GameConfig | None = None,
+        psi_command_s: float | None = None,
     ) -> None:
+        """``psi_command_s``: the ψ the game aims at when it is not the run's ψ* (a campaign's
+        run-to-run calibration, solver.calibration); the PET error is always against ψ*."""
         if method not in METHODS:
             raise ValueError(f"method {method!r} is not one of {', '.join(METHODS)}")
         self.concrete = concrete
@@ -162,6 +165,9 @@ class RunLoop:
         }
         self.predicted_pets: list[tuple[float, float]] = []
         self.target_pet_s = float(params.get("target_pet_s", DEFAULT_TARGET_PET_S))
+        self.psi_command_s = self.target_pet_s if psi_command_s is None else float(psi_command_s)
+        if not np.isfinite(self.psi_command_s):
+            raise ValueError(f"psi_command_s must be finite, got {psi_command_s}")
         self.vut_cruise_mps = float(params.get("vut_cruise_speed_mps", DEFAULT_VUT_CRUISE_MPS))
         self._games: dict[str, _TargetGame] = {}
         self._log = _PlannerLog()
@@ -258,7 +264,7 @@ class RunLoop:
                     leader=leader,
                     follower=FrenetState(vut.s_m, vut.s_dot_mps),
                     geometry=game.geometry,
-                    psi_target_s=self.target_pet_s,
+                    psi_target_s=self.psi_command_s,
                     t_s=t_s,
                     interaction_elapsed_s=elapsed,
                     follower_v_ref_mps=self.vut_cruise_mps,
@@ -413,6 +419,7 @@ class RunLoop:
         strategies = {s: log.strategies.count(s) for s in sorted(set(log.strategies))}
         return {
             "target_pet_s": self.target_pet_s,
+            "psi_command_s": self.psi_command_s,
             "pet_error_s": None
             if signed_pet_s is None
             else round(pet_error(signed_pet_s, self.target_pet_s).abs_error_s, 3),

@@ -35,6 +35,7 @@ def run_lockstep(
     impairment: Impairment | None = None,
     seed: int = 0,
     run_id: int = 1,
+    psi_command_s: float | None = None,
 ) -> LockstepRun:
     field = Lockstep(
         scenario_key=concrete.scenario.key,
@@ -66,7 +67,7 @@ def run_lockstep(
 
     link.subscribe(all_participants(FIELD, "state"), record)
     field.run_for(SETTLE_BEFORE_START_S)
-    loop = RunLoop(concrete, method=method, t_start_s=field.t_s)
+    loop = RunLoop(concrete, method=method, t_start_s=field.t_s, psi_command_s=psi_command_s)
     cloud = CloudLoop(loop=loop, link=link, field_id=FIELD, run_id=run_id, clock=lambda: field.t_s)
     cloud.attach()
     cloud.start(cruise_speed_mps=concrete.params.get("vut_cruise_speed_mps"))

@@ -39,6 +39,7 @@ def _out(campaign: Campaign, progress: dict[str, int]) -> CampaignOut:
             pet_s=campaign.pet_s,
             proposal_mean_s=campaign.proposal_mean_s,
             proposal_std_s=campaign.proposal_std_s,
+            calibrate=campaign.calibrate,
         ),
         data_source=campaign.data_source,
         data_provenance=campaign.data_provenance,
@@ -80,6 +81,7 @@ def create_campaign(
         pet_s=body.pet_s,
         proposal_mean_s=body.proposal_mean_s,
         proposal_std_s=body.proposal_std_s,
+        calibrate=body.calibrate,
         actor=caller.username,
     )
     detail = _detail(session, campaign)

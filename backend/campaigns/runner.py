@@ -313,22 +313,19 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
     )
     records, entries = [], []
     started = time.perf_counter()
-    calibration = PetCalibration() if spec.calibrate else None
+    aims = TARGET_PET_PARAMETER in run_params(scenario, spec.method, samples[0])
+    calibration = PetCalibration() if spec.calibrate and aims else None
     for i, sample in enumerate(samples):
         params = run_params(scenario, spec.method, sample)
-        command: float | None = None
-        if calibration is not None and TARGET_PET_PARAMETER in params:
-            command = float(
-                np.clip(
-                    calibration.command_s(params[TARGET_PET_PARAMETER]),
-                    *_range(scenario, TARGET_PET_PARAMETER),
-                )
-            )
-            params[TARGET_PET_PARAMETER] = command
         concrete = scenario.concrete(params)
+        command = None
+        if calibration is not None and TARGET_PET_PARAMETER in params:
+            command = calibration.command_s(params[TARGET_PET_PARAMETER])
         for attempt in range(spec.repeat_invalid + 1):
             seed = spec.seed + i + 100_003 * attempt
-            run = run_lockstep(concrete, method=spec.method, vut=spec.vut, seed=seed)
+            run = run_lockstep(
+                concrete, method=spec.method, vut=spec.vut, seed=seed, psi_command_s=command
+            )
             run_id = f"r{i + 1:03d}" + (f"-{attempt + 1}" if attempt else "")
             record, entry = _record(run_id, sample, run, spec.scenario)
             entry["draw"], entry["attempt"] = i + 1, attempt + 1

@@ -39,6 +39,11 @@ class CampaignCreate(BaseModel):
     proposal_std_s: float | None = Field(
         None, ge=MIN_PROPOSAL_STD_S, le=PET_BOUND_S, description="Std of q (s); proposal only."
     )
+    calibrate: bool = Field(
+        True,
+        description="Correct the ψ commanded to the planner by what the campaign's earlier "
+        "runs realised (method troublemaker; errors stay against ψ*).",
+    )
 
 
 class CampaignProgress(BaseModel):
@@ -64,6 +69,7 @@ class CampaignSpec(BaseModel):
     pet_s: float | None
     proposal_mean_s: float | None
     proposal_std_s: float | None
+    calibrate: bool
 
 
 class CampaignOut(BaseModel):
@@ -91,6 +97,9 @@ class CampaignRunOut(BaseModel):
     ended_at: float | None
     abort_reason: str | None
     psi_target_s: float | None
+    psi_command_s: float | None
+    """The ψ the planner was told (s): ψ* corrected by the campaign's calibration, from the
+    run's result; None before it ran or without a planner."""
     weight: float | None
     clipped: bool | None
     """Whether the start distance that ψ* asked for was outside its range (docs/exposure.md)."""

@@ -21,6 +21,7 @@ from sqlalchemy.orm import Session
 
 from backend.campaigns.runner import (
     DATA,
+    TARGET_PET_PARAMETER,
     MissingTelemetry,
     Sampling,
     campaign_summary,
@@ -34,6 +35,7 @@ from backend.runs import service as runs
 from backend.runs.states import ACTIVE
 from db.models import Campaign, CommandRecord, Run, TelemetrySample
 from solver import catalog
+from solver.calibration import PetCalibration
 from solver.exposure.io import load_pet_csv
 from solver.exposure.proposal import ProposalError, TwoSidedNormalProposal
 from solver.metrics import RunMetrics, campaign_metrics
@@ -56,6 +58,7 @@ def create_campaign(
     proposal_mean_s: float | None,
     proposal_std_s: float | None,
     actor: str,
+    calibrate: bool = True,
 ) -> tuple[Campaign, list[Run]]:
     """Draw ``runs_wanted`` concrete scenarios as the lockstep runner does, store the campaign
     and queue one run per draw (ψ* and weight on the run).  Invalid, naming the field, for an
@@ -115,6 +118,8 @@ def create_campaign(
         pet_s=pet_s,
         proposal_mean_s=proposal.centre_s if sampling == "proposal" else None,
         proposal_std_s=proposal.std_s if sampling == "proposal" else None,
+        # Only a method that aims at ψ* has a command to calibrate.
+        calibrate=calibrate and TARGET_PET_PARAMETER in run_params(scenario, method, samples[0]),
         data_source=DATA.name,
         data_provenance=observations.provenance,
         draws=[s.to_dict() for s in samples],
@@ -213,6 +218,28 @@ class Measured:
     unmeasured_run_ids: list[int]
     summary: dict[str, Any] | None
     """``runner.campaign_summary`` plus ``unmeasured_run_ids``; None without a measured run."""
+
+
+def psi_command(session: Session, run: Run) -> float | None:
+    """The ψ to command the planner in ``run``: its ψ* corrected by what the campaign's runs
+    that completed before it realised (solver.calibration), as the lockstep runner does; None
+    outside a calibrating campaign or for a method that aims at no ψ*.  A completed run counts
+    when its result is valid and says what it was commanded and what it measured."""
+    target = (run.params or {}).get(TARGET_PET_PARAMETER)
+    if run.campaign_id is None or target is None:
+        return None
+    campaign = session.get(Campaign, run.campaign_id)
+    if campaign is None or not campaign.calibrate:
+        return None
+    calibration = PetCalibration()
+    for done in runs_of(session, campaign.id):
+        result = done.result or {}
+        command, realised = result.get("psi_command_s"), result.get("signed_pet_s")
+        if done.id == run.id or done.state != "completed" or not result.get("valid"):
+            continue
+        if command is not None and realised is not None:
+            calibration = calibration.observe(float(command), float(realised))
+    return calibration.command_s(float(target))
 
 
 def _draw(campaign: Campaign, index: int) -> dict[str, Any] | None:
@@ -349,6 +376,7 @@ def run_rows(
                 "ended_at": run.ended_at,
                 "abort_reason": run.abort_reason,
                 "psi_target_s": run.psi_target_s,
+                "psi_command_s": (run.result or {}).get("psi_command_s"),
                 "weight": run.weight,
                 "clipped": None if draw is None else draw.get("clipped"),
                 "signed_pet_s": (run.result or {}).get("signed_pet_s"),

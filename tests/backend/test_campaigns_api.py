@@ -43,6 +43,7 @@ def test_a_proposal_campaign_queues_one_run_per_draw(client: TestClient) -> None
         "pet_s": None,
         "proposal_mean_s": 1.7,  # the default centre, filled in
         "proposal_std_s": 2.0,
+        "calibrate": True,  # the default
     }
     assert campaign["data_provenance"] == "simulated"
     assert campaign["status"] == "active" and campaign["progress"]["queued"] == 3
@@ -109,6 +110,50 @@ def test_a_method_that_aims_at_a_pet_gets_psi_star_as_its_target(client: TestCli
     # ψ* stays as drawn on the run; the planner's parameter is clipped to its range.
     assert run["psi_target_s"] == -9.0 and params["target_pet_s"] == max(low, -9.0)
     assert run["clipped"] is True  # no start distance in range gives -9 s
+
+
+def test_a_calibrating_campaign_commands_what_its_completed_runs_teach(
+    client: TestClient, settings: Settings
+) -> None:
+    """The worker asks ``psi_command`` what to tell the planner: ψ* moved by what the runs of
+    the campaign that completed (valid) realised; nothing in a campaign that does not calibrate."""
+    from backend.campaigns.service import psi_command
+
+    assert settings.database_url
+    headers = login(client)
+    body = {"sampling": "fixed", "pet_s": -2.0, "runs": 3, "method": "troublemaker"}
+    calibrating = _create(client, headers, **body).json()
+    plain = _create(client, headers, **body, calibrate=False).json()
+    assert calibrating["spec"]["calibrate"] is True and plain["spec"]["calibrate"] is False
+    (c1, c2, c3), (p1, p2, _) = ([r["id"] for r in c["runs"]] for c in (calibrating, plain))
+    late = {"valid": True, "psi_command_s": -2.0, "signed_pet_s": -2.4, "target_pet_s": -2.0}
+    with session_scope(settings.database_url) as session:
+        for run_id in (c1, p1):
+            run = session.get(Run, run_id)
+            assert run is not None
+            run.state, run.queue_position, run.result = "completed", None, dict(late)
+            run.started_at, run.ended_at = time.time() - 30, time.time() - 10
+        invalid = session.get(Run, c3)
+        assert invalid is not None  # completed but not valid: it teaches nothing
+        invalid.state, invalid.result = "completed", {**late, "valid": False, "signed_pet_s": -2.7}
+        invalid.started_at, invalid.ended_at = time.time() - 8, time.time() - 5
+    with session_scope(settings.database_url) as session:
+
+        def command_for(run_id: int) -> float | None:
+            run = session.get(Run, run_id)
+            assert run is not None
+            return psi_command(session, run)
+
+        command = command_for(c2)
+        assert command_for(c1) == -2.0  # from its own result and an invalid one: nothing learnt
+        assert command_for(p2) is None
+    # -2.4 for -2.0: about half of the 0.4 s learnt from one run (the prior), towards zero.
+    assert command == pytest.approx(-1.8, abs=0.02)
+    rows = {
+        r["id"]: r
+        for r in client.get(f"/api/campaigns/{calibrating['id']}", headers=headers).json()["runs"]
+    }
+    assert rows[c1]["psi_command_s"] == -2.0 and rows[c2]["psi_command_s"] is None
 
 
 @pytest.mark.parametrize(

@@ -498,6 +498,12 @@ export interface components {
         };
         /** CampaignCreate */
         CampaignCreate: {
+            /**
+             * Calibrate
+             * @description Correct the ψ commanded to the planner by what the campaign's earlier runs realised (method troublemaker; errors stay against ψ*).
+             * @default true
+             */
+            calibrate: boolean;
             /** Method */
             method: string;
             /**
@@ -620,6 +626,8 @@ export interface components {
             measured: boolean;
             /** Pet Error S */
             pet_error_s: number | null;
+            /** Psi Command S */
+            psi_command_s: number | null;
             /** Psi Target S */
             psi_target_s: number | null;
             /** Queue Position */
@@ -649,6 +657,8 @@ export interface components {
          * @description What was asked for, with the proposal's defaults filled in (proposal mode).
          */
         CampaignSpec: {
+            /** Calibrate */
+            calibrate: boolean;
             /** Method */
             method: string;
             /** Pet S */

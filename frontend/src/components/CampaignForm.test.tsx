@@ -23,6 +23,7 @@ const inputs = (patch: Partial<CampaignInputs> = {}): CampaignInputs => ({
   proposal_std_s: "",
   runs: "20",
   seed: "0",
+  calibrate: true,
   ...patch,
 });
 
@@ -35,6 +36,7 @@ describe("campaignRequest", () => {
         sampling: "proposal",
         runs: 20,
         seed: 0,
+        calibrate: true,
         proposal_std_s: 2,
       },
     });
@@ -47,6 +49,7 @@ describe("campaignRequest", () => {
         sampling: "fixed",
         runs: 20,
         seed: 0,
+        calibrate: true,
         pet_s: -1.5,
       },
     });
@@ -57,6 +60,7 @@ describe("campaignRequest", () => {
         sampling: "naturalistic",
         runs: 20,
         seed: 0,
+        calibrate: true,
       },
     });
   });
@@ -95,6 +99,7 @@ describe("CampaignForm", () => {
     fireEvent.change(screen.getByTestId("campaign-pet"), { target: { value: "-1.5" } });
     fireEvent.change(screen.getByTestId("campaign-runs"), { target: { value: "2" } });
     fireEvent.change(screen.getByTestId("campaign-seed"), { target: { value: "9" } });
+    fireEvent.click(screen.getByTestId("campaign-calibrate"));
     fireEvent.click(screen.getByTestId("campaign-schedule"));
     expect((await screen.findByRole("status")).textContent).toBe(
       "Campaign #4: runs #21–#22 queued open",
@@ -105,6 +110,7 @@ describe("CampaignForm", () => {
       sampling: "fixed",
       runs: 2,
       seed: 9,
+      calibrate: false,
       pet_s: -1.5,
     });
     expect(screen.getByTestId("campaign-created-link").getAttribute("href")).toBe("#/campaigns/4");

@@ -42,6 +42,8 @@ export interface CampaignInputs {
   proposal_std_s: string;
   runs: string;
   seed: string;
+  /** Correct the ψ commanded to the planner by what earlier runs realised (docs/method.md §9). */
+  calibrate: boolean;
 }
 
 function number(raw: string): number | null {
@@ -72,6 +74,7 @@ export function campaignRequest(
     sampling: inputs.sampling,
     runs,
     seed,
+    calibrate: inputs.calibrate,
   };
   const inBounds = (v: number) => Math.abs(v) <= PET_BOUND_S;
   if (inputs.sampling === "fixed") {
@@ -114,6 +117,7 @@ export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props)
     proposal_std_s: "",
     runs: "20",
     seed: "0",
+    calibrate: true,
   });
   const [message, setMessage] = useState<(Status & { id?: number }) | null>(null);
   const [busy, setBusy] = useState(false);
@@ -246,6 +250,15 @@ export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props)
           value={inputs.seed}
           onChange={(e) => set({ seed: e.target.value })}
         />
+      </label>
+      <label title="methods that aim at ψ* only; errors and weights stay those of ψ*">
+        <input
+          data-testid="campaign-calibrate"
+          type="checkbox"
+          checked={inputs.calibrate}
+          onChange={(e) => set({ calibrate: e.target.checked })}
+        />
+        Calibrate the commanded ψ from earlier runs
       </label>
       <button
         type="submit"

@@ -22,12 +22,14 @@ function fakeApi(detail: CampaignDetail) {
 }
 
 const completed = makeCampaignDetail({
+  spec: { ...makeCampaignDetail().spec, method: "troublemaker", calibrate: true },
   status: "finished",
   progress: { total: 2, queued: 0, armed: 0, running: 0, completed: 2, aborted: 0, cancelled: 0 },
   runs: [
     makeCampaignRun({
       state: "completed",
       queue_position: null,
+      psi_command_s: -1.05,
       signed_pet_s: -1.0,
       pet_error_s: 0.2,
       risk: 0.97,
@@ -78,6 +80,8 @@ describe("CampaignView", () => {
     expect(screen.getByTestId("campaign-provenance").textContent).toContain("simulated");
     const first = screen.getByTestId("campaign-run-10").textContent ?? "";
     expect(first).toContain("-1.20");
+    expect(first).toContain("-1.05"); // what the planner was told, after calibration
+    expect(screen.getByTestId("campaign-spec").textContent).toContain("calibrated run to run");
     expect(first).toContain("valid");
     expect(screen.getByTestId("campaign-run-11").textContent).toContain(
       "the VUT never entered the conflict area",

@@ -98,6 +98,7 @@ function RunRow({ run }: { run: CampaignRun }) {
         {formatValue(run.psi_target_s)}
         {run.clipped ? " ✂" : ""}
       </td>
+      <td className="num">{formatValue(run.psi_command_s)}</td>
       <td className="num">{formatValue(run.weight, 3)}</td>
       <td className="num">{formatValue(run.signed_pet_s)}</td>
       <td className="num">{formatValue(run.pet_error_s)}</td>
@@ -244,8 +245,9 @@ export function CampaignView({
             <p data-testid="campaign-spec">
               {campaign.spec.scenario_key}, {campaign.spec.method}, {campaign.spec.sampling}{" "}
               sampling ({describeSampling(campaign.spec)}), {campaign.spec.runs} runs, seed{" "}
-              {campaign.spec.seed}; created {formatTimestamp(campaign.created_at)} by{" "}
-              {campaign.created_by ?? DASH}
+              {campaign.spec.seed}
+              {campaign.spec.calibrate ? ", calibrated run to run" : ""}; created{" "}
+              {formatTimestamp(campaign.created_at)} by {campaign.created_by ?? DASH}
             </p>
             {campaign.data_provenance !== "observed" && (
               <p className="late" data-testid="campaign-provenance">
@@ -315,6 +317,9 @@ export function CampaignView({
                   <th>state</th>
                   <th>queue</th>
                   <th title="requested signed PET; ✂: start distance clipped">ψ* (s)</th>
+                  <th title="the ψ the planner was told: ψ* corrected by the campaign's calibration">
+                    ψ cmd (s)
+                  </th>
                   <th title="p(ψ*)/q(ψ*)">weight</th>
                   <th title="measured signed PET">ψ (s)</th>
                   <th>|ψ − ψ*| (s)</th>
