@@ -56,3 +56,41 @@ def test_troublemaker_run_completes_with_strategy_frames_and_a_measured_pet(
     # A real-time cycle (game, motion planning, message building) fits the 100 ms period.
     cycle_ms = sorted(f["cycle_ms"] for f in frames if f["cycle_ms"] is not None)
     assert cycle_ms[len(cycle_ms) // 2] < 50.0, cycle_ms[-10:]
+
+
+def test_a_calibrating_campaign_commands_its_second_run_from_its_first(
+    database_url: str, mqtt_url: str, field_id: str, tmp_path: Path
+) -> None:
+    """Two runs of a campaign through the queue, the field and the worker: the first is told ψ*,
+    the second what the first taught (solver.calibration), and both are measured against ψ*."""
+    from solver.calibration import PetCalibration
+
+    psi = -3.0
+    with running_stack(
+        database_url=database_url, mqtt_url=mqtt_url, field_id=field_id, workdir=tmp_path
+    ) as stack:
+        campaign = stack.post(
+            "/api/campaigns",
+            {
+                "scenario_key": "left-turn",
+                "method": "troublemaker",
+                "sampling": "fixed",
+                "pet_s": psi,
+                "runs": 2,
+            },
+        )
+        assert campaign["spec"]["calibrate"] is True
+        results = []
+        for run in campaign["runs"]:
+            stack.wait_armed(run["id"])
+            stack.post(f"/api/runs/{run['id']}/start")
+            done = stack.wait_run_end(run["id"], timeout_s=90)
+            assert done["state"] == "completed", (done["abort_reason"], stack.tail())
+            assert done["result"]["valid"], done["result"]
+            results.append(done["result"])
+    first, second = results
+    assert first["psi_command_s"] == psi and second["target_pet_s"] == psi
+    learnt = PetCalibration().observe(psi, first["signed_pet_s"]).command_s(psi)
+    assert abs(learnt - psi) > 0.01, f"the first run ({first['signed_pet_s']}) taught nothing"
+    assert second["psi_command_s"] == pytest.approx(learnt)
+    assert second["pet_error_s"] == pytest.approx(abs(second["signed_pet_s"] - psi), abs=1e-3)
