@@ -109,6 +109,15 @@ describe("CampaignView", () => {
     expect(api.cancelCampaign).toHaveBeenCalledWith(3);
   });
 
+  it("announces a refused cancel as an alert", async () => {
+    const api = fakeApi(makeCampaignDetail());
+    api.cancelCampaign.mockRejectedValue(new ApiError(403, "needs the operator role"));
+    render(<CampaignView api={api} campaignId={3} userRole="operator" />);
+    fireEvent.click(await screen.findByTestId("campaign-cancel"));
+    expect((await screen.findByRole("alert")).textContent).toBe("Cancel: needs the operator role");
+    expect(screen.queryByRole("status")).toBeNull();
+  });
+
   it("downloads the report, or opens it in the tab opened by the click", async () => {
     const api = fakeApi(completed);
     const save = vi.fn();

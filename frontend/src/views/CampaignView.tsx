@@ -5,7 +5,7 @@ import { describeSampling, ProgressBar } from "../components/CampaignList";
 import { DASH, formatTimestamp, formatValue } from "../lib/format";
 import { usePolling } from "../lib/hooks";
 import { hasRole, roleHint } from "../lib/roles";
-import type { Status } from "../lib/status";
+import { type Status, statusProps } from "../lib/status";
 
 interface Props {
   api: ApiClient;
@@ -271,7 +271,7 @@ export function CampaignView({
               </button>
             </div>
             {cancelStatus && (
-              <p className={cancelStatus.ok ? "ok" : "error"} role="status">
+              <p {...statusProps(cancelStatus.ok)} data-testid="campaign-cancel-status">
                 {cancelStatus.text}
               </p>
             )}
