@@ -18,7 +18,7 @@ import math
 import random
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -371,3 +371,26 @@ def _shift_times(message: Message, offset_s: float) -> Message:
     if isinstance(message, TrajectoryMsg):
         update["t0"] = message.t0 + offset_s
     return message.model_copy(update=update)
+
+
+def parse_clock_offsets(specs: Sequence[str], participants: Sequence[str]) -> dict[str, float]:
+    """``["vut=2.5", "t1=-0.3"]`` → {"vut": 2.5, "t1": -0.3} (s ahead of the true time), or a
+    ValueError naming the bad item."""
+    out: dict[str, float] = {}
+    for spec in specs:
+        pid, sep, value = spec.partition("=")
+        if not sep:
+            raise ValueError(f"clock offset {spec!r}: expected PARTICIPANT=SECONDS, e.g. vut=2.5")
+        if pid not in participants:
+            raise ValueError(
+                f"clock offset {spec!r}: no participant {pid!r}; choose one of: "
+                f"{', '.join(participants)}"
+            )
+        try:
+            seconds = float(value)
+        except ValueError:
+            seconds = math.nan
+        if not math.isfinite(seconds):
+            raise ValueError(f"clock offset {spec!r}: {value!r} is not a finite number of seconds")
+        out[pid] = seconds
+    return out

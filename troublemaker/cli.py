@@ -173,20 +173,34 @@ def sim_command(
     latency_ms: Annotated[float, typer.Option(min=0.0, help="Mean one-way link latency.")] = 0.0,
     jitter_ms: Annotated[float, typer.Option(min=0.0, help="Std. dev. of the latency.")] = 0.0,
     loss: Annotated[float, typer.Option(min=0.0, max=0.99, help="QoS 0 loss probability.")] = 0.0,
+    clock_offset: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="PARTICIPANT=SECONDS: that participant's clock runs ahead (an unsynchronised "
+            "VBOX or chassis PC); repeatable."
+        ),
+    ] = None,
     seed: int = 0,
 ) -> None:
     """The simulated test field: every participant of the scenario, over MQTT, in real time."""
     from sim import field
-    from sim.transport import Impairment
+    from sim.transport import Impairment, parse_clock_offsets
     from solver import catalog
 
     _logging("sim")
     settings = get_settings()
     stop = _stop_event()
-    impairment = Impairment(
-        mean_latency_s=latency_ms / 1000.0, jitter_s=jitter_ms / 1000.0, loss=loss
-    )
     scenario_participants = [p.id for p in catalog.get(scenario).participants]
+    try:
+        offsets = parse_clock_offsets(clock_offset or [], scenario_participants)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--clock-offset") from None
+    impairment = Impairment(
+        mean_latency_s=latency_ms / 1000.0,
+        jitter_s=jitter_ms / 1000.0,
+        loss=loss,
+        clock_offsets_s=offsets,
+    )
     field.run(
         credentials={pid: settings.mqtt_account(pid) for pid in scenario_participants},
         mqtt_url=settings.effective_mqtt_url,

@@ -137,3 +137,18 @@ def test_an_outage_holds_both_directions_and_loses_nothing() -> None:
     with pytest.raises(ValueError):
         outage.cut(T0, 0.0)
     assert down == [pytest.approx(T0 + 3.0)], "a command sent meanwhile arrives when it is back"
+
+
+def test_clock_offsets_from_the_command_line() -> None:
+    from sim.transport import parse_clock_offsets
+
+    assert parse_clock_offsets(["vut=2.5", "t1=-0.3"], ["vut", "t1"]) == {"vut": 2.5, "t1": -0.3}
+    assert parse_clock_offsets([], ["vut"]) == {}
+    for spec, message in [
+        ("vut", "expected PARTICIPANT=SECONDS"),
+        ("t9=1", "no participant 't9'; choose one of: vut, t1"),
+        ("vut=soon", "'soon' is not a finite number"),
+        ("vut=inf", "'inf' is not a finite number"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            parse_clock_offsets([spec], ["vut", "t1"])
