@@ -81,6 +81,8 @@ export interface RunResult {
   samples?: Record<string, number> | null;
   /** Method troublemaker: the requested signed PET ψ*, s. */
   target_pet_s?: number | null;
+  /** Method troublemaker: the ψ the game aimed at, s (ψ* unless a campaign calibrated it). */
+  psi_command_s?: number | null;
   /** Method troublemaker: |ψ − ψ*|, s; null without a measured PET. */
   pet_error_s?: number | null;
   /** Method troublemaker: how the game's planner did (solver/closedloop.py). */

@@ -67,6 +67,7 @@ describe("RunDetailPanel", () => {
             first: "vut",
             min_predicted_pet_s: 1.9,
             target_pet_s: 2,
+            psi_command_s: 2.15,
             pet_error_s: 0.38,
             planner: {
               cycles: 180,
@@ -84,11 +85,33 @@ describe("RunDetailPanel", () => {
     );
     expect(screen.getByTestId("result-target-pet").textContent).toBe("2.000 s");
     expect(screen.getByTestId("result-pet-error").textContent).toBe("0.380 s");
+    expect(screen.getByTestId("result-psi-command").textContent).toBe("2.150 s");
     expect(screen.getByTestId("result-strategies").textContent).toBe(
       "rush 150, yield 30; last rush",
     );
     expect(screen.getByTestId("result-cycle-ms").textContent).toBe("6.5 / 15.0 / 22.4 ms");
     expect(screen.getByText("0 / 1")).toBeTruthy();
+  });
+
+  it("shows no calibrated aim when the game was told ψ* itself", () => {
+    render(
+      <RunDetailPanel
+        run={makeRunDetail({
+          method: "troublemaker",
+          result: {
+            min_pet_s: 2,
+            signed_pet_s: -2,
+            first: "t1",
+            min_predicted_pet_s: null,
+            target_pet_s: -2,
+            psi_command_s: -2,
+            pet_error_s: 0,
+          },
+        })}
+      />,
+    );
+    expect(screen.getByTestId("result-target-pet").textContent).toBe("-2.000 s");
+    expect(screen.queryByTestId("result-psi-command")).toBeNull();
   });
 
   it("has no game rows for a baseline run", () => {

@@ -23,6 +23,11 @@ function troublemakerRows(result: RunResult): Array<[string, string, string?]> {
     ["requested ψ*", formatSeconds(result.target_pet_s, 3), "target-pet"],
     ["PET error |ψ − ψ*|", formatSeconds(result.pet_error_s, 3), "pet-error"],
   ];
+  const command = result.psi_command_s;
+  if (command !== undefined && command !== null && command !== result.target_pet_s) {
+    // A calibrating campaign told the game another ψ than it asked for (docs/method.md §9).
+    rows.splice(1, 0, ["game aimed at (calibrated)", formatSeconds(command, 3), "psi-command"]);
+  }
   const p: PlannerSummary | null | undefined = result.planner;
   if (!p) return rows;
   const strategies = Object.entries(p.strategies)
