@@ -318,9 +318,9 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
     for i, sample in enumerate(samples):
         params = run_params(scenario, spec.method, sample)
         concrete = scenario.concrete(params)
-        command = None
-        if calibration is not None and TARGET_PET_PARAMETER in params:
-            command = calibration.command_s(params[TARGET_PET_PARAMETER])
+        command = (
+            None if calibration is None else calibration.command_s(params[TARGET_PET_PARAMETER])
+        )
         for attempt in range(spec.repeat_invalid + 1):
             seed = spec.seed + i + 100_003 * attempt
             run = run_lockstep(
