@@ -401,6 +401,7 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
         (
             m.run_id,
             _fmt(m.psi_target_s),
+            _fmt(_optional_float(run.get("psi_command_s"), f"runs[{i}].psi_command_s")),
             _fmt(m.weight, 3),
             _fmt(m.signed_pet_s),
             _fmt(m.pet_error.abs_error_s if m.pet_error else None),
@@ -410,7 +411,7 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
             "—" if not m.collided else f"{', '.join(m.collided_with)} at {m.collision_t_s:.2f} s",
             "valid" if m.valid else "; ".join(text for _, text in m.validity.reasons),
         )
-        for m in metrics.runs
+        for i, (m, run) in enumerate(zip(metrics.runs, campaign["runs"], strict=True))
     ]
     charts = [
         (
@@ -432,6 +433,8 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
         if k in campaign
     )
     proposal_text = html.escape(json.dumps(proposal)) if proposal else "—"
+    calibration = campaign.get("calibration")
+    calibration_text = html.escape(json.dumps(calibration)) if calibration else "none"
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         f"<title>Campaign {html.escape(cid)}</title><style>{_CSS}</style></head><body>",
@@ -440,6 +443,7 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
         f"<p>Proposal: {proposal_text}. Risk value r(ψ) with m = {m_s:g} s, n = {n_s:g} s; "
         f"severe when r &gt; {SEVERE_RISK} (|ψ| &lt; {half:.2f} s). "
         "Definitions: docs/metrics.md.</p>",
+        f"<p>Calibration of the commanded ψ: {calibration_text} (docs/method.md §9).</p>",
         "<h2>Summary</h2>",
         _table(summary, ("metric", "value")),
         "<h2>Runs</h2>",
@@ -448,6 +452,7 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
             (
                 "run",
                 "ψ* (s)",
+                "ψ commanded (s)",
                 "weight p/q",
                 "ψ (s)",
                 "|ψ − ψ*| (s)",

@@ -209,6 +209,7 @@ def measure_run(
     entry = {
         "run_id": run_id,
         "psi_target_s": psi_target_s,
+        "psi_command_s": result.get("psi_command_s"),
         "weight": weight,
         "signed_pet_s": record.signed_pet_s,
         "vut_entered_conflict": record.vut_entered_conflict,
@@ -329,7 +330,6 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
             run_id = f"r{i + 1:03d}" + (f"-{attempt + 1}" if attempt else "")
             record, entry = _record(run_id, sample, run, spec.scenario)
             entry["draw"], entry["attempt"] = i + 1, attempt + 1
-            entry["psi_command_s"] = command
             records.append(record)
             entries.append(entry)
             if run_metrics(record).valid:

@@ -427,6 +427,7 @@ def campaign_document(campaign: Campaign, measured: Measured) -> dict[str, Any]:
         "exposure": exposure_record(
             load_pet_csv(DATA), source=campaign.data_source, proposal=proposal
         ),
+        "calibration": PetCalibration().describe() if campaign.calibrate else None,
         "runs": measured.entries,
     }
 

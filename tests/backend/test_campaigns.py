@@ -97,7 +97,7 @@ def test_invalid_runs_are_repeated_with_the_same_draw_and_all_kept(tmp_path: Pat
 
 
 @pytest.mark.slow
-def test_calibration_learns_what_the_vut_repeats() -> None:
+def test_calibration_learns_what_the_vut_repeats(tmp_path: Path) -> None:
     """Against the assertive VUT a rush at ψ* = -2.5 s ends about 0.4 s late, every time: the
     calibrated campaign commands the planner less and lands closer from its second run on; the
     uncalibrated one sends ψ* as it is and keeps missing."""
@@ -115,7 +115,7 @@ def test_calibration_learns_what_the_vut_repeats() -> None:
 
     plain, calibrated = campaign(False), campaign(True)
     assert plain["calibration"] is None
-    assert all(r["psi_command_s"] is None for r in plain["runs"])
+    assert all(r["psi_command_s"] == -2.5 for r in plain["runs"])  # told ψ* itself
     assert calibrated["calibration"]["kind"] == "kernel-run-to-run"
     commands = [r["psi_command_s"] for r in calibrated["runs"]]
     assert commands[0] == -2.5  # nothing learnt yet
@@ -129,3 +129,6 @@ def test_calibration_learns_what_the_vut_repeats() -> None:
         late_errors(calibrated),
         late_errors(plain),
     )
+    html = write_campaign_report(calibrated, tmp_path).read_text()
+    assert "kernel-run-to-run" in html and "<th>ψ commanded (s)</th>" in html
+    assert f"<td>{commands[1]:.2f}</td>" in html
