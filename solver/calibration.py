@@ -13,9 +13,14 @@ a kernel-weighted mean of the residuals of earlier runs of the same passing orde
 command (Gaussian K of ``bandwidth_s``), shrunk towards no correction by ``prior_runs`` runs' worth
 of "no bias", solved by fixed-point iteration.  Residuals larger than ``regime_s`` are not a bias
 but a different outcome (a VUT that refused the gap and restarted), which no shift of the command
-repairs; they are left out.  The command keeps the request's sign and the planner's floor
-``floor_s`` (the game's τ: a target never plans to be within 1 s of the VUT in the area), and
-moves at most ``regime_s`` from the request.
+repairs; they are left out of b.  The command keeps the request's sign and the planner's floor
+``floor_s`` (the game's τ: a target never plans to be within 1 s of the VUT in the area), and the
+bias moves it at most ``regime_s`` from the request.
+
+What a refusal teaches instead is where this VUT's clearance margin lies: a request at or inside
+the largest refused command of its passing order would be refused again (and cost a 1-2 s error
+and a conflict that is not severe), so it is asked ``refusal_step_s`` beyond that command; a
+refusal there moves the edge on.  This one applies below the floor too.
 
 The campaign records both ψ* and ψ_c for every run; errors, severity and importance weights are
 those of ψ*, the request, never of the command.
@@ -43,6 +48,8 @@ class CalibrationConfig:
     """Residuals beyond this (s) are a different outcome, not a bias; also the largest shift."""
     floor_s: float = 1.0
     """Smallest |ψ_c| (s) commanded for a request at or above it (the game's τ)."""
+    refusal_step_s: float = 0.25
+    """How far beyond the largest refused |command| of a passing order the next command goes."""
     iterations: int = 4
 
     def __post_init__(self) -> None:
@@ -53,6 +60,10 @@ class CalibrationConfig:
             raise CalibrationError(
                 f"calibration needs a positive bandwidth and regime, got "
                 f"{self.bandwidth_s} s and {self.regime_s} s"
+            )
+        if self.refusal_step_s <= 0.0 or not math.isfinite(self.refusal_step_s):
+            raise CalibrationError(
+                f"calibration needs a positive refusal step, got {self.refusal_step_s} s"
             )
         if self.prior_runs <= 0.0 or self.floor_s < 0.0 or self.iterations < 1:
             raise CalibrationError(
@@ -93,19 +104,36 @@ class PetCalibration:
         k = np.exp(-0.5 * ((c[same] - command_s) / cfg.bandwidth_s) ** 2)
         return float((k * residual[same]).sum() / (k.sum() + cfg.prior_runs))
 
+    def refusal_edge_s(self, side: float) -> float | None:
+        """The largest |command| of this passing order (sign ``side``) that the VUT refused:
+        it kept the order but ended more than ``regime_s`` further from 0 than commanded (it
+        yielded and restarted); None if it refused none."""
+        c = np.asarray(self.commands_s, dtype=float)
+        r = np.asarray(self.realised_s, dtype=float)
+        refused = (
+            (np.sign(c) == side) & (np.sign(r) == side) & (side * (r - c) > self.config.regime_s)
+        )
+        return float(np.max(side * c[refused])) if refused.any() else None
+
     def command_s(self, psi_target_s: float) -> float:
-        """ψ_c for the request ψ*: ψ* itself below the floor (the planner aims at the floor
-        there whatever it is told) and without history."""
+        """ψ_c for the request ψ*: ψ* itself without history.  Below the floor the bias is not
+        applied (the planner aims at the floor there whatever it is told); a refusal edge is."""
         cfg = self.config
         if not math.isfinite(psi_target_s):
             raise CalibrationError(f"requested PET must be finite, got {psi_target_s}")
-        if psi_target_s == 0.0 or abs(psi_target_s) < cfg.floor_s or not self.commands_s:
+        if psi_target_s == 0.0 or not self.commands_s:
             return psi_target_s
         side = 1.0 if psi_target_s > 0.0 else -1.0
         command = psi_target_s
-        for _ in range(cfg.iterations):
-            shift = float(np.clip(-self.bias_s(command), -cfg.regime_s, cfg.regime_s))
-            command = side * max(side * (psi_target_s + shift), cfg.floor_s)
+        if abs(psi_target_s) >= cfg.floor_s:
+            for _ in range(cfg.iterations):
+                shift = float(np.clip(-self.bias_s(command), -cfg.regime_s, cfg.regime_s))
+                command = side * max(side * (psi_target_s + shift), cfg.floor_s)
+        edge = self.refusal_edge_s(side)
+        if edge is not None:
+            # Asked for again, a gap it refused would be refused again: ask a step beyond the
+            # largest one it refused (a refusal there moves the edge on).
+            command = side * max(side * command, edge + cfg.refusal_step_s)
         return command
 
     def describe(self) -> dict[str, float | str]:
@@ -117,4 +145,5 @@ class PetCalibration:
             "prior_runs": cfg.prior_runs,
             "regime_s": cfg.regime_s,
             "floor_s": cfg.floor_s,
+            "refusal_step_s": cfg.refusal_step_s,
         }

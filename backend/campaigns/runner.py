@@ -54,9 +54,9 @@ class CampaignSpec:
     pet_s: float | None = None
     vut: str = "nominal"
     seed: int = 0
-    proposal_mean_s: float = 1.7
+    proposal_mean_s: float = TwoSidedNormalProposal.centre_s
     """Centre |ψ| of the proposal on each side of the floor (TwoSidedNormalProposal)."""
-    proposal_std_s: float = 0.5
+    proposal_std_s: float = TwoSidedNormalProposal.std_s
     data_path: Path = DATA
     repeat_invalid: int = 0
     """Run a draw whose run was invalid again, with the same ψ* and start (a new seed), up to

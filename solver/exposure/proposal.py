@@ -8,13 +8,14 @@ weights p/q are unbounded there and the estimate is biased (a normal has full su
 function"), N(mean, std²).
 
 ``TwoSidedNormalProposal`` is what campaigns use: the same normal around the high-risk region,
-once for each passing order, q = ½ N(-c, σ²) + ½ N(c, σ²), by default c = 1.7 s, σ = 0.5 s
-(docs/exposure.md).  Centred on the severe band of each side rather than on ψ = 0, where the
-naturalistic p has almost no mass (PET near 0 is rare) and the weights with it, and where the
-target's 1 s safety floor (the game's τ, the motion planner's clearance) cannot realise the
-request anyway; wide enough that the weights stay bounded where the severe outcome still has
-probability (with σ = 0.3 the interval's coverage collapsed in the toy study of
-tests/solver/exposure/test_estimate.py).
+once for each passing order, plus a small component over the centre,
+q = (1 - β) · ½ [N(-c, σ²) + N(c, σ²)] + β · N(0, s₀²), by default c = 1.6 s, σ = 0.4 s,
+β = 0.08, s₀ = 1 s (docs/exposure.md).  Centred on the severe band of each side rather than on
+ψ = 0, where the data have almost no observations and the target's 1 s safety floor (the game's
+τ, the motion planner's clearance) cannot realise the request anyway; but the paper's bandwidth
+smooths the KDE's p across that gap, so p is severe and not small there, and without the centre
+component the weights of the rare draws there are huge: the interval stops covering (the toy
+study of docs/exposure.md).
 
 ``DefensiveMixture`` (Hesterberg 1995) mixes p into another proposal, q = α p + (1 - α) q₀, which
 caps every weight at 1/α: the choice for estimates whose response is non-zero far from the severe
@@ -82,14 +83,20 @@ class NormalProposal:
 
 @dataclass(frozen=True)
 class TwoSidedNormalProposal:
-    """q(ψ) = ½ N(ψ; -c, σ²) + ½ N(ψ; c, σ²): a normal around the high-risk region of each
-    passing order (see the module docstring).  With c = 0 it is N(0, σ²) itself."""
+    """q(ψ) = (1 - β) · ½ [N(ψ; -c, σ²) + N(ψ; c, σ²)] + β · N(ψ; 0, s₀²): a normal around the
+    high-risk region of each passing order and a little over the centre (see the module
+    docstring).  With β = 0 and c = 0 it is N(0, σ²) itself."""
 
-    centre_s: float = 1.7
-    std_s: float = 0.5
+    centre_s: float = 1.6
+    std_s: float = 0.4
+    centre_weight: float = 0.08
+    """β, the share of draws from N(0, s₀²)."""
+    centre_std_s: float = 1.0
+    """s₀ (s)."""
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.centre_s) and math.isfinite(self.std_s) and self.std_s > 0.0):
+        values = (self.centre_s, self.std_s, self.centre_weight, self.centre_std_s)
+        if not (all(math.isfinite(v) for v in values) and self.std_s > 0.0):
             raise ProposalError(
                 f"two-sided normal proposal needs a finite centre and a positive std, got "
                 f"centre {self.centre_s} s, std {self.std_s} s"
@@ -98,27 +105,48 @@ class TwoSidedNormalProposal:
             raise ProposalError(
                 f"two-sided normal proposal: the centre is a magnitude |ψ|, got {self.centre_s} s"
             )
+        if not (0.0 <= self.centre_weight < 1.0 and self.centre_std_s > 0.0):
+            raise ProposalError(
+                f"two-sided normal proposal: the centre component needs 0 <= weight < 1 and a "
+                f"positive std, got {self.centre_weight} and {self.centre_std_s} s"
+            )
 
-    def pdf(self, psi_s: float | FloatArray) -> FloatArray:
-        c, sd = self.centre_s, self.std_s
-        return np.asarray(0.5 * (stats.norm.pdf(psi_s, -c, sd) + stats.norm.pdf(psi_s, c, sd)))
-
-    def logpdf(self, psi_s: float | FloatArray) -> FloatArray:
-        c, sd = self.centre_s, self.std_s
-        return np.asarray(
-            math.log(0.5)
-            + np.logaddexp(stats.norm.logpdf(psi_s, -c, sd), stats.norm.logpdf(psi_s, c, sd))
+    def _log_parts(self, psi_s: float | FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        c, sd, b = self.centre_s, self.std_s, self.centre_weight
+        side = math.log((1.0 - b) / 2.0)
+        centre = math.log(b) if b > 0.0 else -np.inf
+        return (
+            side + stats.norm.logpdf(psi_s, -c, sd),
+            side + stats.norm.logpdf(psi_s, c, sd),
+            centre + stats.norm.logpdf(psi_s, 0.0, self.centre_std_s),
         )
 
+    def pdf(self, psi_s: float | FloatArray) -> FloatArray:
+        return np.asarray(np.exp(self.logpdf(psi_s)))
+
+    def logpdf(self, psi_s: float | FloatArray) -> FloatArray:
+        left, right, centre = self._log_parts(psi_s)
+        return np.asarray(np.logaddexp(np.logaddexp(left, right), centre))
+
     def sample(self, n: int, rng: np.random.Generator) -> FloatArray:
-        # One (value, side) pair per draw, so that the first k of n draws are the k draws of the
-        # same seed (campaigns rely on that, as with a plain normal).
-        draws = rng.standard_normal((n, 2))
+        # One (value, side, component) triple per draw, so that the first k of n draws are the k
+        # draws of the same seed (campaigns rely on that, as with a plain normal).
+        draws = rng.standard_normal((n, 3))
         centre = np.where(draws[:, 1] < 0.0, -self.centre_s, self.centre_s)
-        return np.asarray(centre + self.std_s * draws[:, 0], dtype=float)
+        from_sides = centre + self.std_s * draws[:, 0]
+        in_centre = stats.norm.cdf(draws[:, 2]) < self.centre_weight
+        return np.asarray(
+            np.where(in_centre, self.centre_std_s * draws[:, 0], from_sides), dtype=float
+        )
 
     def describe(self) -> dict[str, float | str]:
-        return {"kind": "two-sided-normal", "centre_s": self.centre_s, "std_s": self.std_s}
+        return {
+            "kind": "two-sided-normal",
+            "centre_s": self.centre_s,
+            "std_s": self.std_s,
+            "centre_weight": self.centre_weight,
+            "centre_std_s": self.centre_std_s,
+        }
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,7 @@ def test_a_proposal_campaign_queues_one_run_per_draw(client: TestClient) -> None
         "runs": 3,
         "seed": 11,
         "pet_s": None,
-        "proposal_mean_s": 1.7,  # the default centre, filled in
+        "proposal_mean_s": 1.6,  # the default centre, filled in
         "proposal_std_s": 2.0,
         "calibrate": True,  # the default
     }
@@ -56,7 +56,7 @@ def test_a_proposal_campaign_queues_one_run_per_draw(client: TestClient) -> None
         runs=3,
         seed=11,
         pet_s=None,
-        proposal_mean_s=1.7,
+        proposal_mean_s=1.6,
         proposal_std_s=2.0,
     )
     ids = [r["id"] for r in campaign["runs"]]

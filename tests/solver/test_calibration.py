@@ -42,11 +42,35 @@ def test_learns_a_repeated_rush_side_bias() -> None:
     assert max(yield_side) < 0.05  # the rush side's bias is not carried over to the other order
 
 
-def test_a_refused_gap_is_not_taken_for_a_bias() -> None:
-    """A residual of more than ``regime_s`` (a VUT that refused and restarted) moves nothing."""
+def test_a_refused_gap_is_not_taken_for_a_bias_but_not_asked_for_again() -> None:
+    """A residual of more than ``regime_s`` (a VUT that refused the gap and restarted) is no
+    bias; the next request at or inside it is asked a step beyond the largest refused one."""
     cal = PetCalibration().observe(-1.5, -3.1).observe(-1.6, -3.2)
     assert cal.bias_s(-1.55) == 0.0
-    assert cal.command_s(-1.55) == -1.55
+    assert cal.refusal_edge_s(-1.0) == 1.6
+    assert cal.command_s(-1.55) == pytest.approx(-1.85)  # 1.6 + the 0.25 s step
+    assert cal.command_s(-1.0) == pytest.approx(-1.85)  # also below the game's floor
+    assert cal.command_s(-0.6) == pytest.approx(-1.85)
+    assert cal.command_s(-2.3) == -2.3  # beyond the edge: as asked
+    assert cal.command_s(1.5) == 1.5  # the other passing order knows of no refusal
+    assert cal.refusal_edge_s(1.0) is None
+    refused_again = cal.observe(-1.85, -3.3)
+    assert refused_again.command_s(-1.55) == pytest.approx(-2.1)  # the edge moves on
+
+
+def test_a_sequence_of_requests_against_a_vut_that_refuses_close_gaps() -> None:
+    """A VUT that refuses every rush closer than 1.7 s (and restarts, 3 s) and realises the
+    others as asked: after one refusal the campaign stops asking inside its margin."""
+
+    def vut(command: float) -> float:
+        return -3.0 if -1.7 < command < 0 else command
+
+    rng = np.random.default_rng(1)
+    requests = list(-rng.uniform(1.0, 2.3, 40))
+    runs = _campaign(vut, requests, PetCalibration())
+    refused = [psi for psi, _, realised in runs if realised == -3.0]
+    assert 1 <= len(refused) <= 2, refused  # the first inside the margin, perhaps one more
+    assert all(abs(realised - psi) < 0.9 for psi, _, realised in runs[20:])
 
 
 def test_the_command_keeps_its_sign_the_floor_and_the_largest_shift() -> None:

@@ -24,13 +24,13 @@ const MAX_SEED = 2 ** 31 - 1;
 const PET_BOUND_S = 30;
 const MIN_PROPOSAL_STD_S = 0.05;
 /** The proposal q the backend uses when mean or std are left empty. */
-export const DEFAULT_PROPOSAL = { mean_s: 1.7, std_s: 0.5 };
+export const DEFAULT_PROPOSAL = { mean_s: 1.6, std_s: 0.4 };
 
 const SAMPLING_HELP: Record<Sampling, string> = {
   fixed: "every run asks for the same ψ* (accuracy, as in Table II); no weights",
   naturalistic: "ψ* drawn from the naturalistic PET density p (weight 1)",
   proposal:
-    "ψ* drawn from q = ½N(−c, σ²) + ½N(c, σ²), a normal around the severe region of each passing order, weighted p/q",
+    "ψ* drawn from q = 0.92·½[N(−c, σ²) + N(c, σ²)] + 0.08·N(0, 1), a normal around the severe region of each passing order and a little over the centre, weighted p/q",
 };
 
 export interface CampaignInputs {

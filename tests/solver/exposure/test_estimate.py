@@ -143,8 +143,9 @@ def test_campaign_proposal_is_unbiased_and_beats_plain_monte_carlo(
     """The campaigns' two-sided proposal, with the closed loop's realisation error (ε ~ N(0,
     0.2²): ψ* is realised to 0.05-0.2 s where the VUT takes the gap, docs/method.md §8): over 300
     campaigns of 200 runs the estimates average to the exact P(severe) within 0.005, the 95 %
-    intervals cover it in >= 90 % (measured 0.94; at ε = 0.5 s it is 0.90: its weights have
-    heavier tails than the wide normal's), and its standard error is below plain Monte Carlo's."""
+    intervals cover it in >= 90 % (measured 0.913; at ε = 0.5 s it is 0.79: its weights have
+    heavier tails than a wide normal's, so a closed loop that misses by that much wants a wider
+    q, docs/exposure.md), and its standard error is below plain Monte Carlo's (0.62 of it)."""
     q = TwoSidedNormalProposal()
     noise = 0.2
     s = np.hypot(density.bandwidth_s, noise)

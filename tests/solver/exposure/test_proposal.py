@@ -59,7 +59,7 @@ def test_defensive_mixture_caps_the_weights() -> None:
 
 
 def test_two_sided_proposal_is_a_symmetric_mixture_of_normals() -> None:
-    q = TwoSidedNormalProposal(centre_s=1.8, std_s=0.45)
+    q = TwoSidedNormalProposal(centre_s=1.8, std_s=0.45, centre_weight=0.0)
     assert isinstance(q, Proposal)
     psi = np.array([-2.5, -1.8, 0.0, 0.9, 2.2])
     expected = 0.5 * (stats.norm.pdf(psi, -1.8, 0.45) + stats.norm.pdf(psi, 1.8, 0.45))
@@ -71,11 +71,35 @@ def test_two_sided_proposal_is_a_symmetric_mixture_of_normals() -> None:
     assert abs(np.mean(draws < 0) - 0.5) < 0.02
     assert np.abs(np.abs(draws).mean() - 1.8) < 0.02
     assert np.mean(np.abs(draws) < 2.32) > 0.85
-    assert q.describe() == {"kind": "two-sided-normal", "centre_s": 1.8, "std_s": 0.45}
+    assert q.describe() == {
+        "kind": "two-sided-normal",
+        "centre_s": 1.8,
+        "std_s": 0.45,
+        "centre_weight": 0.0,
+        "centre_std_s": 1.0,
+    }
+
+
+def test_the_campaigns_proposal_keeps_a_little_over_the_centre() -> None:
+    """The default: 8 % of the draws from N(0, 1), the rest two-sided around ±1.6 s."""
+    q = TwoSidedNormalProposal()
+    psi = np.array([-2.5, -1.6, -0.2, 0.0, 0.9, 2.2])
+    expected = 0.92 * 0.5 * (
+        stats.norm.pdf(psi, -1.6, 0.4) + stats.norm.pdf(psi, 1.6, 0.4)
+    ) + 0.08 * stats.norm.pdf(psi, 0.0, 1.0)
+    np.testing.assert_allclose(q.pdf(psi), expected)
+    np.testing.assert_allclose(np.exp(q.logpdf(psi)), expected)
+    total, _ = integrate.quad(lambda x: float(q.pdf(x)), -10.0, 10.0, points=[-1.6, 0.0, 1.6])
+    assert total == pytest.approx(1.0, abs=1e-6)
+    draws = q.sample(40_000, np.random.default_rng(3))
+    assert abs(np.mean(np.abs(draws) < 0.4) - float(integrate.quad(q.pdf, -0.4, 0.4)[0])) < 0.01
+    assert np.mean(np.abs(draws) < 2.32) > 0.93
+    # q(0) is not vanishingly small: the centre's weights p/q stay bounded (docs/exposure.md).
+    assert float(q.pdf(0.0)) > 0.03
 
 
 def test_two_sided_proposal_centred_on_zero_is_the_normal() -> None:
-    q, n = TwoSidedNormalProposal(0.0, 1.4), NormalProposal(0.0, 1.4)
+    q, n = TwoSidedNormalProposal(0.0, 1.4, centre_weight=0.0), NormalProposal(0.0, 1.4)
     psi = np.array([-2.0, -0.3, 0.7, 3.0])
     np.testing.assert_allclose(q.pdf(psi), n.pdf(psi))
 
@@ -91,3 +115,9 @@ def test_two_sided_draws_do_not_depend_on_how_many_are_asked_for() -> None:
 def test_two_sided_proposal_validates(centre: float, std: float) -> None:
     with pytest.raises(ProposalError):
         TwoSidedNormalProposal(centre, std)
+
+
+@pytest.mark.parametrize(("weight", "std"), [(1.0, 1.0), (-0.1, 1.0), (0.1, 0.0)])
+def test_two_sided_proposal_validates_its_centre(weight: float, std: float) -> None:
+    with pytest.raises(ProposalError, match="centre component"):
+        TwoSidedNormalProposal(centre_weight=weight, centre_std_s=std)
