@@ -17,10 +17,12 @@ repairs; they are left out of b.  The command keeps the request's sign and the p
 ``floor_s`` (the game's τ: a target never plans to be within 1 s of the VUT in the area), and the
 bias moves it at most ``regime_s`` from the request.
 
-What a refusal teaches instead is where this VUT's clearance margin lies: a request at or inside
-the largest refused command of its passing order would be refused again (and cost a 1-2 s error
-and a conflict that is not severe), so it is asked ``refusal_step_s`` beyond that command; a
-refusal there moves the edge on.  This one applies below the floor too.
+What a refusal teaches instead is where this VUT's clearance margin lies.  Where the target
+passes first (ψ < 0) the VUT, passing second, picks its own gap: a request at or inside the
+largest command it refused would be refused again (a 1-2 s error and a conflict that is not
+severe), so it is asked ``refusal_step_s`` beyond that command; a refusal there moves the edge
+on.  This applies below the floor too.  Where the VUT passes first the target holds the gap, and a
+late VUT is a bias, not a refusal.
 
 The campaign records both ψ* and ψ_c for every run; errors, severity and importance weights are
 those of ψ*, the request, never of the command.
@@ -106,8 +108,11 @@ class PetCalibration:
 
     def refusal_edge_s(self, side: float) -> float | None:
         """The largest |command| of this passing order (sign ``side``) that the VUT refused:
-        it kept the order but ended more than ``regime_s`` further from 0 than commanded (it
-        yielded and restarted); None if it refused none."""
+        the target went first as asked, but the VUT came more than ``regime_s`` later than
+        commanded (it yielded and restarted).  None if it refused none, and always where the
+        VUT passes first (``side`` > 0)."""
+        if side > 0.0:
+            return None
         c = np.asarray(self.commands_s, dtype=float)
         r = np.asarray(self.realised_s, dtype=float)
         refused = (

@@ -54,6 +54,9 @@ def test_a_refused_gap_is_not_taken_for_a_bias_but_not_asked_for_again() -> None
     assert cal.command_s(-2.3) == -2.3  # beyond the edge: as asked
     assert cal.command_s(1.5) == 1.5  # the other passing order knows of no refusal
     assert cal.refusal_edge_s(1.0) is None
+    # Where the VUT passes first the target holds the gap: a late VUT there is no refusal.
+    late_first = PetCalibration().observe(1.5, 2.6).observe(0.5, 1.6)
+    assert late_first.refusal_edge_s(1.0) is None and late_first.command_s(1.2) == 1.2
     refused_again = cal.observe(-1.85, -3.3)
     assert refused_again.command_s(-1.55) == pytest.approx(-2.1)  # the edge moves on
 
