@@ -221,8 +221,8 @@ class Measured:
 
 
 def psi_command(session: Session, run: Run) -> float | None:
-    """The ψ to command the planner in ``run``: its ψ* corrected by what the campaign's runs
-    that completed before it realised (solver.calibration), as the lockstep runner does; None
+    """The ψ to command the planner in ``run``: its ψ* corrected by what the campaign's other
+    completed runs realised (solver.calibration), as the lockstep runner does; None
     outside a calibrating campaign or for a method that aims at no ψ*.  A completed run counts
     when its result is valid and says what it was commanded and what it measured."""
     target = (run.params or {}).get(TARGET_PET_PARAMETER)

@@ -340,7 +340,8 @@ class StackelbergPlanner:
         self.reset()
 
     def reset(self) -> None:
-        """Forget warm starts, the previous strategy and the crossing log (start of a run)."""
+        """Forget warm starts, the previous strategy, held standoffs and the crossing log (start
+        of a run)."""
         self._warm: dict[Strategy, float] = {}
         self._previous: Strategy | None = None
         self._standoff: dict[Strategy, float] = {}
