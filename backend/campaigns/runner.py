@@ -107,12 +107,18 @@ def draw_samples(
     return observations, samples
 
 
+def aims_at_psi(scenario: Scenario, method: str) -> bool:
+    """Whether the method's runs aim at ψ* (then they get it as ``target_pet_s``, and a campaign
+    has a command to calibrate): every method but the baseline, where the scenario takes one."""
+    takes_psi = TARGET_PET_PARAMETER in {p.name for p in scenario.parameters}
+    return takes_psi and method != "baseline"
+
+
 def run_params(scenario: Scenario, method: str, sample: SampledScenario) -> dict[str, float]:
     """The run's concrete parameters: the sample's, plus ψ* as ``target_pet_s`` (clipped to its
-    range) for methods that aim at a PET, where the scenario takes one."""
+    range) for methods that aim at a PET (``aims_at_psi``)."""
     params = dict(sample.params)
-    takes_psi = TARGET_PET_PARAMETER in {p.name for p in scenario.parameters}
-    if takes_psi and method != "baseline":
+    if aims_at_psi(scenario, method):
         params[TARGET_PET_PARAMETER] = float(
             np.clip(sample.psi_target_s, *_range(scenario, TARGET_PET_PARAMETER))
         )
@@ -314,8 +320,8 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
     )
     records, entries = [], []
     started = time.perf_counter()
-    aims = TARGET_PET_PARAMETER in run_params(scenario, spec.method, samples[0])
-    calibration = PetCalibration() if spec.calibrate and aims else None
+    calibrate = spec.calibrate and aims_at_psi(scenario, spec.method)
+    calibration = PetCalibration() if calibrate else None
     for i, sample in enumerate(samples):
         params = run_params(scenario, spec.method, sample)
         concrete = scenario.concrete(params)

@@ -24,6 +24,7 @@ from backend.campaigns.runner import (
     TARGET_PET_PARAMETER,
     MissingTelemetry,
     Sampling,
+    aims_at_psi,
     campaign_summary,
     draw_samples,
     exposure_record,
@@ -118,8 +119,7 @@ def create_campaign(
         pet_s=pet_s,
         proposal_mean_s=proposal.centre_s if sampling == "proposal" else None,
         proposal_std_s=proposal.std_s if sampling == "proposal" else None,
-        # Only a method that aims at ψ* has a command to calibrate.
-        calibrate=calibrate and TARGET_PET_PARAMETER in run_params(scenario, method, samples[0]),
+        calibrate=calibrate and aims_at_psi(scenario, method),
         data_source=DATA.name,
         data_provenance=observations.provenance,
         draws=[s.to_dict() for s in samples],
@@ -225,8 +225,7 @@ def psi_command(session: Session, run: Run) -> float | None:
     completed runs realised (solver.calibration), as the lockstep runner does; None
     outside a calibrating campaign or for a method that aims at no ψ*.  A completed run counts
     when its result is valid and says what it was commanded and what it measured."""
-    target = (run.params or {}).get(TARGET_PET_PARAMETER)
-    if run.campaign_id is None or target is None:
+    if run.campaign_id is None or not aims_at_psi(catalog.get(run.scenario_key), run.method):
         return None
     campaign = session.get(Campaign, run.campaign_id)
     if campaign is None or not campaign.calibrate:
@@ -239,7 +238,7 @@ def psi_command(session: Session, run: Run) -> float | None:
             continue
         if command is not None and realised is not None:
             calibration = calibration.observe(float(command), float(realised))
-    return calibration.command_s(float(target))
+    return calibration.command_s(float(run.params[TARGET_PET_PARAMETER]))
 
 
 def _draw(campaign: Campaign, index: int) -> dict[str, Any] | None:

@@ -43,7 +43,7 @@ def test_a_proposal_campaign_queues_one_run_per_draw(client: TestClient) -> None
         "pet_s": None,
         "proposal_mean_s": 1.6,  # the default centre, filled in
         "proposal_std_s": 2.0,
-        "calibrate": True,  # the default
+        "calibrate": False,  # the baseline aims at no ψ*: nothing to calibrate
     }
     assert campaign["data_provenance"] == "simulated"
     assert campaign["status"] == "active" and campaign["progress"]["queued"] == 3
