@@ -104,32 +104,32 @@ def test_comfort_limits_hold_outside_emergencies():
     assert np.percentile(jerk, 99.5) <= profile("nominal").jerk_max_mps3 + 0.1
 
 
-def test_emergency_braking_when_the_target_cuts_in():
+@pytest.fixture(scope="module")
+def cut_in():  # type: ignore[no-untyped-def]
     """The target waits, so the VUT goes; 10.5 s in, the target pulls out at 2 m/s^2 when the
-    VUT is too close for service braking: it brakes at the emergency limit and stops short."""
-    trace = left_turn(
-        "nominal",
-        target_distance_m=10.0,
-        target_speed_mps=8.0,
-        duration_s=18.0,
-        target_delay_s=10.5,
-    )
-    assert "emergency braking for t1" in trace.decisions
-    assert min(trace.accel_mps2["vut"]) < -7.0
-    assert not trace.overlapped()
-
-
-def test_it_moves_off_promptly_after_an_emergency_stop():
-    """Stopped by AEB for a target that cut in, it sets off once the target has cleared the
-    area: within its reaction time and a jerk-limited ramp from rest, not after unwinding the
-    9 m/s² brake command at the jerk limit first (2.8 s here before the fix)."""
-    trace = left_turn(
+    VUT is too close for service braking (one simulation for the tests below)."""
+    return left_turn(
         "nominal",
         target_distance_m=10.0,
         target_speed_mps=8.0,
         duration_s=22.0,
         target_delay_s=10.5,
     )
+
+
+def test_emergency_braking_when_the_target_cuts_in(cut_in):
+    """It brakes at the emergency limit and stops short."""
+    trace = cut_in
+    assert "emergency braking for t1" in trace.decisions
+    assert min(trace.accel_mps2["vut"]) < -7.0
+    assert not trace.overlapped()
+
+
+def test_it_moves_off_promptly_after_an_emergency_stop(cut_in):
+    """Stopped by AEB for a target that cut in, it sets off once the target has cleared the
+    area: within its reaction time and a jerk-limited ramp from rest, not after unwinding the
+    9 m/s² brake command at the jerk limit first (2.8 s here before the fix)."""
+    trace = cut_in
     assert "emergency braking for t1" in trace.decisions
     t = np.asarray(trace.t_s)
     v = np.asarray(trace.speed_mps["vut"])
