@@ -5,9 +5,9 @@ counts.  In short, per run: the measured signed PET ψ and its error against the
 the VUT's maximum |jerk| (Savitzky-Golay derivative of its 20 Hz speed), the risk value and
 whether the conflict was severe (r > 0.85), whether the footprints overlapped (a collision), and
 validity with its reasons.  Per campaign: the mean PET error, the jerk, the velocity Hausdorff
-distance of the targets across runs (mean pairwise symmetric Hausdorff of time-normalised (t, v)
-curves), the severe-conflict rate with a Wilson interval, the collisions, and the invalid runs
-counted by reason: invalid runs are never dropped silently.
+distance of the targets across runs (mean pairwise symmetric Hausdorff of the (t, v) curves
+over each pair's common window), the severe-conflict rate with a Wilson interval, the
+collisions, and the invalid runs counted by reason: invalid runs are never dropped silently.
 """
 
 from __future__ import annotations
@@ -160,23 +160,37 @@ def max_abs_jerk(
 # -- diversity: velocity Hausdorff distance ----------------------------------------------------
 
 
-def normalised_curve(
-    t_s: FloatArray, speed_mps: FloatArray, *, points: int = 200, time_scale_mps: float = 1.0
-) -> FloatArray:
-    """A velocity curve as ``points`` x 2 points (c·τ, v): τ = (t - t0)/(t1 - t0) in [0, 1].
+HAUSDORFF_STEP_S = 0.05
+"""Grid step of the velocity curves compared (s): the field's 20 Hz period."""
 
-    Time is normalised so that runs of different lengths compare by shape; c (m/s per unit τ)
-    converts τ into the speed unit, so the distance is in m/s.  The curve is resampled uniformly
-    in τ, so the point density does not depend on the sampling rate or the run's length.
+
+def common_window_curves(
+    a: tuple[FloatArray, FloatArray],
+    b: tuple[FloatArray, FloatArray],
+    *,
+    step_s: float = HAUSDORFF_STEP_S,
+) -> tuple[FloatArray, FloatArray]:
+    """Two (t, v) curves as point sets (t - t0 in s, v in m/s) over the time both runs lasted.
+
+    Each run's clock starts at its first sample (the run's start, both vehicles at their start
+    poses); both curves are resampled on one uniform grid over [0, min(T_a, T_b)], so the point
+    density does not depend on the sampling rate and the longer run's tail, which the other run
+    has nothing to compare with, does not count.  Seconds and m/s are taken as they are plotted:
+    a 1 s shift weighs as much as 1 m/s.
     """
-    t = _check_series(t_s, np.asarray(speed_mps))
-    if t.size < 2:
+    ta = _check_series(*a)
+    tb = _check_series(*b)
+    if ta.size < 2 or tb.size < 2:
         raise MetricsError("a velocity curve needs at least two samples")
-    if points < 2 or time_scale_mps <= 0.0:
-        raise MetricsError("need points >= 2 and a positive time scale")
-    tau = np.linspace(0.0, 1.0, points)
-    v = np.interp(t[0] + tau * (t[-1] - t[0]), t, np.asarray(speed_mps, dtype=float))
-    return np.column_stack([time_scale_mps * tau, v])
+    if step_s <= 0.0:
+        raise MetricsError(f"the grid step must be positive, got {step_s}")
+    window = min(ta[-1] - ta[0], tb[-1] - tb[0])
+    grid = np.arange(0.0, window + 0.5 * step_s, step_s)
+
+    def points(t: FloatArray, v: FloatArray) -> FloatArray:
+        return np.column_stack([grid, np.interp(grid, t - t[0], np.asarray(v, dtype=float))])
+
+    return points(ta, a[1]), points(tb, b[1])
 
 
 def hausdorff(a: FloatArray, b: FloatArray) -> float:
@@ -200,18 +214,17 @@ class HausdorffSummary:
 
 
 def velocity_hausdorff(
-    curves: Sequence[tuple[FloatArray, FloatArray]],
-    *,
-    points: int = 200,
-    time_scale_mps: float = 1.0,
+    curves: Sequence[tuple[FloatArray, FloatArray]], *, step_s: float = HAUSDORFF_STEP_S
 ) -> HausdorffSummary | None:
-    """Diversity of (t, v) curves across runs; None for fewer than two curves."""
+    """Diversity of (t, v) curves across runs: every pair compared over its common window
+    (``common_window_curves``); None for fewer than two curves."""
     if len(curves) < 2:
         return None
-    norm = [normalised_curve(t, v, points=points, time_scale_mps=time_scale_mps) for t, v in curves]
-    d = np.array([hausdorff(a, b) for a, b in combinations(norm, 2)])
+    d = np.array(
+        [hausdorff(*common_window_curves(a, b, step_s=step_s)) for a, b in combinations(curves, 2)]
+    )
     return HausdorffSummary(
-        float(d.mean()), float(np.median(d)), float(d.max()), len(norm), int(d.size)
+        float(d.mean()), float(np.median(d)), float(d.max()), len(curves), int(d.size)
     )
 
 
@@ -562,8 +575,7 @@ def campaign_metrics(
     m_s: float = 6.0,
     n_s: float = 6.0,
     delta_s: float = 10.0,
-    hausdorff_points: int = 200,
-    hausdorff_time_scale_mps: float = 1.0,
+    hausdorff_step_s: float = HAUSDORFF_STEP_S,
 ) -> CampaignMetrics:
     runs = tuple(
         run_metrics(r, limits=limits, filt=filt, m_s=m_s, n_s=n_s, delta_s=delta_s) for r in records
@@ -578,9 +590,7 @@ def campaign_metrics(
     diversity: dict[str, HausdorffSummary] = {}
     for tid in target_ids:
         curves = [(rec.t_s, rec.targets[tid].speed_mps) for rec, _ in valid if tid in rec.targets]
-        summary = velocity_hausdorff(
-            curves, points=hausdorff_points, time_scale_mps=hausdorff_time_scale_mps
-        )
+        summary = velocity_hausdorff(curves, step_s=hausdorff_step_s)
         if summary is not None:
             diversity[tid] = summary
     severe = [run.severe for _, run in valid if run.severe is not None]

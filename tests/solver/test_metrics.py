@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from shapely.geometry import Polygon
@@ -18,13 +20,13 @@ from solver.metrics import (
     TargetLimits,
     TargetTrack,
     campaign_metrics,
+    common_window_curves,
     first_collision,
     footprint_overlap,
     hausdorff,
     is_severe,
     jerk_profile,
     max_abs_jerk,
-    normalised_curve,
     pet_error,
     rate,
     run_validity,
@@ -96,16 +98,34 @@ def test_symmetric_hausdorff_by_hand() -> None:
     assert hausdorff(b, a) == pytest.approx(3.0)
 
 
-def test_normalised_curve_and_mean_pairwise() -> None:
-    curve = normalised_curve(np.array([10.0, 20.0]), np.array([0.0, 4.0]), points=5)
-    np.testing.assert_allclose(curve, [[0, 0], [0.25, 1], [0.5, 2], [0.75, 3], [1, 4]])
+def test_common_window_curves() -> None:
+    # A run from t = 10 s to 20 s against one of 5 s: compared over their first 5 s each.
+    a, b = common_window_curves(
+        (np.array([10.0, 20.0]), np.array([0.0, 4.0])),
+        (np.arange(0.0, 5.01, 0.5), np.full(11, 2.0)),
+        step_s=1.0,
+    )
+    np.testing.assert_allclose(a, [[0, 0], [1, 0.4], [2, 0.8], [3, 1.2], [4, 1.6], [5, 2.0]])
+    np.testing.assert_allclose(b, np.column_stack([np.arange(6.0), np.full(6, 2.0)]))
+    with pytest.raises(MetricsError, match="two samples"):
+        common_window_curves((T[:1], T[:1]), (T, T))
+    with pytest.raises(MetricsError, match="step"):
+        common_window_curves((T, T), (T, T), step_s=0.0)
+
+
+def test_velocity_hausdorff_is_the_mean_over_pairs() -> None:
     flat = [(T, np.full(T.size, v)) for v in (1.0, 2.0, 4.0)]
     s = velocity_hausdorff(flat)
     assert s is not None
     assert (s.mean, s.median, s.max, s.n_pairs) == pytest.approx((2.0, 2.0, 3.0, 3))
-    # The same shape over a run twice as long is the same curve.
-    ramp = [(T, np.minimum(T, 3.0)), (2 * T, np.minimum(T, 3.0))]
-    assert velocity_hausdorff(ramp).mean == pytest.approx(0.0, abs=1e-12)  # type: ignore[union-attr]
+    # The same curve, one run lasting twice as long: its tail has nothing to compare with.
+    ramp = np.minimum(T, 3.0)
+    longer = np.arange(0.0, 24.0, 0.05)
+    same = velocity_hausdorff([(T, ramp), (longer, np.minimum(longer, 3.0))])
+    assert same is not None and same.mean == pytest.approx(0.0, abs=1e-12)
+    # A 1 m/s² ramp started 1 s later: a ramp point lies 1/√2 from the other's ramp.
+    late = velocity_hausdorff([(T, ramp), (T, np.clip(T - 1.0, 0.0, 3.0))])
+    assert late is not None and late.mean == pytest.approx(1.0 / math.sqrt(2.0), abs=0.03)
     assert velocity_hausdorff(flat[:1]) is None
 
 
@@ -123,14 +143,14 @@ def _game_target(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_paper_scale_repetitive_versus_diverse() -> None:
-    """Table II's scale: a fixed trigger with small timing jitter gives a few hundredths of m/s
-    (paper: 0.07), targets that change speed by strategy give tenths (paper: 0.72)."""
+    """Table II's scale: a fixed trigger with ±0.1 s timing jitter gives a few hundredths
+    (paper: 0.07), targets that change speed and timing by strategy more than one (paper: 0.72)."""
     rng = np.random.default_rng(5)
     baseline = [_baseline_target(rng.uniform(3.9, 4.1), rng.uniform(11.8, 12.2)) for _ in range(30)]
     game = [_game_target(rng) for _ in range(30)]
     low, high = velocity_hausdorff(baseline), velocity_hausdorff(game)
     assert low is not None and high is not None
-    assert low.mean < 0.15 < 0.5 < high.mean
+    assert low.mean < 0.1 < 1.0 < high.mean
 
 
 # -- severity, rates -------------------------------------------------------------------------
