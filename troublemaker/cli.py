@@ -277,6 +277,13 @@ def campaign(
             "(docs/method.md §9)."
         ),
     ] = True,
+    start_spread: Annotated[
+        float,
+        typer.Option(
+            help="Move each run's target start by an offset uniform in ± this (m), so the game, "
+            "not the start, creates the conflict (docs/exposure.md)."
+        ),
+    ] = 0.0,
 ) -> None:
     """A campaign of concrete scenarios, in lockstep (as fast as the CPU allows) by default."""
     from backend.campaigns.runner import CampaignSpec, run_campaign
@@ -299,6 +306,7 @@ def campaign(
             seed=seed,
             repeat_invalid=repeat_invalid,
             calibrate=calibrate,
+            start_spread_m=start_spread,
         )
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None

@@ -20,7 +20,7 @@ from solver.exposure.estimate import EstimateError, severe_probability
 from solver.exposure.io import PetObservations, load_pet_csv
 from solver.exposure.kde import NaturalisticDensity
 from solver.exposure.proposal import TwoSidedNormalProposal
-from solver.exposure.sampling import SampledScenario, draw_concrete
+from solver.exposure.sampling import SampledScenario, check_start_spread, draw_concrete
 from solver.metrics import (
     CampaignMetrics,
     RunRecord,
@@ -65,6 +65,8 @@ class CampaignSpec:
     calibrate: bool = True
     """Command the planner a ψ corrected by what the campaign's earlier valid runs realised
     (solver.calibration); errors, severity and weights stay those of ψ*."""
+    start_spread_m: float = 0.0
+    """Each run's target start moves by an offset uniform in ± this (solver.exposure.sampling)."""
 
     def __post_init__(self) -> None:
         if self.runs < 1:
@@ -73,6 +75,7 @@ class CampaignSpec:
             raise ValueError(f"repeat_invalid must be 0..10, got {self.repeat_invalid}")
         if (self.sampling == "fixed") != (self.pet_s is not None):
             raise ValueError("--pet is required with --sampling fixed, and only there")
+        check_start_spread(self.start_spread_m)
 
 
 def draw_samples(
@@ -84,13 +87,14 @@ def draw_samples(
     pet_s: float | None,
     proposal_mean_s: float,
     proposal_std_s: float,
+    start_spread_m: float = 0.0,
     data_path: Path = DATA,
 ) -> tuple[PetObservations, list[SampledScenario]]:
     """The naturalistic data and the campaign's concrete scenarios (ψ*, weight, start), drawn
     with the KDE of ``data_path`` and the two-sided normal proposal of centre ``mean`` and
-    ``std`` (solver.exposure.proposal).  Same arguments, same
-    draws.  Raises ValueError subclasses (ScenarioError, SamplingError, ProposalError,
-    PetDataError) naming what is wrong."""
+    ``std`` (solver.exposure.proposal), each start spread by ±``start_spread_m``.  Same
+    arguments, same draws.  Raises ValueError subclasses (ScenarioError, SamplingError,
+    ProposalError, PetDataError) naming what is wrong."""
     scenario = catalog.get(scenario_key)
     observations = load_pet_csv(data_path)
     density = NaturalisticDensity.fit(observations.signed_pet_s)
@@ -103,6 +107,7 @@ def draw_samples(
         seed=seed,
         psi_fixed=pet_s,
         scenario=scenario,
+        start_spread_m=start_spread_m,
     )
     return observations, samples
 
@@ -316,6 +321,7 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
         pet_s=spec.pet_s,
         proposal_mean_s=spec.proposal_mean_s,
         proposal_std_s=spec.proposal_std_s,
+        start_spread_m=spec.start_spread_m,
         data_path=spec.data_path,
     )
     records, entries = [], []
@@ -366,6 +372,7 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
             else None,
         ),
         "calibration": None if calibration is None else calibration.describe(),
+        "start_spread_m": spec.start_spread_m,
         "wall_time_s": round(time.perf_counter() - started, 2),
         "runs": entries,
         "summary": {**campaign_summary(metrics), "repeated_runs": len(entries) - len(samples)},

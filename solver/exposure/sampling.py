@@ -17,10 +17,17 @@ distance to the conflict point is chosen so that the conflict-area PET (solver/p
 * ψ* >= 0 (the VUT first): the target enters the area ψ* after the VUT leaves it;
 * ψ* < 0 (the VUT yields): the target leaves the area -ψ* before the VUT enters it.
 
+A campaign may then spread the starts: each run's start moves by an offset drawn uniformly
+from ±``start_spread_m``, so that the nominal motion alone no longer gives ψ* and the game, not
+the start, has to create the conflict (rushing from a start too far out, holding back from one
+too close).  The offset is drawn from its own random stream, independently of ψ* and the same
+under p and q, so it cancels from the weight: the joint density ratio of (ψ*, offset) is
+p(ψ*)/q(ψ*), and the same seed draws the same ψ* whatever the spread.
+
 The distance is then clipped to the scenario's range (``target_start_distance_m``, catalogue
-6-60 m); ``clipped`` records when it was, and ``psi_nominal_s`` the ψ that the clipped start gives
-under the nominal motion.  The weight is that of ψ*, clipped or not: clipping moves the start,
-not what was sampled.
+6-60 m); ``clipped`` records when it was, and ``psi_nominal_s`` the ψ that the (offset, clipped)
+start gives under the nominal motion.  The weight is that of ψ*, clipped or not: clipping moves
+the start, not what was sampled.
 """
 
 from __future__ import annotations
@@ -40,6 +47,10 @@ from solver.scenario import ConcreteScenario, Scenario, ScenarioError
 SamplingMode = Literal["naturalistic", "proposal", "fixed"]
 MODES: tuple[SamplingMode, ...] = ("naturalistic", "proposal", "fixed")
 START_PARAMETER = "target_start_distance_m"
+START_SPREAD_MAX_M = 30.0
+"""Largest start spread a campaign may ask for: half the catalogue's start range (6-60 m)."""
+_OFFSET_STREAM = 0x57A27
+"""Second entropy word of the offsets' random stream (the ψ* stream is the bare seed)."""
 
 
 class SamplingError(ValueError):
@@ -130,9 +141,13 @@ class SampledScenario:
     clipped: bool
     """True when the start distance for ψ* fell outside its range and was clipped."""
     unclipped_start_distance_m: float
-    """The start distance that ψ* asks for before clipping (m; may be outside the range)."""
+    """The start distance that ψ* and the offset ask for before clipping (m; may be outside the
+    range)."""
     psi_nominal_s: float
-    """ψ that the (clipped) start gives under the nominal motion (s)."""
+    """ψ that the (offset, clipped) start gives under the nominal motion (s)."""
+    start_offset_m: float = 0.0
+    """Offset of the start from the one ψ* asks for, drawn from ±``start_spread_m`` (m; > 0:
+    farther out), before clipping."""
 
     def concrete(self, scenario: Scenario) -> ConcreteScenario:
         return scenario.concrete(self.params)
@@ -154,6 +169,7 @@ class SampledScenario:
                 else None
             ),
             "psi_nominal_s": self.psi_nominal_s,
+            "start_offset_m": self.start_offset_m,
         }
 
 
@@ -232,6 +248,14 @@ def nominal_psi(
     return result.signed_pet_s
 
 
+def check_start_spread(start_spread_m: float) -> None:
+    """SamplingError unless 0 <= ``start_spread_m`` <= ``START_SPREAD_MAX_M``."""
+    if not (math.isfinite(start_spread_m) and 0.0 <= start_spread_m <= START_SPREAD_MAX_M):
+        raise SamplingError(
+            f"start spread must be 0..{START_SPREAD_MAX_M:g} m, got {start_spread_m!r}"
+        )
+
+
 def draw_concrete(
     *,
     density: NaturalisticDensity,
@@ -243,13 +267,16 @@ def draw_concrete(
     scenario: Scenario | None = None,
     base_params: dict[str, float] | None = None,
     motion: NominalMotion = NominalMotion(),
+    start_spread_m: float = 0.0,
 ) -> list[SampledScenario]:
     """``n`` concrete left-turn runs with their ψ*, weights and start distances.
 
     ``scenario`` defaults to the catalogue's ``left-turn``; ``base_params`` override its
-    defaults (the start distance is always set here).  Same arguments and seed, same draws.
+    defaults (the start distance is always set here).  Each start moves by an offset uniform in
+    ±``start_spread_m`` (module docstring).  Same arguments and seed, same draws.
     Raises SamplingError for an unknown mode, n < 1, a missing or non-finite ``psi_fixed`` in
-    ``fixed`` mode (or one given in another mode), and ScenarioError for bad parameters.
+    ``fixed`` mode (or one given in another mode), a start spread outside
+    0..``START_SPREAD_MAX_M``, and ScenarioError for bad parameters.
     """
     if mode not in MODES:
         raise SamplingError(f"sampling mode {mode!r} is not one of {', '.join(MODES)}")
@@ -260,6 +287,7 @@ def draw_concrete(
             raise SamplingError(f"fixed mode needs a finite psi_fixed, got {psi_fixed!r}")
     elif psi_fixed is not None:
         raise SamplingError(f"psi_fixed is only used in fixed mode, not in {mode} mode")
+    check_start_spread(start_spread_m)
     scenario = scenario or catalog.get("left-turn")
     if START_PARAMETER not in {p.name for p in scenario.parameters}:
         raise ScenarioError(f"scenario {scenario.key} has no parameter {START_PARAMETER}")
@@ -274,12 +302,17 @@ def draw_concrete(
     else:
         assert psi_fixed is not None
         psi = np.full(n, float(psi_fixed))
+    offsets = np.random.default_rng([seed, _OFFSET_STREAM]).uniform(
+        -start_spread_m, start_spread_m, n
+    )
     p_dens = density.pdf(psi)
     q_dens = proposal.pdf(psi) if mode == "proposal" else None
 
     out: list[SampledScenario] = []
     for i, psi_i in enumerate(psi):
-        wanted = start_distance_for(float(psi_i), scenario=scenario, params=params, motion=motion)
+        wanted = start_distance_for(
+            float(psi_i), scenario=scenario, params=params, motion=motion
+        ) + float(offsets[i])
         distance = float(np.clip(wanted, start_range.min, start_range.max))
         run_params = scenario.validate_params({**params, START_PARAMETER: distance})
         if mode == "proposal":
@@ -302,6 +335,7 @@ def draw_concrete(
                 psi_nominal_s=nominal_psi(
                     distance, scenario=scenario, params=run_params, motion=motion
                 ),
+                start_offset_m=float(offsets[i]),
             )
         )
     return out

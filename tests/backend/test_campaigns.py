@@ -132,3 +132,37 @@ def test_calibration_learns_what_the_vut_repeats(tmp_path: Path) -> None:
     html = write_campaign_report(calibrated, tmp_path).read_text()
     assert "kernel-run-to-run" in html and "<th>ψ commanded (s)</th>" in html
     assert f"<td>{commands[1]:.2f}</td>" in html
+
+
+@pytest.mark.slow
+def test_the_game_creates_the_conflict_from_a_spread_start() -> None:
+    """Starts moved 13-15 m (over 4 s at the target's 3 m/s) from where the nominal motion gives
+    ψ*: the game still lands ψ* = -2 s from farther out (a rush, above 4.5 m/s) and from closer
+    in (a wait), and ψ* = +2 s from closer in.  The bound is the issue's accuracy goal (0.3 s),
+    per run, uncalibrated.  (ψ* = +2 s from farther out is missed; docs/exposure.md.)"""
+
+    def runs(psi: float) -> list[dict]:
+        spec = CampaignSpec(
+            method="troublemaker",
+            sampling="fixed",
+            pet_s=psi,
+            runs=3,
+            seed=13,  # offsets +13.2, -13.9, +14.7 m
+            start_spread_m=15.0,
+            calibrate=False,
+        )
+        campaign = run_campaign(spec)
+        assert campaign["start_spread_m"] == 15.0
+        return campaign["runs"]
+
+    landed = runs(-2.0) + [r for r in runs(2.0) if r["sample"]["start_offset_m"] < 0]
+    assert len(landed) == 4
+    for run in landed:
+        draw = run["sample"]
+        assert abs(draw["start_offset_m"]) > 13.0, draw
+        assert run["metrics"]["validity"]["valid"], run["metrics"]["validity"]
+        assert run["metrics"]["pet_error"]["abs_error_s"] < 0.3, (draw, run["signed_pet_s"])
+    rush = landed[0]
+    assert rush["sample"]["start_offset_m"] > 0 and max(rush["targets"]["t1"]["speed_mps"]) > 4.5
+    with pytest.raises(ValueError, match="start spread"):
+        CampaignSpec(method="troublemaker", sampling="proposal", runs=1, start_spread_m=40.0)

@@ -198,3 +198,53 @@ def test_to_dict_is_json_ready(density: NaturalisticDensity) -> None:
     )
     record = json.loads(json.dumps(r.to_dict(), allow_nan=False))
     assert record["unclipped_start_distance_m"] is None and record["clipped"]
+
+
+def test_start_spread_moves_starts_but_not_psi_or_weights(density: NaturalisticDensity) -> None:
+    q = NormalProposal(0.0, 1.4)
+    plain = draw_concrete(density=density, proposal=q, mode="proposal", n=300, seed=5)
+    spread = draw_concrete(
+        density=density, proposal=q, mode="proposal", n=300, seed=5, start_spread_m=12.0
+    )
+    # Same seed, same ψ* and weights: the offset has its own stream and cancels from p/q.
+    assert [r.psi_target_s for r in spread] == [r.psi_target_s for r in plain]
+    assert [r.weight for r in spread] == [r.weight for r in plain]
+    offsets = np.array([r.start_offset_m for r in spread])
+    assert np.all(np.abs(offsets) <= 12.0)
+    # Uniform on ±12 m: mean 0 (se 0.4 m), sd 12/√3 = 6.93 m.
+    assert abs(offsets.mean()) < 1.6 and offsets.std() == pytest.approx(6.93, rel=0.1)
+    assert np.corrcoef(offsets, [r.psi_target_s for r in spread])[0, 1] == pytest.approx(0, abs=0.2)
+    for a, b in zip(plain, spread, strict=True):
+        assert b.unclipped_start_distance_m == pytest.approx(
+            a.unclipped_start_distance_m + b.start_offset_m
+        ) or not math.isfinite(a.unclipped_start_distance_m)
+        d = b.params["target_start_distance_m"]
+        assert 6.0 <= d <= 60.0
+        assert b.clipped == (d != b.unclipped_start_distance_m)
+        # The nominal ψ is that of the start actually used: the offset shows there.
+        assert b.psi_nominal_s == pytest.approx(
+            nominal_psi(d, scenario=SCENARIO, params=b.params), abs=1e-12
+        )
+    # Farther out, later: a positive offset makes the nominal ψ larger, as long as it does not
+    # shift the target's passage (at most 3 m/s) across the VUT's into an overlap.
+    moved = [
+        b
+        for a, b in zip(plain, spread, strict=True)
+        if not (a.clipped or b.clipped) and abs(b.start_offset_m) < 2.0 * abs(b.psi_target_s)
+    ]
+    assert len(moved) > 30
+    assert all((b.psi_nominal_s > b.psi_target_s) == (b.start_offset_m > 0) for b in moved)
+    assert all(r.start_offset_m == 0.0 for r in plain)
+
+
+@pytest.mark.parametrize("bad", [-1.0, 30.5, math.nan, math.inf])
+def test_impossible_start_spread_is_refused(density: NaturalisticDensity, bad: float) -> None:
+    with pytest.raises(SamplingError, match="start spread"):
+        draw_concrete(
+            density=density,
+            proposal=NormalProposal(),
+            mode="naturalistic",
+            n=2,
+            seed=0,
+            start_spread_m=bad,
+        )
