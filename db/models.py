@@ -19,6 +19,7 @@ from sqlalchemy import (
     Text,
     UniqueConstraint,
     false,
+    text,
 )
 from sqlalchemy.dialects.postgresql import JSONB
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
@@ -72,6 +73,9 @@ class Campaign(Base):
     calibrate: Mapped[bool] = mapped_column(Boolean, server_default=false())
     """Whether each run's ψ commanded to the planner is corrected by what the campaign's
     earlier runs realised (solver.calibration); ψ* stays the request."""
+    start_spread_m: Mapped[float] = mapped_column(Double, server_default=text("0"))
+    """Half-width of the uniform offset of each target start around the one ψ* asks for (m);
+    each draw records its own ``start_offset_m``."""
     data_source: Mapped[str] = mapped_column(String(200))
     data_provenance: Mapped[str] = mapped_column(String(16))
     draws: Mapped[list[dict[str, Any]]] = mapped_column(JSONB)

@@ -70,6 +70,16 @@ def _optional_float(value: Any, where: str) -> float | None:
     return float(value)
 
 
+def _start_offset(run: Mapping[str, Any], i: int) -> float | None:
+    """The draw's offset of the target start (m), when the run carries its draw."""
+    sample = run.get("sample")
+    if sample is None:
+        return None
+    if not isinstance(sample, Mapping):
+        raise CampaignFileError(f"runs[{i}].sample: expected an object, got {sample!r}")
+    return _optional_float(sample.get("start_offset_m"), f"runs[{i}].sample.start_offset_m")
+
+
 def runs_from_campaign(campaign: Mapping[str, Any]) -> list[RunRecord]:
     """The campaign's runs as ``RunRecord``s; CampaignFileError names the first bad field."""
     runs = _field(campaign, "runs", "campaign")
@@ -402,6 +412,7 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
             m.run_id,
             _fmt(m.psi_target_s),
             _fmt(_optional_float(run.get("psi_command_s"), f"runs[{i}].psi_command_s")),
+            _fmt(_start_offset(run, i), 1),
             _fmt(m.weight, 3),
             _fmt(m.signed_pet_s),
             _fmt(m.pet_error.abs_error_s if m.pet_error else None),
@@ -443,7 +454,9 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
         f"<p>Proposal: {proposal_text}. Risk value r(ψ) with m = {m_s:g} s, n = {n_s:g} s; "
         f"severe when r &gt; {SEVERE_RISK} (|ψ| &lt; {half:.2f} s). "
         "Definitions: docs/metrics.md.</p>",
-        f"<p>Calibration of the commanded ψ: {calibration_text} (docs/method.md §9).</p>",
+        f"<p>Calibration of the commanded ψ: {calibration_text} (docs/method.md §9). "
+        f"Target starts spread by ± {float(campaign.get('start_spread_m') or 0.0):g} m around the "
+        "one ψ* asks for (docs/exposure.md).</p>",
         "<h2>Summary</h2>",
         _table(summary, ("metric", "value")),
         "<h2>Runs</h2>",
@@ -453,6 +466,7 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
                 "run",
                 "ψ* (s)",
                 "ψ commanded (s)",
+                "start Δ (m)",
                 "weight p/q",
                 "ψ (s)",
                 "|ψ − ψ*| (s)",

@@ -40,6 +40,7 @@ def _out(campaign: Campaign, progress: dict[str, int]) -> CampaignOut:
             proposal_mean_s=campaign.proposal_mean_s,
             proposal_std_s=campaign.proposal_std_s,
             calibrate=campaign.calibrate,
+            start_spread_m=campaign.start_spread_m,
         ),
         data_source=campaign.data_source,
         data_provenance=campaign.data_provenance,
@@ -82,6 +83,7 @@ def create_campaign(
         proposal_mean_s=body.proposal_mean_s,
         proposal_std_s=body.proposal_std_s,
         calibrate=body.calibrate,
+        start_spread_m=body.start_spread_m,
         actor=caller.username,
     )
     detail = _detail(session, campaign)

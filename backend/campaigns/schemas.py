@@ -12,6 +12,7 @@ from pydantic import BaseModel, Field
 
 from backend.runs.states import RunState
 from backend.types import Key
+from solver.exposure.sampling import START_SPREAD_MAX_M
 
 Sampling = Literal["fixed", "naturalistic", "proposal"]
 MAX_RUNS = 200
@@ -44,6 +45,13 @@ class CampaignCreate(BaseModel):
         description="Correct the ψ commanded to the planner by what the campaign's earlier "
         "runs realised (method troublemaker; errors stay against ψ*).",
     )
+    start_spread_m: float = Field(
+        0.0,
+        ge=0.0,
+        le=START_SPREAD_MAX_M,
+        description="Move each target start by an offset uniform in ± this (m) from the one ψ* "
+        "asks for, so that the game, not the start, creates the conflict.",
+    )
 
 
 class CampaignProgress(BaseModel):
@@ -70,6 +78,7 @@ class CampaignSpec(BaseModel):
     proposal_mean_s: float | None
     proposal_std_s: float | None
     calibrate: bool
+    start_spread_m: float
 
 
 class CampaignOut(BaseModel):
@@ -103,6 +112,8 @@ class CampaignRunOut(BaseModel):
     weight: float | None
     clipped: bool | None
     """Whether the start distance that ψ* asked for was outside its range (docs/exposure.md)."""
+    start_offset_m: float | None
+    """The draw's offset of the target start from the one ψ* asks for (m; > 0: farther out)."""
     signed_pet_s: float | None
     """Measured ψ (s), from the run's result."""
     pet_error_s: float | None

@@ -60,6 +60,7 @@ def create_campaign(
     proposal_std_s: float | None,
     actor: str,
     calibrate: bool = True,
+    start_spread_m: float = 0.0,
 ) -> tuple[Campaign, list[Run]]:
     """Draw ``runs_wanted`` concrete scenarios as the lockstep runner does, store the campaign
     and queue one run per draw (ψ* and weight on the run).  Invalid, naming the field, for an
@@ -100,6 +101,7 @@ def create_campaign(
             pet_s=pet_s,
             proposal_mean_s=proposal.centre_s,
             proposal_std_s=proposal.std_s,
+            start_spread_m=start_spread_m,
         )
     except ValueError as exc:
         raise Invalid(f"{scenario_key} cannot be sampled: {exc}") from None
@@ -120,6 +122,7 @@ def create_campaign(
         proposal_mean_s=proposal.centre_s if sampling == "proposal" else None,
         proposal_std_s=proposal.std_s if sampling == "proposal" else None,
         calibrate=calibrate and aims_at_psi(scenario, method),
+        start_spread_m=start_spread_m,
         data_source=DATA.name,
         data_provenance=observations.provenance,
         draws=[s.to_dict() for s in samples],
@@ -378,6 +381,7 @@ def run_rows(
                 "psi_command_s": (run.result or {}).get("psi_command_s"),
                 "weight": run.weight,
                 "clipped": None if draw is None else draw.get("clipped"),
+                "start_offset_m": None if draw is None else draw.get("start_offset_m", 0.0),
                 "signed_pet_s": (run.result or {}).get("signed_pet_s"),
                 "pet_error_s": None if error is None else error.abs_error_s,
                 "risk": None if m is None else m.risk,
@@ -427,6 +431,7 @@ def campaign_document(campaign: Campaign, measured: Measured) -> dict[str, Any]:
             load_pet_csv(DATA), source=campaign.data_source, proposal=proposal
         ),
         "calibration": PetCalibration().describe() if campaign.calibrate else None,
+        "start_spread_m": campaign.start_spread_m,
         "runs": measured.entries,
     }
 

@@ -44,6 +44,7 @@ def test_a_proposal_campaign_queues_one_run_per_draw(client: TestClient) -> None
         "proposal_mean_s": 1.6,  # the default centre, filled in
         "proposal_std_s": 2.0,
         "calibrate": False,  # the baseline aims at no ψ*: nothing to calibrate
+        "start_spread_m": 0.0,
     }
     assert campaign["data_provenance"] == "simulated"
     assert campaign["status"] == "active" and campaign["progress"]["queued"] == 3
@@ -112,6 +113,43 @@ def test_a_method_that_aims_at_a_pet_gets_psi_star_as_its_target(client: TestCli
     assert run["clipped"] is True  # no start distance in range gives -9 s
 
 
+def test_a_spread_campaign_moves_the_starts_as_the_lockstep_runner_does(
+    client: TestClient,
+) -> None:
+    headers = login(client)
+    body = {"sampling": "proposal", "runs": 4, "seed": 3, "method": "troublemaker"}
+    campaign = _create(client, headers, **body, start_spread_m=12.5).json()
+    assert campaign["spec"]["start_spread_m"] == 12.5
+    _, spread = draw_samples(
+        scenario_key="left-turn",
+        sampling="proposal",
+        runs=4,
+        seed=3,
+        pet_s=None,
+        proposal_mean_s=1.6,
+        proposal_std_s=0.4,
+        start_spread_m=12.5,
+    )
+    _, exact = draw_samples(
+        scenario_key="left-turn",
+        sampling="proposal",
+        runs=4,
+        seed=3,
+        pet_s=None,
+        proposal_mean_s=1.6,
+        proposal_std_s=0.4,
+    )
+    queue = {r["id"]: r for r in client.get("/api/queue", headers=headers).json()}
+    for row, s, e in zip(campaign["runs"], spread, exact, strict=True):
+        assert row["start_offset_m"] == pytest.approx(s.start_offset_m) and s.start_offset_m != 0
+        assert abs(s.start_offset_m) <= 12.5
+        # Same ψ* and weight as without the spread; only the start moved.
+        assert (row["psi_target_s"], row["weight"]) == pytest.approx((e.psi_target_s, e.weight))
+        start = queue[row["id"]]["params"]["target_start_distance_m"]
+        assert start == pytest.approx(s.params["target_start_distance_m"])
+        assert start != pytest.approx(e.params["target_start_distance_m"])
+
+
 def test_a_calibrating_campaign_commands_what_its_completed_runs_teach(
     client: TestClient, settings: Settings
 ) -> None:
@@ -168,6 +206,8 @@ def test_a_calibrating_campaign_commands_what_its_completed_runs_teach(
         ({"sampling": "proposal", "runs": 201}, "less than or equal to 200"),
         ({"sampling": "proposal", "runs": 2, "proposal_std_s": 0}, "greater than or equal to 0.05"),
         ({"sampling": "sometimes", "runs": 2}, "'fixed', 'naturalistic' or 'proposal'"),
+        ({"sampling": "proposal", "runs": 2, "start_spread_m": -1}, "greater than or equal to 0"),
+        ({"sampling": "proposal", "runs": 2, "start_spread_m": 31}, "less than or equal to 30"),
     ],
 )
 def test_impossible_campaigns_are_refused_with_the_reason(

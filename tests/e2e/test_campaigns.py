@@ -27,12 +27,16 @@ def test_schedule_a_campaign_and_see_its_runs_queued(
     page.get_by_test_id("campaign-pet").fill("-1.5")
     page.get_by_test_id("campaign-runs").fill("2")
     page.get_by_test_id("campaign-seed").fill("4")
+    page.get_by_test_id("campaign-start-spread").fill("10")
     page.get_by_test_id("campaign-schedule").click()
     expect(page.get_by_test_id("campaign-message")).to_contain_text("queued", timeout=15_000)
 
     (cid,) = {c["id"] for c in stack.get("/api/campaigns")} - before
     campaign = stack.get(f"/api/campaigns/{cid}")
     assert campaign["spec"]["sampling"] == "fixed" and campaign["spec"]["pet_s"] == -1.5
+    assert campaign["spec"]["start_spread_m"] == 10.0
+    offsets = [r["start_offset_m"] for r in campaign["runs"]]
+    assert all(0 < abs(o) <= 10.0 for o in offsets), offsets
     run_ids = [r["id"] for r in campaign["runs"]]
     assert len(run_ids) == 2
     expect(page.get_by_test_id(f"campaign-row-{cid}")).to_contain_text("ψ* = -1.50 s")
@@ -52,8 +56,11 @@ def test_schedule_a_campaign_and_see_its_runs_queued(
     # The campaign's page follows its runs; cancelling takes them out of the queue.
     page.goto(f"{stack.url}/#/campaigns/{cid}")
     expect(page.get_by_test_id(f"campaign-page-{cid}")).to_be_visible()
-    for run_id in run_ids:
-        expect(page.get_by_test_id(f"campaign-run-{run_id}")).to_contain_text("-1.50")
+    expect(page.get_by_test_id("campaign-spec")).to_contain_text("starts spread ±10 m")
+    for run_id, offset in zip(run_ids, offsets, strict=True):
+        row = page.get_by_test_id(f"campaign-run-{run_id}")
+        expect(row).to_contain_text("-1.50")
+        expect(row).to_contain_text(f"{offset:.1f}")
     expect(page.get_by_test_id("campaign-summary-none")).to_be_visible()
     page.get_by_test_id("campaign-cancel").click()
     expect(page.get_by_test_id("campaign-status")).to_have_text("finished", timeout=15_000)

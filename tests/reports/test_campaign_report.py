@@ -44,6 +44,16 @@ def test_report_numbers_are_the_metrics(campaign: dict[str, Any]) -> None:
     assert f"{metrics.severe.rate:.2f} ({metrics.severe.k}/{metrics.severe.n};" in text
 
 
+def test_report_shows_the_start_spread_and_each_offset(campaign: dict[str, Any]) -> None:
+    spread = copy.deepcopy(campaign)
+    spread["start_spread_m"] = 12.0
+    spread["runs"][0]["sample"]["start_offset_m"] = -7.26
+    text = render_campaign_report(spread)
+    assert "Target starts spread by ± 12 m" in text
+    assert "<th>start Δ (m)</th>" in text and "<td>-7.3</td>" in text
+    assert "Target starts spread by ± 0 m" in render_campaign_report(campaign)
+
+
 def test_cli(campaign: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     src = tmp_path / "c.json"
     src.write_text(json.dumps(campaign))
@@ -62,6 +72,8 @@ def test_cli(campaign: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFix
         (lambda c: c["runs"][1]["vut"].update(speed_mps=[1.0, 2.0]), r"runs\[1\].vut.speed_mps"),
         (lambda c: c["runs"][0].update(psi_target_s="fast"), r"runs\[0\].psi_target_s"),
         (lambda c: c["runs"][0]["targets"]["t1"]["pose"][3].__setitem__(0, None), "pose"),
+        (lambda c: c["runs"][2]["sample"].update(start_offset_m="far"), r"runs\[2\].sample.start"),
+        (lambda c: c["runs"][2].update(sample=[1.0]), r"runs\[2\].sample: expected an object"),
     ],
 )
 def test_bad_campaign_files(campaign: dict[str, Any], mutate: Any, message: str) -> None:

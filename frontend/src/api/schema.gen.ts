@@ -539,6 +539,12 @@ export interface components {
              * @default 0
              */
             seed: number;
+            /**
+             * Start Spread M
+             * @description Move each target start by an offset uniform in ± this (m) from the one ψ* asks for, so that the game, not the start, creates the conflict.
+             * @default 0
+             */
+            start_spread_m: number;
         };
         /** CampaignDetail */
         CampaignDetail: {
@@ -638,6 +644,8 @@ export interface components {
             severe: boolean | null;
             /** Signed Pet S */
             signed_pet_s: number | null;
+            /** Start Offset M */
+            start_offset_m: number | null;
             /** Started At */
             started_at: number | null;
             /**
@@ -678,6 +686,8 @@ export interface components {
             scenario_key: string;
             /** Seed */
             seed: number;
+            /** Start Spread M */
+            start_spread_m: number;
         };
         /**
          * CampaignSummary

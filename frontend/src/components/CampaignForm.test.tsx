@@ -24,6 +24,7 @@ const inputs = (patch: Partial<CampaignInputs> = {}): CampaignInputs => ({
   runs: "20",
   seed: "0",
   calibrate: true,
+  start_spread_m: "",
   ...patch,
 });
 
@@ -37,6 +38,7 @@ describe("campaignRequest", () => {
         runs: 20,
         seed: 0,
         calibrate: true,
+        start_spread_m: 0,
         proposal_std_s: 2,
       },
     });
@@ -50,6 +52,7 @@ describe("campaignRequest", () => {
         runs: 20,
         seed: 0,
         calibrate: true,
+        start_spread_m: 0,
         pet_s: -1.5,
       },
     });
@@ -61,6 +64,7 @@ describe("campaignRequest", () => {
         runs: 20,
         seed: 0,
         calibrate: true,
+        start_spread_m: 0,
       },
     });
   });
@@ -81,6 +85,11 @@ describe("campaignRequest", () => {
     expect(campaignRequest(inputs({ proposal_std_s: "0" }))).toEqual({
       error: "Proposal std: from 0.05 to 30 s",
     });
+    for (const bad of ["-1", "30.5", "wide"]) {
+      expect(campaignRequest(inputs({ start_spread_m: bad }))).toEqual({
+        error: "Start spread: metres from 0 to 30",
+      });
+    }
   });
 });
 
@@ -100,6 +109,7 @@ describe("CampaignForm", () => {
     fireEvent.change(screen.getByTestId("campaign-runs"), { target: { value: "2" } });
     fireEvent.change(screen.getByTestId("campaign-seed"), { target: { value: "9" } });
     fireEvent.click(screen.getByTestId("campaign-calibrate"));
+    fireEvent.change(screen.getByTestId("campaign-start-spread"), { target: { value: "12.5" } });
     fireEvent.click(screen.getByTestId("campaign-schedule"));
     expect((await screen.findByRole("status")).textContent).toBe(
       "Campaign #4: runs #21–#22 queued open",
@@ -111,6 +121,7 @@ describe("CampaignForm", () => {
       runs: 2,
       seed: 9,
       calibrate: false,
+      start_spread_m: 12.5,
       pet_s: -1.5,
     });
     expect(screen.getByTestId("campaign-created-link").getAttribute("href")).toBe("#/campaigns/4");

@@ -23,6 +23,7 @@ export const MAX_CAMPAIGN_RUNS = 200;
 const MAX_SEED = 2 ** 31 - 1;
 const PET_BOUND_S = 30;
 const MIN_PROPOSAL_STD_S = 0.05;
+const MAX_START_SPREAD_M = 30;
 /** The proposal q the backend uses when mean or std are left empty. */
 export const DEFAULT_PROPOSAL = { mean_s: 1.6, std_s: 0.4 };
 
@@ -44,6 +45,8 @@ export interface CampaignInputs {
   seed: string;
   /** Correct the ψ commanded to the planner by what earlier runs realised (docs/method.md §9). */
   calibrate: boolean;
+  /** Move each target start by up to ± this many metres from the one ψ* asks for. */
+  start_spread_m: string;
 }
 
 function number(raw: string): number | null {
@@ -68,6 +71,10 @@ export function campaignRequest(
   if (seed === null || !Number.isInteger(seed) || seed < 0 || seed > MAX_SEED) {
     return { error: `Seed: a whole number from 0 to ${MAX_SEED}` };
   }
+  const spread = number(inputs.start_spread_m) ?? 0;
+  if (!(spread >= 0 && spread <= MAX_START_SPREAD_M)) {
+    return { error: `Start spread: metres from 0 to ${MAX_START_SPREAD_M}` };
+  }
   const request: CreateCampaignRequest = {
     scenario_key: inputs.scenario_key,
     method: inputs.method,
@@ -75,6 +82,7 @@ export function campaignRequest(
     runs,
     seed,
     calibrate: inputs.calibrate,
+    start_spread_m: spread,
   };
   const inBounds = (v: number) => Math.abs(v) <= PET_BOUND_S;
   if (inputs.sampling === "fixed") {
@@ -118,6 +126,7 @@ export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props)
     runs: "20",
     seed: "0",
     calibrate: true,
+    start_spread_m: "",
   });
   const [message, setMessage] = useState<(Status & { id?: number }) | null>(null);
   const [busy, setBusy] = useState(false);
@@ -249,6 +258,20 @@ export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props)
           step={1}
           value={inputs.seed}
           onChange={(e) => set({ seed: e.target.value })}
+        />
+      </label>
+      <label title="the game, not the start, then has to create the conflict; ψ* and weights do not change">
+        Start spread ± (m)
+        <input
+          data-testid="campaign-start-spread"
+          type="number"
+          inputMode="decimal"
+          min={0}
+          max={MAX_START_SPREAD_M}
+          step="any"
+          placeholder="0"
+          value={inputs.start_spread_m}
+          onChange={(e) => set({ start_spread_m: e.target.value })}
         />
       </label>
       <label title="methods that aim at ψ* only; errors and weights stay those of ψ*">

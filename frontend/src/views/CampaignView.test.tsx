@@ -22,7 +22,12 @@ function fakeApi(detail: CampaignDetail) {
 }
 
 const completed = makeCampaignDetail({
-  spec: { ...makeCampaignDetail().spec, method: "troublemaker", calibrate: true },
+  spec: {
+    ...makeCampaignDetail().spec,
+    method: "troublemaker",
+    calibrate: true,
+    start_spread_m: 12.5,
+  },
   status: "finished",
   progress: { total: 2, queued: 0, armed: 0, running: 0, completed: 2, aborted: 0, cancelled: 0 },
   runs: [
@@ -30,6 +35,7 @@ const completed = makeCampaignDetail({
       state: "completed",
       queue_position: null,
       psi_command_s: -1.05,
+      start_offset_m: -8.66,
       signed_pet_s: -1.0,
       pet_error_s: 0.2,
       risk: 0.97,
@@ -81,7 +87,10 @@ describe("CampaignView", () => {
     const first = screen.getByTestId("campaign-run-10").textContent ?? "";
     expect(first).toContain("-1.20");
     expect(first).toContain("-1.05"); // what the planner was told, after calibration
-    expect(screen.getByTestId("campaign-spec").textContent).toContain("calibrated run to run");
+    expect(screen.getByTestId("campaign-spec").textContent).toContain(
+      "calibrated run to run, starts spread ±12.5 m;",
+    );
+    expect(first).toContain("-8.7"); // the start's offset from the one ψ* asks for
     expect(first).toContain("valid");
     expect(screen.getByTestId("campaign-run-11").textContent).toContain(
       "the VUT never entered the conflict area",

@@ -99,6 +99,7 @@ function RunRow({ run }: { run: CampaignRun }) {
         {run.clipped ? " ✂" : ""}
       </td>
       <td className="num">{formatValue(run.psi_command_s)}</td>
+      <td className="num">{formatValue(run.start_offset_m, 1)}</td>
       <td className="num">{formatValue(run.weight, 3)}</td>
       <td className="num">{formatValue(run.signed_pet_s)}</td>
       <td className="num">{formatValue(run.pet_error_s)}</td>
@@ -246,8 +247,11 @@ export function CampaignView({
               {campaign.spec.scenario_key}, {campaign.spec.method}, {campaign.spec.sampling}{" "}
               sampling ({describeSampling(campaign.spec)}), {campaign.spec.runs} runs, seed{" "}
               {campaign.spec.seed}
-              {campaign.spec.calibrate ? ", calibrated run to run" : ""}; created{" "}
-              {formatTimestamp(campaign.created_at)} by {campaign.created_by ?? DASH}
+              {campaign.spec.calibrate ? ", calibrated run to run" : ""}
+              {campaign.spec.start_spread_m > 0
+                ? `, starts spread ±${campaign.spec.start_spread_m} m`
+                : ""}
+              ; created {formatTimestamp(campaign.created_at)} by {campaign.created_by ?? DASH}
             </p>
             {campaign.data_provenance !== "observed" && (
               <p className="late" data-testid="campaign-provenance">
@@ -319,6 +323,9 @@ export function CampaignView({
                   <th title="requested signed PET; ✂: start distance clipped">ψ* (s)</th>
                   <th title="the ψ the planner was told: ψ* corrected by the campaign's calibration">
                     ψ cmd (s)
+                  </th>
+                  <th title="offset of the target's start from the one ψ* asks for (> 0: farther out)">
+                    start Δ (m)
                   </th>
                   <th title="p(ψ*)/q(ψ*)">weight</th>
                   <th title="measured signed PET">ψ (s)</th>
