@@ -62,6 +62,12 @@ def test_schedule_a_campaign_and_see_its_runs_queued(
         expect(row).to_contain_text("-1.50")
         expect(row).to_contain_text(f"{offset:.1f}")
     expect(page.get_by_test_id("campaign-summary-none")).to_be_visible()
+    # Both requests (ψ* = -1.5 s) in one bin of the page's PET histogram; nothing measured yet.
+    bar = page.get_by_test_id("pet-histogram-requested")
+    expect(bar).to_have_count(1)
+    expect(bar).to_have_attribute("data-count", "2")
+    expect(bar).to_have_attribute("data-bin", "-1.5")
+    expect(page.get_by_test_id("pet-histogram-measured")).to_have_count(0)
     page.get_by_test_id("campaign-cancel").click()
     expect(page.get_by_test_id("campaign-status")).to_have_text("finished", timeout=15_000)
     page.screenshot(path=str(artifacts / "e2e-campaign-cancelled.png"), full_page=True)

@@ -97,6 +97,14 @@ describe("CampaignView", () => {
     );
     expect(screen.getByTestId("campaign-run-11").textContent).toContain("✂");
     expect((screen.getByTestId("campaign-cancel") as HTMLButtonElement).disabled).toBe(true);
+    // Requested ψ* of both runs, measured ψ of the one valid run, binned by 0.5 s.
+    const measured = screen.getAllByTestId("pet-histogram-measured");
+    expect(measured.map((b) => [b.dataset.bin, b.dataset.count])).toEqual([["-1", "1"]]);
+    const requested = screen.getAllByTestId("pet-histogram-requested");
+    expect(requested.reduce((n, b) => n + Number(b.dataset.count), 0)).toBe(2);
+    expect(
+      screen.getByTestId("pet-histogram").querySelector("svg")?.getAttribute("aria-label"),
+    ).toBe("ψ* of 2 runs and measured ψ of 1, 1 of them severe");
   });
 
   it("says there is nothing to summarise yet and offers no report", async () => {

@@ -2,6 +2,7 @@ import { useCallback, useState } from "react";
 import { type ApiClient, type Download, errorText, saveDownload } from "../api/client";
 import type { CampaignDetail, CampaignRun, CampaignSummary, PetEstimate } from "../api/types";
 import { describeSampling, ProgressBar } from "../components/CampaignList";
+import { PetHistogram } from "../components/PetHistogram";
 import { DASH, formatTimestamp, formatValue } from "../lib/format";
 import { usePolling } from "../lib/hooks";
 import { hasRole, roleHint } from "../lib/roles";
@@ -283,6 +284,14 @@ export function CampaignView({
           </section>
           <section className="panel" aria-label="Summary">
             <h2>Summary (Table II)</h2>
+            <PetHistogram
+              requested={campaign.runs.flatMap((r) =>
+                r.psi_target_s === null ? [] : [r.psi_target_s],
+              )}
+              measured={campaign.runs.flatMap((r) =>
+                r.measured && r.valid && r.signed_pet_s !== null ? [r.signed_pet_s] : [],
+              )}
+            />
             {campaign.summary === null ? (
               <p className="muted" data-testid="campaign-summary-none">
                 No run has completed with telemetry yet: nothing to summarise.
