@@ -107,6 +107,9 @@ class Run(Base):
     """ψ*: the signed PET the run was asked for (s; > 0: the VUT first), campaigns only."""
     weight: Mapped[float | None] = mapped_column(Double)
     """p(ψ*)/q(ψ*) of the run's draw (1 naturalistic, None fixed), campaigns only."""
+    psi_command_s: Mapped[float | None] = mapped_column(Double)
+    """The ψ the planner is told (s), decided when the run starts: ψ* corrected by its
+    campaign's calibration; None when nothing corrects it (the planner then aims at ψ*)."""
 
     events: Mapped[list[RunEvent]] = relationship(
         back_populates="run", order_by="RunEvent.id", cascade="all, delete-orphan"

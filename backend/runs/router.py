@@ -5,6 +5,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Path, Query, Response
 from fastapi.responses import FileResponse
 
+from backend.campaigns import service as campaigns
 from backend.context import ContextDep
 from backend.deps import CallerDep, InstructorDep, OperatorDep, SessionDep, SettingsDep
 from backend.queue import EXECUTE_RUN, RUN_QUEUE
@@ -149,6 +150,8 @@ def start_run(run_id: RunId, session: SessionDep, ctx: ContextDep, caller: Instr
         reason=f"started by {caller.username}",
         expect=("armed",),
     )
+    # Decided here, under the run's lock, so that the live view shows what the worker aims at.
+    run.psi_command_s = campaigns.psi_command(session, run)
     session.commit()
     ctx.queue.configure_task(EXECUTE_RUN, queue=RUN_QUEUE).defer(run_id=run_id)
     out = _out(run)

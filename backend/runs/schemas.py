@@ -40,6 +40,9 @@ class RunOut(BaseModel):
     """ψ* of a campaign's run (s; > 0: the VUT first)."""
     weight: float | None
     """p(ψ*)/q(ψ*) of a campaign's run; None outside campaigns and in fixed mode."""
+    psi_command_s: float | None
+    """The ψ the planner was told (s), set when the run started: ψ* corrected by the campaign's
+    calibration (docs/method.md §9); None when nothing corrected it."""
 
 
 class RunDetail(RunOut):

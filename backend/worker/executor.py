@@ -7,7 +7,6 @@ import logging
 import time
 from typing import Any
 
-from backend.campaigns import service as campaigns
 from backend.errors import Conflict
 from backend.runs import service as runs
 from backend.worker.cloudloop import CYCLE_S, CloudLoop, Outcome
@@ -59,7 +58,7 @@ def execute(run_id: int, settings: Settings) -> None:
             log.warning("run %s is %s, not running: nothing to do", run_id, run.state)
             return
         scenario_key, method, params = run.scenario_key, run.method, dict(run.params)
-        command = campaigns.psi_command(session, run)
+        command = run.psi_command_s  # decided when the run was started (backend/runs/router.py)
     concrete = catalog.get(scenario_key).concrete(params)
     loop = RunLoop(concrete, method=method, t_start_s=time.time(), psi_command_s=command)
     mqtt_user, mqtt_password = settings.mqtt_account("cloud-worker")

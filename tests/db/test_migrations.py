@@ -32,7 +32,7 @@ def test_upgrade_from_empty_downgrade_and_upgrade_again(empty_database_url: str)
     migrate.upgrade(empty_database_url)
     assert _tables(empty_database_url) >= TABLES
     assert "procrastinate_jobs" in _tables(empty_database_url)
-    assert migrate.current(empty_database_url) == "0006"
+    assert migrate.current(empty_database_url) == "0007"
 
     migrate.downgrade(empty_database_url, "base")
     assert not (TABLES & _tables(empty_database_url))
@@ -44,7 +44,7 @@ def test_upgrade_from_empty_downgrade_and_upgrade_again(empty_database_url: str)
 
 def test_upgrade_is_idempotent(database_url: str) -> None:
     migrate.upgrade(database_url)
-    assert migrate.current(database_url) == "0006"
+    assert migrate.current(database_url) == "0007"
 
 
 def test_models_and_migrations_agree(database_url: str) -> None:

@@ -80,10 +80,11 @@ def test_a_calibrating_campaign_commands_its_second_run_from_its_first(
             },
         )
         assert campaign["spec"]["calibrate"] is True
-        results = []
+        results, told = [], []
         for run in campaign["runs"]:
             stack.wait_armed(run["id"])
-            stack.post(f"/api/runs/{run['id']}/start")
+            started = stack.post(f"/api/runs/{run['id']}/start")
+            told.append(started["psi_command_s"])  # decided at the start, for the live view
             done = stack.wait_run_end(run["id"], timeout_s=90)
             assert done["state"] == "completed", (done["abort_reason"], stack.tail())
             assert done["result"]["valid"], done["result"]
@@ -93,4 +94,6 @@ def test_a_calibrating_campaign_commands_its_second_run_from_its_first(
     learnt = PetCalibration().observe(psi, first["signed_pet_s"]).command_s(psi)
     assert abs(learnt - psi) > 0.01, f"the first run ({first['signed_pet_s']}) taught nothing"
     assert second["psi_command_s"] == pytest.approx(learnt)
+    # What the start recorded is what the worker aimed at.
+    assert told == [pytest.approx(r["psi_command_s"]) for r in results]
     assert second["pet_error_s"] == pytest.approx(abs(second["signed_pet_s"] - psi), abs=1e-3)

@@ -950,6 +950,8 @@ export interface components {
             params: {
                 [key: string]: unknown;
             };
+            /** Psi Command S */
+            psi_command_s: number | null;
             /** Psi Target S */
             psi_target_s: number | null;
             /** Queue Position */
@@ -1002,6 +1004,8 @@ export interface components {
             params: {
                 [key: string]: unknown;
             };
+            /** Psi Command S */
+            psi_command_s: number | null;
             /** Psi Target S */
             psi_target_s: number | null;
             /** Queue Position */

@@ -9,6 +9,8 @@ interface Props {
   colours: ParticipantColours;
   /** The ψ* the game is asked for (s), drawn as a line; null for the baseline. */
   targetPetS: number | null;
+  /** The ψ the game was told, when calibration moved it off ψ* (s), drawn fainter. */
+  commandPetS?: number | null;
 }
 
 /** Half the width of the ψ* line, s. */
@@ -23,12 +25,18 @@ const petRange = (min: number | null, max: number | null): [number, number] => {
   return [-m, m];
 };
 
+const line = (psi: number, fill: string) => ({
+  from: psi - PSI_LINE_HALF_S,
+  to: psi + PSI_LINE_HALF_S,
+  fill,
+});
+
 /**
  * The planner's predicted PET per target over the last {@link PLANNER_WINDOW_S} seconds, with
  * the severe zone (r(ψ) > 0.85) shaded and the requested ψ* as a line. Breaks where the
  * planner had no prediction.
  */
-export function PetChart({ store, colours, targetPetS }: Props) {
+export function PetChart({ store, colours, targetPetS, commandPetS = null }: Props) {
   const series = useCallback(
     (): ChartSeries[] =>
       [...store.planners.values()].map((p) => ({
@@ -46,18 +54,11 @@ export function PetChart({ store, colours, targetPetS }: Props) {
       windowS={PLANNER_WINDOW_S}
       yLabel="predicted PET (s)"
       yRange={petRange}
-      bands={
-        targetPetS === null
-          ? [SEVERE]
-          : [
-              SEVERE,
-              {
-                from: targetPetS - PSI_LINE_HALF_S,
-                to: targetPetS + PSI_LINE_HALF_S,
-                fill: "rgba(25, 113, 194, 0.8)",
-              },
-            ]
-      }
+      bands={[
+        SEVERE,
+        ...(commandPetS === null ? [] : [line(commandPetS, "rgba(25, 113, 194, 0.35)")]),
+        ...(targetPetS === null ? [] : [line(targetPetS, "rgba(25, 113, 194, 0.8)")]),
+      ]}
       height={180}
       testId="pet-chart"
     />

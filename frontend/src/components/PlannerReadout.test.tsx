@@ -44,6 +44,18 @@ describe("PlannerReadout", () => {
     expect(screen.queryByTestId("requested-pet")).toBeNull();
   });
 
+  it("says what the game was told when a campaign's calibration moved it off ψ*", () => {
+    render(
+      <PlannerReadout
+        store={storeWith([{ predicted_pet_s: -1.8 }])}
+        now={1000}
+        targetPetS={-1.5}
+        commandPetS={-1.79}
+      />,
+    );
+    expect(screen.getByTestId("requested-pet").textContent).toBe(" (ψ* -1.50 s, aimed at -1.79 s)");
+  });
+
   it("is not severe for a comfortable PET, and empty without a prediction", () => {
     const { unmount } = render(
       <PlannerReadout store={storeWith([{ predicted_pet_s: -5 }])} now={1000} />,

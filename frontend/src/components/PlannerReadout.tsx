@@ -10,6 +10,8 @@ interface Props {
   now: number;
   /** The ψ* the game is asked for (s); null for the baseline. */
   targetPetS?: number | null;
+  /** The ψ the game was told, when a campaign's calibration moved it off ψ* (s). */
+  commandPetS?: number | null;
 }
 
 /** The worker's cycle (backend/worker/executor.py CYCLE_S): a planner slower than this overruns. */
@@ -43,7 +45,7 @@ function RiskGauge({ risk, stale }: { risk: number | null; stale: boolean }) {
  * The planner, now: predicted PET and the risk it means, the game's strategy per target, and
  * how long its cycles take. Greyed with its age once the planner goes quiet.
  */
-export function PlannerReadout({ store, now, targetPetS = null }: Props) {
+export function PlannerReadout({ store, now, targetPetS = null, commandPetS = null }: Props) {
   const planner = store.planner;
   if (!planner) {
     return (
@@ -87,7 +89,16 @@ export function PlannerReadout({ store, now, targetPetS = null }: Props) {
         {targetPetS !== null && (
           <span className="muted" data-testid="requested-pet" title="requested signed PET ψ*">
             {" "}
-            (ψ* {formatSeconds(targetPetS)})
+            (ψ* {formatSeconds(targetPetS)}
+            {commandPetS !== null && (
+              <span
+                data-testid="commanded-pet"
+                title="the ψ the game was told: ψ* corrected by the campaign's calibration"
+              >
+                , aimed at {formatSeconds(commandPetS)}
+              </span>
+            )}
+            )
           </span>
         )}
       </span>

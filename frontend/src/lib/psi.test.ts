@@ -1,7 +1,7 @@
 import { describe, expect, it } from "vitest";
 import type { Scenario } from "../api/types";
 import { makeRun } from "../test/fixtures";
-import { requestedPet } from "./psi";
+import { commandedPet, requestedPet } from "./psi";
 
 const scenario = {
   key: "left-turn",
@@ -19,5 +19,16 @@ describe("requestedPet", () => {
     const run = makeRun({ method: "baseline", params: { target_pet_s: 2 } });
     expect(requestedPet(run, scenario)).toBeNull();
     expect(requestedPet(null, scenario)).toBeNull();
+  });
+});
+
+describe("commandedPet", () => {
+  it("is the ψ the game was told when calibration moved it off ψ*, else none", () => {
+    const told = makeRun({ method: "troublemaker", psi_command_s: -1.79 });
+    expect(commandedPet(told, -1.5)).toBe(-1.79);
+    expect(commandedPet(told, -1.79)).toBeNull(); // the same line twice says nothing
+    expect(commandedPet(makeRun({ method: "troublemaker" }), -1.5)).toBeNull();
+    expect(commandedPet(told, null)).toBeNull(); // the baseline aims at nothing
+    expect(commandedPet(null, -1.5)).toBeNull();
   });
 });

@@ -13,3 +13,13 @@ export function requestedPet(run: Run | null, scenario: Scenario | null): number
   if (own !== undefined) return own;
   return scenario?.parameters.find((p) => p.name === TARGET_PET_PARAMETER)?.default ?? null;
 }
+
+/**
+ * The ψ the game was told when the run started, if a campaign's calibration moved it off ψ*
+ * (docs/method.md §9): the planner's predicted PET converges on this, not on ψ*. Null otherwise.
+ */
+export function commandedPet(run: Run | null, requested: number | null): number | null {
+  const command = run?.psi_command_s ?? null;
+  if (command === null || requested === null) return null;
+  return Math.abs(command - requested) >= 0.005 ? command : null;
+}

@@ -25,6 +25,7 @@ export function makeRun(overrides: Partial<Run> = {}): Run {
     abort_reason: null,
     campaign_id: null,
     psi_target_s: null,
+    psi_command_s: null,
     weight: null,
     ...overrides,
   };

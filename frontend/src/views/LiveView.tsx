@@ -11,7 +11,7 @@ import { RunsHistory } from "../components/RunsHistory";
 import { SchedulePanel } from "../components/SchedulePanel";
 import { SpeedChart } from "../components/SpeedChart";
 import { usePolling } from "../lib/hooks";
-import { requestedPet } from "../lib/psi";
+import { commandedPet, requestedPet } from "../lib/psi";
 import type { RunAction } from "../lib/runActions";
 import { useScenarios } from "../lib/scenarios";
 import { useScenarioMap } from "../lib/useScenarioMap";
@@ -71,6 +71,7 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
   const { map, error: mapError } = useScenarioMap(api, mapKey);
   const activeScenario = scenarios.data?.find((s) => s.key === activeRun?.scenario_key) ?? null;
   const targetPetS = requestedPet(activeRun, activeScenario);
+  const commandPetS = commandedPet(activeRun, targetPetS);
   const colours = useMemo(() => new ParticipantColours(), []);
 
   const refresh = useCallback(() => {
@@ -134,12 +135,17 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
           onAction={act}
           onReset={() => api.resetField()}
         />
-        <PlannerReadout store={store} now={now} targetPetS={targetPetS} />
+        <PlannerReadout store={store} now={now} targetPetS={targetPetS} commandPetS={commandPetS} />
         {mapError && <p className="error">Map not loaded: {mapError}</p>}
         <LiveMap store={store} map={map} colours={colours} probe={probe} />
         <div className="charts">
           <SpeedChart store={store} colours={colours} />
-          <PetChart store={store} colours={colours} targetPetS={targetPetS} />
+          <PetChart
+            store={store}
+            colours={colours}
+            targetPetS={targetPetS}
+            commandPetS={commandPetS}
+          />
         </div>
       </section>
       <div className="col-bottom">
