@@ -14,7 +14,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -260,16 +260,31 @@ def campaign(
     runs: Annotated[int, typer.Option(min=1, max=10_000)] = 30,
     scenario: str = "left-turn",
     vut: Annotated[
-        str, typer.Option(help="cautious|nominal|assertive|PATH.py:Class|...")
-    ] = "nominal",
+        str | None,
+        typer.Option(
+            help="cautious|nominal|assertive|PATH.py:Class|... (lockstep; default nominal)"
+        ),
+    ] = None,
     seed: int = 0,
     repeat_invalid: Annotated[
         int, typer.Option(min=0, max=10, help="Rerun an invalid run's draw up to N times.")
     ] = 0,
     report: Annotated[Path | None, typer.Option(help="Also write the HTML report here.")] = None,
     realtime: Annotated[
-        bool, typer.Option(help="Run on the real-time field through the API's queue instead.")
+        bool,
+        typer.Option(
+            help="Run on the real-time field of a running command centre (`make run`) through its "
+            "API: schedule, start each run once armed, fetch the measured campaign file."
+        ),
     ] = False,
+    api: Annotated[
+        str | None,
+        typer.Option(
+            help="With --realtime: the command centre (default http://TM_API_HOST:TM_API_PORT); "
+            "log in as TM_API_USER (default the admin) with TM_API_PASSWORD (default the "
+            "admin's), who needs the instructor role to start runs."
+        ),
+    ] = None,
     calibrate: Annotated[
         bool,
         typer.Option(
@@ -286,38 +301,68 @@ def campaign(
     ] = 0.0,
 ) -> None:
     """A campaign of concrete scenarios, in lockstep (as fast as the CPU allows) by default."""
-    from backend.campaigns.runner import CampaignSpec, run_campaign
-
     if realtime:
-        typer.echo(
-            "real-time campaigns are scheduled from the command centre (Campaigns view); "
-            "the CLI runs them in lockstep",
-            err=True,
-        )
-        raise typer.Exit(2)
-    try:
-        spec = CampaignSpec(
-            method=method,
-            sampling=sampling,
-            runs=runs,
-            scenario=scenario,  # type: ignore[arg-type]
-            pet_s=pet,
-            vut=vut,
-            seed=seed,
-            repeat_invalid=repeat_invalid,
-            calibrate=calibrate,
-            start_spread_m=start_spread,
-        )
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc)) from None
-    with typer.progressbar(length=runs, label=f"{method} x {runs} ({sampling})") as bar:
-        result = run_campaign(spec, progress=lambda i, n, entry: bar.update(1))
+        if vut is not None or repeat_invalid:
+            raise typer.BadParameter(
+                "--vut and --repeat-invalid are for lockstep: on the field the VUT is the one "
+                "driving there, and a run is repeated by scheduling it again"
+            )
+        body: dict[str, Any] = {
+            "scenario_key": scenario,
+            "method": method,
+            "sampling": sampling,
+            "runs": runs,
+            "seed": seed,
+            "calibrate": calibrate,
+            "start_spread_m": start_spread,
+            **({} if pet is None else {"pet_s": pet}),
+        }
+        result = _realtime_campaign(body, api)
+    else:
+        from backend.campaigns.runner import CampaignSpec, run_campaign
+
+        try:
+            spec = CampaignSpec(
+                method=method,
+                sampling=sampling,
+                runs=runs,
+                scenario=scenario,  # type: ignore[arg-type]
+                pet_s=pet,
+                vut=vut or "nominal",
+                seed=seed,
+                repeat_invalid=repeat_invalid,
+                calibrate=calibrate,
+                start_spread_m=start_spread,
+            )
+        except ValueError as exc:
+            raise typer.BadParameter(str(exc)) from None
+        with typer.progressbar(length=runs, label=f"{method} x {runs} ({sampling})") as bar:
+            result = run_campaign(spec, progress=lambda i, n, entry: bar.update(1))
     json_file.write_text(json.dumps(result))
     typer.echo(json.dumps(result["summary"], indent=2))
     if report is not None:
         from reports.campaign import write_campaign_report
 
         typer.echo(f"report: {write_campaign_report(result, report)}")
+
+
+def _realtime_campaign(body: dict[str, Any], api: str | None) -> dict[str, Any]:
+    """``body`` scheduled and run on the field of the command centre at ``api``; its file."""
+    from troublemaker.remote import Remote, RemoteError, run_campaign
+
+    settings = get_settings()
+    url = api or f"http://{settings.api_host}:{settings.api_port}"
+    user = os.environ.get("TM_API_USER", settings.admin_username)
+    password = os.environ.get("TM_API_PASSWORD", settings.admin_password)
+    runs = int(body["runs"])
+    try:
+        remote = Remote.login(url, user, password)
+        label = f"{body['method']} x {runs} ({body['sampling']}, real time at {url})"
+        with typer.progressbar(length=runs, label=label) as bar:
+            return run_campaign(remote, body, progress=lambda i, n, run: bar.update(1))
+    except RemoteError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(1) from None
 
 
 @app.command("mqtt-credentials")

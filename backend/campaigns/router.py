@@ -1,6 +1,6 @@
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Query
 from fastapi.responses import HTMLResponse
@@ -131,6 +131,16 @@ def campaign_report(
         html,
         headers={"Content-Disposition": f'inline; filename="campaign-{campaign_id}.html"'},
     )
+
+
+@router.get("/campaigns/{campaign_id}/campaign.json")
+def campaign_file(
+    campaign_id: CampaignId, session: SessionDep, caller: CallerDep
+) -> dict[str, Any]:
+    """The campaign file (docs/metrics.md): every completed run with its curves and metrics,
+    and the summary, as `troublemaker campaign --json` writes it; 409 while no run has
+    completed with telemetry."""
+    return service.campaign_file(session, service.get_campaign(session, campaign_id))
 
 
 @router.post("/campaigns/{campaign_id}/cancel")

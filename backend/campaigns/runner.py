@@ -23,6 +23,7 @@ from solver.exposure.proposal import TwoSidedNormalProposal
 from solver.exposure.sampling import SampledScenario, check_start_spread, draw_concrete
 from solver.metrics import (
     CampaignMetrics,
+    RunMetrics,
     RunRecord,
     TargetTrack,
     campaign_metrics,
@@ -353,7 +354,7 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
             progress(i + 1, len(samples), entry)
     metrics = campaign_metrics(records)
     for entry, measured in zip(entries, metrics.runs, strict=True):
-        entry["metrics"] = _jsonable(dataclasses.asdict(measured))
+        entry["metrics"] = metrics_record(measured)
     return {
         "campaign_id": f"{spec.scenario}-{spec.method}-{spec.sampling}-{spec.vut}-s{spec.seed}",
         "method": spec.method,
@@ -382,6 +383,11 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
 def _range(scenario: Any, name: str) -> tuple[float, float]:
     p = next(p for p in scenario.parameters if p.name == name)
     return p.min, p.max
+
+
+def metrics_record(measured: RunMetrics) -> dict[str, Any]:
+    """A run's metrics as the campaign file holds them (plain JSON)."""
+    return _jsonable(dataclasses.asdict(measured))  # type: ignore[no-any-return]
 
 
 def _jsonable(value: Any) -> Any:

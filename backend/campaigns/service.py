@@ -29,6 +29,7 @@ from backend.campaigns.runner import (
     draw_samples,
     exposure_record,
     measure_run,
+    metrics_record,
     run_params,
 )
 from backend.errors import Conflict, Invalid, NotFound
@@ -408,6 +409,21 @@ def report_html(session: Session, campaign: Campaign) -> str:
             f"campaign {campaign.id} has no completed run with telemetry yet: nothing to report"
         )
     return render_campaign_report(campaign_document(campaign, measured))
+
+
+def campaign_file(session: Session, campaign: Campaign) -> dict[str, Any]:
+    """The campaign file of docs/metrics.md with its ``summary``, over the completed runs with
+    telemetry, as the lockstep CLI writes it; Conflict while there is none."""
+    measured = measure(session, campaign, runs_of(session, campaign.id))
+    if not measured.entries:
+        raise Conflict(
+            f"campaign {campaign.id} has no completed run with telemetry yet: nothing to measure"
+        )
+    runs = [
+        {**entry, "metrics": metrics_record(m)}
+        for entry, m in zip(measured.entries, measured.run_metrics.values(), strict=True)
+    ]
+    return {**campaign_document(campaign, measured), "runs": runs, "summary": measured.summary}
 
 
 def campaign_document(campaign: Campaign, measured: Measured) -> dict[str, Any]:

@@ -316,6 +316,7 @@ def test_summary_and_report_from_persisted_telemetry(
     campaign = _create(client, headers, sampling="proposal", runs=4, seed=3).json()
     cid = campaign["id"]
     assert client.get(f"/api/campaigns/{cid}/report.html", headers=headers).status_code == 409
+    assert client.get(f"/api/campaigns/{cid}/campaign.json", headers=headers).status_code == 409
 
     lockstep = run_campaign(CampaignSpec(method="baseline", sampling="proposal", runs=2, seed=3))
     r1, r2, r3, r4 = (r["id"] for r in campaign["runs"])
@@ -361,3 +362,12 @@ def test_summary_and_report_from_persisted_telemetry(
     # The measured runs are the report's rows; the one without telemetry is not.
     assert f"<tr><td>#{r1}</td>" in html and f"<tr><td>#{r2}</td>" in html
     assert f"<tr><td>#{r3}</td>" not in html
+
+    # The campaign file, as the lockstep CLI writes it: the measured runs with their metrics.
+    file = client.get(f"/api/campaigns/{cid}/campaign.json", headers=headers).json()
+    assert file["summary"] == summary and file["clock"] == "real time"
+    assert [r["run_id"] for r in file["runs"]] == [f"#{r1}", f"#{r2}"]
+    for run, entry in zip(file["runs"], lockstep["runs"], strict=True):
+        assert run["metrics"]["signed_pet_s"] == entry["metrics"]["signed_pet_s"]
+        assert run["metrics"]["validity"] == entry["metrics"]["validity"]
+        assert len(run["targets"]["t1"]["speed_mps"]) == len(run["t_s"])
