@@ -33,8 +33,8 @@ const line = (psi: number, fill: string) => ({
 
 /**
  * The planner's predicted PET per target over the last {@link PLANNER_WINDOW_S} seconds, with
- * the severe zone (r(ψ) > 0.85) shaded and the requested ψ* as a line. Breaks where the
- * planner had no prediction.
+ * the severe zone (r(ψ) > 0.85) shaded, the requested ψ* as a line and, fainter, the ψ the game
+ * was told when a campaign's calibration moved it. Breaks where the planner had no prediction.
  */
 export function PetChart({ store, colours, targetPetS, commandPetS = null }: Props) {
   const series = useCallback(
