@@ -445,6 +445,7 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
     )
     proposal_text = html.escape(json.dumps(proposal)) if proposal else "—"
     calibration = campaign.get("calibration")
+    spread_m = _optional_float(campaign.get("start_spread_m"), "start_spread_m") or 0.0
     calibration_text = html.escape(json.dumps(calibration)) if calibration else "none"
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
@@ -455,8 +456,8 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
         f"severe when r &gt; {SEVERE_RISK} (|ψ| &lt; {half:.2f} s). "
         "Definitions: docs/metrics.md.</p>",
         f"<p>Calibration of the commanded ψ: {calibration_text} (docs/method.md §9). "
-        f"Target starts spread by ± {float(campaign.get('start_spread_m') or 0.0):g} m around the "
-        "one ψ* asks for (docs/exposure.md).</p>",
+        f"Target starts spread by ± {spread_m:g} m around the one ψ* asks for "
+        "(docs/exposure.md).</p>",
         "<h2>Summary</h2>",
         _table(summary, ("metric", "value")),
         "<h2>Runs</h2>",

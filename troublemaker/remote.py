@@ -19,7 +19,7 @@ from typing import Any
 
 import httpx
 
-TERMINAL = ("completed", "aborted", "cancelled")
+from backend.runs.states import TERMINAL
 
 
 class RemoteError(RuntimeError):

@@ -403,31 +403,18 @@ def report_html(session: Session, campaign: Campaign) -> str:
     # matplotlib is needed here only: the API process starts without it.
     from reports.campaign import render_campaign_report
 
-    measured = measure(session, campaign, runs_of(session, campaign.id))
-    if not measured.entries:
-        raise Conflict(
-            f"campaign {campaign.id} has no completed run with telemetry yet: nothing to report"
-        )
-    return render_campaign_report(campaign_document(campaign, measured))
+    return render_campaign_report(campaign_file(session, campaign))
 
 
 def campaign_file(session: Session, campaign: Campaign) -> dict[str, Any]:
-    """The campaign file of docs/metrics.md with its ``summary``, over the completed runs with
-    telemetry, as the lockstep CLI writes it; Conflict while there is none."""
+    """The campaign file of docs/metrics.md, as the lockstep CLI writes it (every measured run
+    with its metrics, and the summary), over the completed runs with telemetry; Conflict while
+    there is none."""
     measured = measure(session, campaign, runs_of(session, campaign.id))
     if not measured.entries:
         raise Conflict(
             f"campaign {campaign.id} has no completed run with telemetry yet: nothing to measure"
         )
-    runs = [
-        {**entry, "metrics": metrics_record(m)}
-        for entry, m in zip(measured.entries, measured.run_metrics.values(), strict=True)
-    ]
-    return {**campaign_document(campaign, measured), "runs": runs, "summary": measured.summary}
-
-
-def campaign_document(campaign: Campaign, measured: Measured) -> dict[str, Any]:
-    """The campaign file of docs/metrics.md for the measured runs."""
     proposal = (
         TwoSidedNormalProposal(campaign.proposal_mean_s, campaign.proposal_std_s)
         if campaign.proposal_mean_s is not None and campaign.proposal_std_s is not None
@@ -448,7 +435,12 @@ def campaign_document(campaign: Campaign, measured: Measured) -> dict[str, Any]:
         ),
         "calibration": PetCalibration().describe() if campaign.calibrate else None,
         "start_spread_m": campaign.start_spread_m,
-        "runs": measured.entries,
+        # measure() keeps entries and run_metrics in the same order, run by run.
+        "runs": [
+            {**entry, "metrics": metrics_record(m)}
+            for entry, m in zip(measured.entries, measured.run_metrics.values(), strict=True)
+        ],
+        "summary": measured.summary,
     }
 
 

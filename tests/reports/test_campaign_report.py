@@ -74,6 +74,7 @@ def test_cli(campaign: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFix
         (lambda c: c["runs"][0]["targets"]["t1"]["pose"][3].__setitem__(0, None), "pose"),
         (lambda c: c["runs"][2]["sample"].update(start_offset_m="far"), r"runs\[2\].sample.start"),
         (lambda c: c["runs"][2].update(sample=[1.0]), r"runs\[2\].sample: expected an object"),
+        (lambda c: c.update(start_spread_m="wide"), "start_spread_m: expected a finite number"),
     ],
 )
 def test_bad_campaign_files(campaign: dict[str, Any], mutate: Any, message: str) -> None:

@@ -1,5 +1,6 @@
 import { useCallback } from "react";
-import { riskBand, SEVERE_RISK } from "../lib/risk";
+import { symmetricPetRange } from "../lib/psi";
+import { riskBand, SEVERE_FILL, SEVERE_RISK } from "../lib/risk";
 import type { ParticipantColours } from "../live/drawMap";
 import { type LiveStore, PLANNER_WINDOW_S } from "../live/store";
 import { type ChartSeries, LiveChart } from "./LiveChart";
@@ -17,13 +18,8 @@ interface Props {
 const PSI_LINE_HALF_S = 0.04;
 
 const [SEVERE_LO, SEVERE_HI] = riskBand(SEVERE_RISK);
-const SEVERE = { from: SEVERE_LO, to: SEVERE_HI, fill: "rgba(224, 49, 49, 0.12)" };
-
-/** Symmetric around 0 so the sign (who passes first) reads at a glance; at least ±6 s. */
-const petRange = (min: number | null, max: number | null): [number, number] => {
-  const m = Math.max(6, Math.ceil(Math.max(Math.abs(min ?? 0), Math.abs(max ?? 0)) + 0.5));
-  return [-m, m];
-};
+const SEVERE = { from: SEVERE_LO, to: SEVERE_HI, fill: SEVERE_FILL };
+const petRange = (min: number | null, max: number | null) => symmetricPetRange([min, max]);
 
 const line = (psi: number, fill: string) => ({
   from: psi - PSI_LINE_HALF_S,

@@ -1,5 +1,6 @@
-import { histogram, symmetricRange } from "../lib/histogram";
-import { riskBand, SEVERE_RISK } from "../lib/risk";
+import { type Bin, histogram } from "../lib/histogram";
+import { symmetricPetRange } from "../lib/psi";
+import { riskBand, SEVERE_FILL, SEVERE_RISK } from "../lib/risk";
 
 interface Props {
   /** ψ* of every run of the campaign (s). */
@@ -20,7 +21,7 @@ const [SEVERE_LO, SEVERE_HI] = riskBand(SEVERE_RISK);
  * who passed first (> 0: the VUT).
  */
 export function PetHistogram({ requested, measured, binS = 0.5 }: Props) {
-  const [lo, hi] = symmetricRange([...requested, ...measured]);
+  const [lo, hi] = symmetricPetRange([...requested, ...measured]);
   const req = histogram(requested, lo, hi, binS);
   const got = histogram(measured, lo, hi, binS);
   const top = Math.max(1, ...[...req.bins, ...got.bins].map((b) => b.count));
@@ -29,6 +30,23 @@ export function PetHistogram({ requested, measured, binS = 0.5 }: Props) {
   const barW = (x(lo + binS) - x(lo)) / 2 - 0.5;
   const ticks: number[] = [];
   for (let t = lo; t <= hi; t += 2) ticks.push(t);
+  // Each bin holds a requested bar on its left half and a measured one on its right.
+  const bars = (bins: Bin[], kind: string, dx: number, fill: string) =>
+    bins
+      .filter((b) => b.count > 0)
+      .map((b) => (
+        <rect
+          key={`${kind}${b.from}`}
+          data-testid={`pet-histogram-${kind}`}
+          data-bin={b.from}
+          data-count={b.count}
+          x={x(b.from) + dx}
+          y={y(b.count)}
+          width={barW}
+          height={y(0) - y(b.count)}
+          fill={fill}
+        />
+      ));
   const severeInBand = measured.filter((v) => v > SEVERE_LO && v < SEVERE_HI).length;
   return (
     <figure className="pet-histogram" data-testid="pet-histogram">
@@ -42,38 +60,10 @@ export function PetHistogram({ requested, measured, binS = 0.5 }: Props) {
           y={PAD.top}
           width={x(SEVERE_HI) - x(SEVERE_LO)}
           height={H - PAD.top - PAD.bottom}
-          fill="rgba(224, 49, 49, 0.12)"
+          fill={SEVERE_FILL}
         />
-        {req.bins
-          .filter((b) => b.count > 0)
-          .map((b) => (
-            <rect
-              key={`r${b.from}`}
-              data-testid="pet-histogram-requested"
-              data-bin={b.from}
-              data-count={b.count}
-              x={x(b.from) + 0.5}
-              y={y(b.count)}
-              width={barW}
-              height={y(0) - y(b.count)}
-              fill="rgba(134, 142, 150, 0.8)"
-            />
-          ))}
-        {got.bins
-          .filter((b) => b.count > 0)
-          .map((b) => (
-            <rect
-              key={`m${b.from}`}
-              data-testid="pet-histogram-measured"
-              data-bin={b.from}
-              data-count={b.count}
-              x={x(b.from) + barW + 1}
-              y={y(b.count)}
-              width={barW}
-              height={y(0) - y(b.count)}
-              fill="rgba(25, 113, 194, 0.9)"
-            />
-          ))}
+        {bars(req.bins, "requested", 0.5, "rgba(134, 142, 150, 0.8)")}
+        {bars(got.bins, "measured", barW + 1, "rgba(25, 113, 194, 0.9)")}
         <line x1={PAD.left} x2={W - PAD.right} y1={y(0)} y2={y(0)} stroke="currentColor" />
         {ticks.map((t) => (
           <text key={t} x={x(t)} y={H - PAD.bottom + 14} textAnchor="middle" fontSize="10">

@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { histogram, symmetricRange } from "./histogram";
+import { histogram } from "./histogram";
 
 describe("histogram", () => {
   it("bins [lo, hi) and counts what falls outside", () => {
@@ -18,12 +18,5 @@ describe("histogram", () => {
   it("refuses bins that are not bins", () => {
     expect(() => histogram([1], 0, 1, 0)).toThrow(RangeError);
     expect(() => histogram([1], 1, 1, 0.5)).toThrow(RangeError);
-  });
-
-  it("ranges symmetrically over every finite value, at least ±6 s", () => {
-    expect(symmetricRange([])).toEqual([-6, 6]);
-    expect(symmetricRange([-2, 3])).toEqual([-6, 6]);
-    expect(symmetricRange([-7.2, Number.POSITIVE_INFINITY])).toEqual([-8, 8]);
-    expect(symmetricRange([9])).toEqual([-10, 10]);
   });
 });

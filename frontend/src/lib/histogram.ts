@@ -29,10 +29,3 @@ export function histogram(
   }
   return { width, bins, outside };
 }
-
-/** A symmetric range ±R (s) that holds every finite value: at least ±6 s, in whole seconds. */
-export function symmetricRange(values: readonly number[], atLeast = 6): [number, number] {
-  const finite = values.filter(Number.isFinite).map(Math.abs);
-  const r = Math.max(atLeast, Math.ceil(Math.max(0, ...finite) + 1e-9));
-  return [-r, r];
-}

@@ -1,7 +1,7 @@
 import { describe, expect, it } from "vitest";
 import type { Scenario } from "../api/types";
 import { makeRun } from "../test/fixtures";
-import { commandedPet, requestedPet } from "./psi";
+import { commandedPet, requestedPet, symmetricPetRange } from "./psi";
 
 const scenario = {
   key: "left-turn",
@@ -30,5 +30,14 @@ describe("commandedPet", () => {
     expect(commandedPet(makeRun({ method: "troublemaker" }), -1.5)).toBeNull();
     expect(commandedPet(told, null)).toBeNull(); // the baseline aims at nothing
     expect(commandedPet(null, -1.5)).toBeNull();
+  });
+});
+
+describe("symmetricPetRange", () => {
+  it("ranges symmetrically over every finite value, at least ±6 s", () => {
+    expect(symmetricPetRange([])).toEqual([-6, 6]);
+    expect(symmetricPetRange([-2, 3, null])).toEqual([-6, 6]);
+    expect(symmetricPetRange([-7.2, Number.POSITIVE_INFINITY])).toEqual([-8, 8]);
+    expect(symmetricPetRange([9])).toEqual([-10, 10]);
   });
 });

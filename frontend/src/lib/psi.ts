@@ -23,3 +23,13 @@ export function commandedPet(run: Run | null, requested: number | null): number 
   if (command === null || requested === null) return null;
   return Math.abs(command - requested) >= 0.005 ? command : null;
 }
+
+/**
+ * A PET axis symmetric around 0, so the sign (who passes first) reads at a glance: at least
+ * ±6 s, in whole seconds, with room beyond the largest finite |ψ| of `values`.
+ */
+export function symmetricPetRange(values: readonly (number | null)[]): [number, number] {
+  const finite = values.filter((v): v is number => v !== null && Number.isFinite(v));
+  const m = Math.max(6, Math.ceil(Math.max(0, ...finite.map(Math.abs)) + 0.5));
+  return [-m, m];
+}

@@ -11,6 +11,9 @@ export const RISK_N_S = 6;
 /** Risk above which a conflict counts as severe (paper Sec. V: r = 0.85 at |ψ| = 2.32 s). */
 export const SEVERE_RISK = 0.85;
 
+/** How charts shade the severe band of ψ. */
+export const SEVERE_FILL = "rgba(224, 49, 49, 0.12)";
+
 export function riskValue(psiS: number, mS = RISK_M_S, nS = RISK_N_S): number {
   if (!(mS > 0 && nS > 0)) throw new RangeError(`risk knobs must be positive: m=${mS}, n=${nS}`);
   const r = 1 - (psiS * psiS + (mS - nS) * psiS) / (mS * nS);
