@@ -127,6 +127,8 @@ class PlannerMsg(_Message):
     strategy: Annotated[str, Field(max_length=32)] | None = None
     plan_xy: Annotated[list[tuple[Coordinate, Coordinate]], Field(max_length=MAX_TRAJECTORY_POINTS)]
     cycle_ms: Annotated[float, Field(allow_inf_nan=False, ge=0.0)] | None = None
+    alarm: Annotated[str, Field(max_length=200)] | None = None
+    """Something the operator must see now (e.g. a standoff at the conflict area), or None."""
 
 
 class RunControlMsg(_Message):
