@@ -226,3 +226,44 @@ class LinkStat(Base):
     unacked: Mapped[int] = mapped_column(BigInteger)
     rtt_ms_p50: Mapped[float | None] = mapped_column(Double)
     rtt_ms_max: Mapped[float | None] = mapped_column(Double)
+
+
+class FieldSafety(Base):
+    """The field's safety state, which must survive any restart of the API (docs/safety.md).
+
+    ``estop_latched``: an emergency stop holds until an instructor resets it.  ``hold_reason``:
+    while set, nothing arms (and, unless ``hold_allows_reset``, nothing is reset) until an
+    instructor confirms the go: after an e-stop reset, or after the API died without shutting
+    down.  ``api_instance`` names the running API; found set at start-up, it means the last one
+    did not stop cleanly.
+    """
+
+    __tablename__ = "field_safety"
+
+    field_id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    estop_latched: Mapped[bool] = mapped_column(Boolean, server_default=false())
+    latched_at: Mapped[float | None] = mapped_column(Double)
+    latched_by: Mapped[str | None] = mapped_column(String(64))
+    hold_reason: Mapped[str | None] = mapped_column(Text)
+    hold_allows_reset: Mapped[bool] = mapped_column(Boolean, server_default=false())
+    api_instance: Mapped[str | None] = mapped_column(String(64))
+    updated_at: Mapped[float] = mapped_column(Double)
+
+
+class EstopRecord(Base):
+    """One emergency stop as it went out: who, to whom, and when each participant acknowledged."""
+
+    __tablename__ = "estops"
+    __table_args__ = (Index("ix_estops_field_at", "field_id", "at"),)
+
+    id: Mapped[int] = mapped_column(BigInteger, primary_key=True)
+    field_id: Mapped[str] = mapped_column(String(32))
+    actor: Mapped[str] = mapped_column(String(64))
+    role: Mapped[str] = mapped_column(String(16))
+    at: Mapped[float] = mapped_column(Double)
+    participants: Mapped[list[str]] = mapped_column(JSONB)
+    acked_at: Mapped[dict[str, Any]] = mapped_column(JSONB)
+    """Participant id → unix s of its acknowledgement (absent: never acknowledged)."""
+    sends: Mapped[int] = mapped_column(Integer)
+    confirmed_at: Mapped[float | None] = mapped_column(Double)
+    alarm: Mapped[str | None] = mapped_column(Text)

@@ -16,7 +16,25 @@ TABLES = {
     "audit_log",
     "link_stats",
     "campaigns",
+    "field_safety",
+    "estops",
 }
+
+
+def _head() -> str:
+    """The newest revision in db/migrations, so that each new migration is upgraded to."""
+    from alembic.script import ScriptDirectory
+
+    head = ScriptDirectory.from_config(migrate._config("postgresql://unused")).get_current_head()
+    assert head is not None
+    return head
+
+
+def test_migrations_are_one_line_of_history() -> None:
+    from alembic.script import ScriptDirectory
+
+    heads = ScriptDirectory.from_config(migrate._config("postgresql://unused")).get_heads()
+    assert len(heads) == 1, f"the migrations branch: heads {heads}"
 
 
 def _tables(url: str) -> set[str]:
@@ -32,7 +50,7 @@ def test_upgrade_from_empty_downgrade_and_upgrade_again(empty_database_url: str)
     migrate.upgrade(empty_database_url)
     assert _tables(empty_database_url) >= TABLES
     assert "procrastinate_jobs" in _tables(empty_database_url)
-    assert migrate.current(empty_database_url) == "0007"
+    assert migrate.current(empty_database_url) == _head()
 
     migrate.downgrade(empty_database_url, "base")
     assert not (TABLES & _tables(empty_database_url))
@@ -44,7 +62,7 @@ def test_upgrade_from_empty_downgrade_and_upgrade_again(empty_database_url: str)
 
 def test_upgrade_is_idempotent(database_url: str) -> None:
     migrate.upgrade(database_url)
-    assert migrate.current(database_url) == "0007"
+    assert migrate.current(database_url) == _head()
 
 
 def test_models_and_migrations_agree(database_url: str) -> None:
