@@ -257,6 +257,8 @@ class EstopRecord(Base):
     __table_args__ = (Index("ix_estops_field_at", "field_id", "at"),)
 
     id: Mapped[int] = mapped_column(BigInteger, primary_key=True)
+    key: Mapped[str] = mapped_column(String(32), unique=True)
+    """The e-stop's id in the API (hex), so that writing it again updates the one row."""
     field_id: Mapped[str] = mapped_column(String(32))
     actor: Mapped[str] = mapped_column(String(64))
     role: Mapped[str] = mapped_column(String(16))

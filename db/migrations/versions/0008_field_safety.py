@@ -32,6 +32,7 @@ def upgrade() -> None:
     op.create_table(
         "estops",
         sa.Column("id", sa.BigInteger(), nullable=False),
+        sa.Column("key", sa.String(length=32), nullable=False),
         sa.Column("field_id", sa.String(length=32), nullable=False),
         sa.Column("actor", sa.String(length=64), nullable=False),
         sa.Column("role", sa.String(length=16), nullable=False),
@@ -42,6 +43,7 @@ def upgrade() -> None:
         sa.Column("confirmed_at", sa.Double(), nullable=True),
         sa.Column("alarm", sa.Text(), nullable=True),
         sa.PrimaryKeyConstraint("id"),
+        sa.UniqueConstraint("key"),
     )
     op.create_index("ix_estops_field_at", "estops", ["field_id", "at"], unique=False)
 
