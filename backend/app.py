@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import uuid
 from collections.abc import AsyncIterator
 from pathlib import Path
 
@@ -27,10 +28,15 @@ from backend.errors import (
     database_unavailable_handler,
     domain_error_handler,
 )
+from backend.field import safety
+from backend.field import service as field_service
+from backend.field.estop import EstopDispatcher
 from backend.field.readiness import Tolerances
 from backend.field.router import router as field_router
+from backend.field.safety import SafetyState
 from backend.field.service import roles_of_all_scenarios
 from backend.field.supervisor import FieldSupervisor
+from backend.field.writer import OrderedWriter
 from backend.live.router import router as live_router
 from backend.queue import make_queue
 from backend.runs.router import router as runs_router
@@ -61,12 +67,24 @@ def _bootstrap_database(settings: Settings) -> None:
         )
 
 
+def _claim_field(database_url: str, field_id: str, instance: str) -> SafetyState:
+    with session_scope(database_url) as session:
+        return safety.claim(session, field_id, instance=instance)
+
+
+def _release_field(database_url: str, field_id: str, instance: str) -> None:
+    with session_scope(database_url) as session:
+        safety.release(session, field_id, instance=instance)
+
+
 def create_app(settings: Settings) -> FastAPI:
     if settings.database_url is None:
         raise ValueError("the API needs DATABASE_URL (troublemaker up provides one)")
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        database_url = settings.database_url
+        assert database_url is not None
         await asyncio.to_thread(_bootstrap_database, settings)
         hub = LiveHub(settings.field_id, roles=roles_of_all_scenarios(list(catalog.scenarios())))
         mqtt_user, mqtt_password = settings.mqtt_account("cloud-api")
@@ -88,6 +106,22 @@ def create_app(settings: Settings) -> FastAPI:
         )
         await asyncio.to_thread(feed.start)
         commander = Commander(link, settings.field_id)
+        # The e-stop has a connection of its own: nothing queued on the other one can delay it.
+        estop_link = MqttLink(
+            settings.effective_mqtt_url,
+            client_id="tm-api-estop",
+            username=mqtt_user,
+            password=mqtt_password,
+        )
+        writer = OrderedWriter(database_url).start()
+        estops = EstopDispatcher(
+            estop_link,
+            settings.field_id,
+            on_record=field_service.record_estop(writer, settings.field_id),
+        )
+        estops.attach()
+        await asyncio.to_thread(estop_link.connect)
+        estops.start()
         supervisor = FieldSupervisor(
             database_url=settings.database_url,  # type: ignore[arg-type]
             field_id=settings.field_id,
@@ -98,11 +132,22 @@ def create_app(settings: Settings) -> FastAPI:
                 position_m=settings.start_pose_tolerance_m,
                 yaw_rad=settings.start_pose_tolerance_rad,
             ),
+            estops=estops,
             place_on_reset=settings.reset_mode == "place",
+        )
+        instance = uuid.uuid4().hex
+        supervisor.safety = await asyncio.to_thread(
+            _claim_field, database_url, settings.field_id, instance
         )
         queue = make_queue(settings.database_url)  # type: ignore[arg-type]
         app.state.ctx = AppContext(
-            link=link, hub=hub, commander=commander, supervisor=supervisor, queue=queue
+            link=link,
+            hub=hub,
+            commander=commander,
+            supervisor=supervisor,
+            estops=estops,
+            writer=writer,
+            queue=queue,
         )
         viewers = contextlib.AsyncExitStack()
         app.state.ctx.viewers = await viewers.enter_async_context(
@@ -116,7 +161,14 @@ def create_app(settings: Settings) -> FastAPI:
                 supervisor.stop()
                 await task
                 await viewers.aclose()
+                estops.stop()
+                await asyncio.to_thread(writer.stop)
+                with contextlib.suppress(OperationalError):
+                    await asyncio.to_thread(
+                        _release_field, database_url, settings.field_id, instance
+                    )
                 feed.stop()
+                estop_link.close()
                 link.close()
                 engine_for(settings.database_url).dispose()  # type: ignore[arg-type]
 

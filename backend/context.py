@@ -1,5 +1,6 @@
-"""What the API process holds for its lifetime: the broker link, the live hub, the supervisor
-and the job queue.  Built in the app's lifespan; routes reach it through ``ContextDep``."""
+"""What the API process holds for its lifetime: the broker links, the live hub, the supervisor,
+the e-stop dispatcher and the job queue.  Built in the app's lifespan; routes reach it through
+``ContextDep``."""
 
 from __future__ import annotations
 
@@ -10,7 +11,9 @@ import procrastinate
 from fastapi import Depends, Request
 
 from backend.dashboards.service import Viewers
+from backend.field.estop import EstopDispatcher
 from backend.field.supervisor import FieldSupervisor
+from backend.field.writer import OrderedWriter
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.commands import Commander
 from mqtt_bridge.live import LiveHub
@@ -22,6 +25,9 @@ class AppContext:
     hub: LiveHub
     commander: Commander
     supervisor: FieldSupervisor
+    estops: EstopDispatcher
+    writer: OrderedWriter
+    """Writes that follow an e-stop, in order, retried while the database is away."""
     queue: procrastinate.App
     viewers: Viewers = field(default_factory=Viewers)
 

@@ -1,12 +1,11 @@
 from __future__ import annotations
 
 from fastapi import APIRouter
-from starlette.concurrency import run_in_threadpool
 
 from backend.context import ContextDep
-from backend.deps import CallerDep, InstructorDep, OperatorDep, SettingsDep
+from backend.deps import CallerDep, InstructorDep
 from backend.field import service
-from backend.field.schemas import FieldStatus
+from backend.field.schemas import EstopOut, FieldStatus
 
 router = APIRouter(prefix="/api/field", tags=["field"])
 
@@ -17,17 +16,23 @@ def get_field(ctx: ContextDep, caller: CallerDep) -> FieldStatus:
 
 
 @router.post("/estop")
-async def estop(ctx: ContextDep, settings: SettingsDep, caller: OperatorDep) -> dict[str, object]:
-    """Emergency stop: every participant is told on the event loop, before anything else."""
-    service.broadcast_estop(ctx, actor=caller.username)
-    run_id = await run_in_threadpool(
-        service.abort_for_estop, ctx, database_url=settings.database_url, actor=caller.username
-    )
-    return {"ok": True, "aborted_run_id": run_id}
+async def estop(ctx: ContextDep, caller: CallerDep) -> EstopOut:
+    """Emergency stop, for every logged-in role: every participant is told on the event loop
+    before anything else, re-told until it acknowledges; the reply does not wait for the
+    database (the latch, the run's abort and the record are written after it)."""
+    return service.emergency_stop(ctx, actor=caller.username, role=caller.role)
 
 
 @router.post("/reset")
 def reset(ctx: ContextDep, caller: InstructorDep) -> FieldStatus:
-    """Clear a latched emergency stop; the supervisor then returns everyone to the start poses."""
-    service.clear_estop(ctx, actor=caller.username)
+    """Clear a latched emergency stop; the supervisor then returns everyone to the start poses,
+    and nothing arms until an instructor confirms the go (``/confirm``)."""
+    service.reset_estop(ctx, actor=caller.username)
+    return service.status(ctx)
+
+
+@router.post("/confirm")
+def confirm(ctx: ContextDep, caller: InstructorDep) -> FieldStatus:
+    """The instructor's go after an e-stop or a restart: the field may arm runs again."""
+    service.confirm_go(ctx, actor=caller.username)
     return service.status(ctx)

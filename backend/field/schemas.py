@@ -35,12 +35,41 @@ class ServiceOut(BaseModel):
     t: float
 
 
+class EstopParticipantOut(BaseModel):
+    id: str
+    sent_at: float = Field(description="when the e-stop was first sent to it (unix s)")
+    sends: int = Field(description="how often it was sent: re-sent until acknowledged")
+    acked_at: float | None = Field(description="when its acknowledgement arrived (unix s)")
+    refused: str | None = Field(description="its reason, if it acknowledged with ok=false")
+
+
+class EstopOut(BaseModel):
+    """The latest emergency stop and, per participant, sent → acknowledged."""
+
+    key: str
+    at: float
+    actor: str
+    role: str
+    confirmed: bool = Field(description="every participant acknowledged it")
+    confirmed_at: float | None
+    alarm: str | None = Field(description="who has not acknowledged, once 200 ms have passed")
+    active: bool = Field(description="still re-sent to whoever has not acknowledged")
+    participants: list[EstopParticipantOut]
+
+
 class FieldStatus(BaseModel):
     field_id: str
     state: str
     reason: str | None
     active_run_id: int | None
     estop_latched: bool
+    hold_reason: str | None = Field(
+        description="while set, nothing arms until an instructor confirms the go"
+    )
+    hold_allows_reset: bool = Field(
+        description="on hold, the field may still bring participants back to their start poses"
+    )
+    estop: EstopOut | None
     database_ok: bool
     participants: list[ParticipantOut]
     services: list[ServiceOut]

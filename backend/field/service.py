@@ -3,33 +3,74 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
+
+from sqlalchemy.dialects.postgresql import insert
+from sqlalchemy.orm import Session
 
 from backend.context import AppContext
-from backend.field.schemas import FieldStatus, ParticipantOut, ServiceOut
+from backend.errors import Conflict
+from backend.field import safety
+from backend.field.estop import Estop
+from backend.field.schemas import (
+    EstopOut,
+    EstopParticipantOut,
+    FieldStatus,
+    ParticipantOut,
+    ServiceOut,
+)
+from backend.field.supervisor import known_participants
+from backend.field.writer import OrderedWriter
 from backend.runs import service as runs
 from backend.scenarios.service import get_scenario
+from db.models import EstopRecord
 from db.session import session_scope
 
 log = logging.getLogger(__name__)
 
 
-def known_participants(ctx: AppContext) -> list[str]:
-    return list(dict.fromkeys([*ctx.supervisor.view.participants, *ctx.hub.links()]))
-
-
 def status(ctx: AppContext) -> FieldStatus:
     view = ctx.supervisor.view
+    state = ctx.supervisor.safety
     return FieldStatus(
         field_id=ctx.supervisor.field_id,
         state=view.state,
         reason=view.reason,
         active_run_id=view.active_run_id,
-        estop_latched=ctx.supervisor.estop_latched,
+        estop_latched=state.latched,
+        hold_reason=state.hold_reason,
+        hold_allows_reset=state.hold_allows_reset,
+        estop=estop_out(ctx.estops.snapshot()),
         database_ok=ctx.supervisor.database_ok,
         participants=[
             _with_clock(ctx, ParticipantOut(**p)) for p in ctx.hub.snapshot(view.participants)
         ],
         services=[ServiceOut(**s) for s in ctx.hub.services()],
+    )
+
+
+def estop_out(estop: Estop | None) -> EstopOut | None:
+    if estop is None:
+        return None
+    return EstopOut(
+        key=estop.key,
+        at=estop.at,
+        actor=estop.actor,
+        role=estop.role,
+        confirmed=estop.confirmed,
+        confirmed_at=estop.confirmed_at,
+        alarm=estop.alarm,
+        active=estop.active,
+        participants=[
+            EstopParticipantOut(
+                id=p.participant,
+                sent_at=p.first_sent_at,
+                sends=p.sends,
+                acked_at=p.acked_at,
+                refused=p.refused,
+            )
+            for p in estop.participants.values()
+        ],
     )
 
 
@@ -45,29 +86,101 @@ def _with_clock(ctx: AppContext, participant: ParticipantOut) -> ParticipantOut:
     )
 
 
-def broadcast_estop(ctx: AppContext, *, actor: str) -> None:
-    """E-stop every participant and latch the field: the wire first, before any database work."""
-    participants = known_participants(ctx)
-    ctx.supervisor.estop_latched = True
-    ctx.supervisor.stop_participants(participants, None, emergency=True)
-    log.warning("EMERGENCY STOP by %s (%d participants)", actor, len(participants))
+def emergency_stop(ctx: AppContext, *, actor: str, role: str) -> EstopOut:
+    """E-stop every participant and latch the field: the wire first, the database after.
+
+    Nothing here waits on the database or on a thread: the participants are told, the worker
+    is told to abort the running run, the latch is set in memory, and the reply goes out.  The
+    latch, the run's abort and the e-stop's record are written afterwards, retried until the
+    database takes them (``ctx.writer``, in order).
+    """
+    supervisor = ctx.supervisor
+    estop = ctx.estops.trigger(known_participants(supervisor.view, ctx.hub), actor=actor, role=role)
+    supervisor.safety = supervisor.safety.latch(actor=actor, at=estop.at)
+    reason = f"emergency stop by {actor}"
+    running = supervisor.view.active_run_id if supervisor.view.state == "running" else None
+    if running is not None:
+        ctx.commander.run_control(running, "estop", reason=reason)
+    supervisor.view.state, supervisor.view.reason = "estopped", reason
+    field_id = supervisor.field_id
+
+    def write(session: Session) -> None:
+        safety.save_latch(session, field_id, actor=actor, at=estop.at)
+        _abort_running(ctx, session, field_id=field_id, actor=actor, reason=reason)
+
+    ctx.writer.submit(write, what=f"the e-stop latch by {actor}")
+    return estop_out(ctx.estops.snapshot()) or estop_out(estop)  # type: ignore[return-value]
 
 
-def abort_for_estop(ctx: AppContext, *, database_url: str, actor: str) -> int | None:
-    """After the broadcast: tell the worker, and abort the running run."""
-    with session_scope(database_url) as session:
-        running = runs.active_run(session, field_id=ctx.supervisor.field_id, states=("running",))
-        if running is None:
-            return None
-        reason = f"emergency stop by {actor}"
+def _abort_running(
+    ctx: AppContext, session: Session, *, field_id: str, actor: str, reason: str
+) -> None:
+    running = runs.active_run(session, field_id=field_id, states=("running",))
+    if running is None:
+        return
+    if running.id != ctx.supervisor.view.active_run_id:
+        # Started after the supervisor's last look: the worker has not been told yet.
         ctx.commander.run_control(running.id, "estop", reason=reason)
-        runs.transition(session, running.id, "aborted", actor=actor, reason=reason)
-        return running.id
+    runs.transition(session, running.id, "aborted", actor=actor, reason=reason)
 
 
-def clear_estop(ctx: AppContext, *, actor: str) -> None:
-    ctx.supervisor.estop_latched = False
-    log.warning("emergency stop latch cleared by %s", actor)
+def record_estop(writer: OrderedWriter, field_id: str) -> Callable[[Estop], None]:
+    """The e-stop dispatcher's ``on_record``: every change of an e-stop, upserted by its key."""
+
+    def on_record(estop: Estop) -> None:
+        row = {
+            "key": estop.key,
+            "field_id": field_id,
+            "actor": estop.actor,
+            "role": estop.role,
+            "at": estop.at,
+            "participants": list(estop.participants),
+            "acked_at": {
+                p.participant: p.acked_at
+                for p in estop.participants.values()
+                if p.acked_at is not None
+            },
+            "sends": sum(p.sends for p in estop.participants.values()),
+            "confirmed_at": estop.confirmed_at,
+            "alarm": estop.alarm,
+        }
+
+        def write(session: Session) -> None:
+            statement = insert(EstopRecord).values(**row)
+            update = {k: statement.excluded[k] for k in row if k not in ("key", "at")}
+            session.execute(statement.on_conflict_do_update(index_elements=["key"], set_=update))
+
+        writer.submit(write, what=f"the record of e-stop {estop.key[:8]}")
+
+    return on_record
+
+
+def reset_estop(ctx: AppContext, *, actor: str) -> None:
+    """Clear the latch (written to the database first): participants may be brought back to
+    their start poses; nothing arms until an instructor confirms (``confirm_go``)."""
+    supervisor = ctx.supervisor
+    if not supervisor.safety.latched:
+        raise Conflict("no emergency stop is latched")
+    new = supervisor.safety.reset()
+    with session_scope(supervisor.database_url) as session:
+        safety.save(session, supervisor.field_id, new)
+    supervisor.safety = new
+    ctx.estops.release()
+    log.warning("emergency stop latch cleared by %s; re-arm needs an instructor's go", actor)
+
+
+def confirm_go(ctx: AppContext, *, actor: str) -> None:
+    """The instructor's go/no-go: lift the hold, so the field may arm (and reset) again."""
+    supervisor = ctx.supervisor
+    if supervisor.safety.latched:
+        raise Conflict("emergency stop latched: reset it first")
+    if supervisor.safety.hold_reason is None:
+        raise Conflict("the field is not on hold")
+    new = supervisor.safety.confirm()
+    with session_scope(supervisor.database_url) as session:
+        safety.save(session, supervisor.field_id, new)
+    supervisor.safety = new
+    log.warning("field hold lifted by %s", actor)
 
 
 def roles_of_all_scenarios(keys: list[str]) -> dict[str, str]:

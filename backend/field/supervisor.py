@@ -1,7 +1,9 @@
 """The test field's supervisor: arms the next run only when the field is ready, and manages
 resets after every run.  Runs in the API process, ticking at 5 Hz.
 
-Field states: idle, resetting, armed, running, estopped (latched until an instructor resets).
+Field states: idle, resetting, armed, running, estopped (latched until an instructor resets),
+hold (nothing arms, and after a crash nothing resets, until an instructor confirms the go:
+``backend/field/safety.py``).
 """
 
 from __future__ import annotations
@@ -15,7 +17,9 @@ from dataclasses import dataclass, field
 from sqlalchemy import select
 from sqlalchemy.exc import OperationalError
 
+from backend.field.estop import EstopDispatcher
 from backend.field.readiness import Tolerances, pose_problem, presence_problem
+from backend.field.safety import SafetyState
 from backend.runs import service as runs
 from backend.runs.states import TERMINAL
 from backend.scenarios.service import get_scenario
@@ -55,6 +59,7 @@ class FieldSupervisor:
         hub: LiveHub,
         commander: Commander,
         tolerances: Tolerances,
+        estops: EstopDispatcher | None = None,
         place_on_reset: bool = False,
     ) -> None:
         self.database_url = database_url
@@ -63,8 +68,10 @@ class FieldSupervisor:
         self.commander = commander
         self.tol = tolerances
         self.place_on_reset = place_on_reset
+        self.estops = estops
         self.view = FieldView()
-        self.estop_latched = False
+        self.safety = SafetyState()
+        """The latch and the hold (kept in Postgres by backend/field/service.py)."""
         self.database_ok = True
         self._reset_target: dict[str, Pose] | None = None
         self._reset_sent_at = 0.0
@@ -93,6 +100,10 @@ class FieldSupervisor:
 
     def stop(self) -> None:
         self._stopping.set()
+
+    @property
+    def estop_latched(self) -> bool:
+        return self.safety.latched
 
     # -- decisions -------------------------------------------------------------------------
     def start_poses(self, run: Run) -> dict[str, Pose]:
@@ -142,8 +153,22 @@ class FieldSupervisor:
                 self._watch_running(session, running, now)
                 return
             self.view.active_run_id = None
-            if self.estop_latched:
+            if not self.safety.may_arm and armed is not None:
+                runs.transition(
+                    session,
+                    armed.id,
+                    "queued",
+                    actor="supervisor",
+                    reason="emergency stop latched" if self.safety.latched else "field on hold",
+                )
+                armed = None
+            if self.safety.latched:
+                if self.estops is not None:
+                    self.estops.extend(known_participants(self.view, self.hub))
                 self._set("estopped", "emergency stop latched: an instructor must reset the field")
+                return
+            if not self.safety.may_reset:
+                self._set("hold", self.safety.hold_reason)
                 return
             basis = (
                 armed
@@ -156,7 +181,7 @@ class FieldSupervisor:
                 )
             )
             if basis is None:
-                self._set("idle", "nothing scheduled")
+                self._set_idle()
                 return
             poses = self.start_poses(basis)
             self.view.participants = list(poses)
@@ -185,6 +210,9 @@ class FieldSupervisor:
                 self._set("resetting", f"waiting for {placement[0]}")
                 return
             self._reset_target = None
+            if not self.safety.may_arm:
+                self._set("hold", self.safety.hold_reason)
+                return
             if head is not None:
                 runs.transition(
                     session,
@@ -195,7 +223,7 @@ class FieldSupervisor:
                 )
                 self._set("armed", None, head.id)
             else:
-                self._set("idle", "nothing scheduled")
+                self._set_idle()
 
     def _watch_running(self, session, run: Run, now: float) -> None:  # type: ignore[no-untyped-def]
         self._set("running", None, run.id)
@@ -253,6 +281,12 @@ class FieldSupervisor:
         self._reset_target, self._reset_sent_at = dict(poses), now
         log.info("reset ordered for %s", ", ".join(poses))
 
+    def _set_idle(self) -> None:
+        if self.safety.hold_reason is not None:
+            self._set("hold", self.safety.hold_reason)
+        else:
+            self._set("idle", "nothing scheduled")
+
     def _set(self, state: str, reason: str | None, run_id: int | None = None) -> None:
         self.view.state, self.view.reason, self.view.active_run_id = state, reason, run_id
 
@@ -268,8 +302,15 @@ class FieldSupervisor:
         """Raise Conflict unless every participant is ready at the run's start poses."""
         from backend.errors import Conflict
 
+        if self.safety.latched:
+            raise Conflict("emergency stop latched: reset the field first")
+        if self.safety.hold_reason is not None:
+            raise Conflict(f"field on hold: {self.safety.hold_reason}")
         presence, placement = self.problems(self.start_poses(run), now=time.time())
         if presence or placement:
             raise Conflict(f"field not ready: {(presence + placement)[0]}")
-        if self.estop_latched:
-            raise Conflict("emergency stop latched: reset the field first")
+
+
+def known_participants(view: FieldView, hub: LiveHub) -> list[str]:
+    """Everyone an e-stop must reach: the current run's participants and every link heard."""
+    return list(dict.fromkeys([*view.participants, *hub.links()]))

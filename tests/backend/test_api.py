@@ -111,7 +111,8 @@ def test_field_reports_why_it_cannot_arm(client: TestClient) -> None:
 
 def test_estop_latches_until_an_instructor_resets(client: TestClient) -> None:
     headers = login(client)
-    assert client.post("/api/field/estop", headers=headers).json()["ok"] is True
+    estop = client.post("/api/field/estop", headers=headers).json()
+    assert estop["actor"] == "admin" and estop["active"] is True
     assert client.get("/api/field", headers=headers).json()["estop_latched"] is True
     assert client.post("/api/field/reset", headers=headers).json()["estop_latched"] is False
 

@@ -196,6 +196,26 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/field/confirm": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Confirm
+         * @description The instructor's go after an e-stop or a restart: the field may arm runs again.
+         */
+        post: operations["confirm_api_field_confirm_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/field/estop": {
         parameters: {
             query?: never;
@@ -207,7 +227,9 @@ export interface paths {
         put?: never;
         /**
          * Estop
-         * @description Emergency stop: every participant is told on the event loop, before anything else.
+         * @description Emergency stop, for every logged-in role: every participant is told on the event loop
+         *     before anything else, re-told until it acknowledges; the reply does not wait for the
+         *     database (the latch, the run's abort and the record are written after it).
          */
         post: operations["estop_api_field_estop_post"];
         delete?: never;
@@ -227,7 +249,8 @@ export interface paths {
         put?: never;
         /**
          * Reset
-         * @description Clear a latched emergency stop; the supervisor then returns everyone to the start poses.
+         * @description Clear a latched emergency stop; the supervisor then returns everyone to the start poses,
+         *     and nothing arms until an instructor confirms the go (``/confirm``).
          */
         post: operations["reset_api_field_reset_post"];
         delete?: never;
@@ -780,16 +803,85 @@ export interface components {
             /** Value */
             value: number;
         };
+        /**
+         * EstopOut
+         * @description The latest emergency stop and, per participant, sent → acknowledged.
+         */
+        EstopOut: {
+            /**
+             * Active
+             * @description still re-sent to whoever has not acknowledged
+             */
+            active: boolean;
+            /** Actor */
+            actor: string;
+            /**
+             * Alarm
+             * @description who has not acknowledged, once 200 ms have passed
+             */
+            alarm: string | null;
+            /** At */
+            at: number;
+            /**
+             * Confirmed
+             * @description every participant acknowledged it
+             */
+            confirmed: boolean;
+            /** Confirmed At */
+            confirmed_at: number | null;
+            /** Key */
+            key: string;
+            /** Participants */
+            participants: components["schemas"]["EstopParticipantOut"][];
+            /** Role */
+            role: string;
+        };
+        /** EstopParticipantOut */
+        EstopParticipantOut: {
+            /**
+             * Acked At
+             * @description when its acknowledgement arrived (unix s)
+             */
+            acked_at: number | null;
+            /** Id */
+            id: string;
+            /**
+             * Refused
+             * @description its reason, if it acknowledged with ok=false
+             */
+            refused: string | null;
+            /**
+             * Sends
+             * @description how often it was sent: re-sent until acknowledged
+             */
+            sends: number;
+            /**
+             * Sent At
+             * @description when the e-stop was first sent to it (unix s)
+             */
+            sent_at: number;
+        };
         /** FieldStatus */
         FieldStatus: {
             /** Active Run Id */
             active_run_id: number | null;
             /** Database Ok */
             database_ok: boolean;
+            estop: components["schemas"]["EstopOut"] | null;
             /** Estop Latched */
             estop_latched: boolean;
             /** Field Id */
             field_id: string;
+            /**
+             * Hold Allows Reset
+             * @description on hold, the field may still bring participants back to their start poses
+             */
+            hold_allows_reset: boolean;
+            /**
+             * Hold Reason
+             * @description while set, nothing arms until an instructor confirms the go
+             */
+            hold_reason: string | null;
             /** Participants */
             participants: components["schemas"]["ParticipantOut"][];
             /** Reason */
@@ -1483,6 +1575,26 @@ export interface operations {
             };
         };
     };
+    confirm_api_field_confirm_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["FieldStatus"];
+                };
+            };
+        };
+    };
     estop_api_field_estop_post: {
         parameters: {
             query?: never;
@@ -1498,9 +1610,7 @@ export interface operations {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": {
-                        [key: string]: unknown;
-                    };
+                    "application/json": components["schemas"]["EstopOut"];
                 };
             };
         };

@@ -1,0 +1,114 @@
+"""The latch and the hold through the API, kept in Postgres across restarts of the API; every
+logged-in role may e-stop; re-arming after an e-stop needs an instructor's go."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from fastapi.testclient import TestClient
+
+from backend.app import create_app
+from backend.auth import service as auth
+from backend.field import safety
+from db.models import EstopRecord
+from db.session import session_scope
+from tests.backend.conftest import login
+from troublemaker.settings import Settings
+
+pytestmark = [pytest.mark.database, pytest.mark.broker]
+
+
+def _user(settings: Settings, username: str, role: auth.Role) -> None:
+    assert settings.database_url is not None
+    with session_scope(settings.database_url) as session:
+        auth.ensure_user(session, username=username, password=f"{username}-password", role=role)
+
+
+def _field(client: TestClient, headers: dict[str, str]) -> dict:  # type: ignore[type-arg]
+    response = client.get("/api/field", headers=headers)
+    assert response.status_code == 200, response.text
+    return response.json()
+
+
+def _wait(what: str, check, timeout_s: float = 10.0):  # type: ignore[no-untyped-def]
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if value := check():
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_a_viewer_may_e_stop_and_it_is_recorded(client: TestClient, settings: Settings) -> None:
+    _user(settings, "v1", "viewer")
+    headers = login(client, "v1", "v1-password")
+    response = client.post("/api/field/estop", headers=headers)
+    assert response.status_code == 200, response.text
+    assert response.json()["role"] == "viewer"
+    field = _field(client, headers)
+    assert field["estop_latched"] is True and field["state"] == "estopped"
+    assert field["estop"]["actor"] == "v1"
+    assert settings.database_url is not None
+
+    def recorded() -> bool:
+        with session_scope(settings.database_url) as session:  # type: ignore[arg-type]
+            latched = safety.load(session, settings.field_id).latched
+            rows = session.query(EstopRecord).filter_by(actor="v1").count()
+        return latched and rows == 1
+
+    _wait("the latch and the e-stop's record in the database", recorded)
+    # A viewer may not release what they stopped.
+    assert client.post("/api/field/reset", headers=headers).status_code == 403
+
+
+def test_reset_leaves_a_hold_that_only_an_instructor_lifts(
+    client: TestClient, settings: Settings
+) -> None:
+    _user(settings, "op", "operator")
+    admin = login(client)
+    operator = login(client, "op", "op-password")
+    assert client.post("/api/field/confirm", headers=admin).status_code == 409  # nothing held
+    client.post("/api/field/estop", headers=operator)
+    assert client.post("/api/field/confirm", headers=admin).status_code == 409  # reset first
+    field = client.post("/api/field/reset", headers=admin).json()
+    assert field["estop_latched"] is False
+    assert "confirms the re-arm" in field["hold_reason"] and field["hold_allows_reset"] is True
+    assert _wait("the hold", lambda: _field(client, admin)["state"] == "hold")
+    assert client.post("/api/field/reset", headers=admin).status_code == 409  # not latched
+    assert client.post("/api/field/confirm", headers=operator).status_code == 403
+    field = client.post("/api/field/confirm", headers=admin).json()
+    assert field["hold_reason"] is None
+    assert _wait("idle", lambda: _field(client, admin)["state"] == "idle")
+
+
+def test_the_latch_survives_a_restart_of_the_api(settings: Settings) -> None:
+    with TestClient(create_app(settings)) as client:
+        client.post("/api/field/estop", headers=login(client))
+        assert settings.database_url is not None
+        # The reply did not wait for the database; the writer did it right after.
+    with TestClient(create_app(settings)) as client:
+        headers = login(client)
+        field = _field(client, headers)
+        assert field["estop_latched"] is True
+        assert _wait("estopped", lambda: _field(client, headers)["state"] == "estopped")
+        client.post("/api/field/reset", headers=headers)
+    with TestClient(create_app(settings)) as client:
+        field = _field(client, login(client))
+        assert field["estop_latched"] is False and field["hold_reason"] is not None
+
+
+def test_an_api_that_died_leaves_the_field_on_hold(settings: Settings) -> None:
+    assert settings.database_url is not None
+    with session_scope(settings.database_url) as session:
+        # What an API killed with SIGKILL leaves behind: its instance still recorded.
+        safety.claim(session, settings.field_id, instance="killed-api")
+    with TestClient(create_app(settings)) as client:
+        headers = login(client)
+        field = _field(client, headers)
+        assert field["estop_latched"] is False
+        assert "restarted" in field["hold_reason"] and field["hold_allows_reset"] is False
+        assert _wait("the hold", lambda: _field(client, headers)["state"] == "hold")
+        client.post("/api/field/confirm", headers=headers)
+    with TestClient(create_app(settings)) as client:  # a clean shutdown leaves no hold
+        assert _field(client, login(client))["hold_reason"] is None
