@@ -128,6 +128,9 @@ class RunEvent(Base):
     to_state: Mapped[str] = mapped_column(String(16))
     actor: Mapped[str] = mapped_column(String(64))
     reason: Mapped[str | None] = mapped_column(Text)
+    record_key: Mapped[str | None] = mapped_column(String(32), unique=True)
+    """The outbox record that made the transition (db/outbox.py), so a replay adds no second
+    event; None for a transition committed directly."""
 
     run: Mapped[Run] = relationship(back_populates="events")
 
@@ -203,6 +206,8 @@ class AuditEntry(Base):
     status: Mapped[int] = mapped_column(Integer)
     client: Mapped[str | None] = mapped_column(String(64))
     duration_ms: Mapped[float] = mapped_column(Double)
+    record_key: Mapped[str | None] = mapped_column(String(32), unique=True)
+    """The outbox record it came from (db/outbox.py), so a replay adds no second row."""
 
 
 class LinkStat(Base):

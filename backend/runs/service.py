@@ -142,14 +142,20 @@ def transition(
     reason: str | None = None,
     expect: tuple[str, ...] | None = None,
     result: dict[str, Any] | None = None,
+    at: float | None = None,
+    record_key: str | None = None,
 ) -> Run:
-    """Move a run to ``to_state`` under a row lock; Conflict if that is not allowed now."""
+    """Move a run to ``to_state`` under a row lock; Conflict if that is not allowed now.
+
+    ``at`` (unix s, default now) is when it happened: earlier for a transition that waited in
+    the outbox, whose ``record_key`` goes on the event (backend/runs/records.py).
+    """
     run = get_run(session, run_id, lock=True)
     if expect is not None and run.state not in expect:
         raise Conflict(f"run {run_id} is {run.state}, not {' or '.join(expect)}")
     if not allowed(run.state, to_state):
         raise Conflict(f"run {run_id} cannot go from {run.state} to {to_state}")
-    now = time.time()
+    now = time.time() if at is None else at
     session.add(
         RunEvent(
             run_id=run.id,
@@ -158,6 +164,7 @@ def transition(
             to_state=to_state,
             actor=actor,
             reason=reason,
+            record_key=record_key,
         )
     )
     run.state = to_state
@@ -176,6 +183,11 @@ def transition(
 def record_metrics(session: Session, run_id: int, metrics: list[dict[str, Any]]) -> None:
     for m in metrics:
         session.add(Metric(run_id=run_id, **m))
+
+
+def applied(session: Session, record_key: str) -> bool:
+    """Whether the outbox record ``record_key`` has already made its run event."""
+    return session.scalar(select(RunEvent.id).where(RunEvent.record_key == record_key)) is not None
 
 
 def metrics_of(session: Session, run_id: int) -> list[dict[str, Any]]:
