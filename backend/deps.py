@@ -26,12 +26,16 @@ SettingsDep = Annotated[Settings, Depends(get_settings)]
 
 
 def get_db(settings: SettingsDep) -> Iterator[Session]:
+    """The request's session, committed when the endpoint returns (rolled back if it raised)."""
     assert settings.database_url is not None
     with session_scope(settings.database_url) as session:
         yield session
 
 
-SessionDep = Annotated[Session, Depends(get_db)]
+# scope="function": the commit runs when the endpoint returns, before the reply is sent (with
+# the default "request" scope it ran after: a 201's run could read back 404), and a failed
+# commit is the reply (503), not an error after a success was already sent.
+SessionDep = Annotated[Session, Depends(get_db, scope="function")]
 _bearer = HTTPBearer(auto_error=False)
 
 

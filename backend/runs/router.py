@@ -42,6 +42,9 @@ def create_run(
         params=body.params,
         actor=caller.username,
     )
+    # Committed before the live hub tells the browsers (and the session dependency commits
+    # before any reply), so whoever hears of the run can read it.
+    session.commit()
     out = _out(run)
     ctx.hub.broadcast({"type": "run", "run": out.model_dump()})
     return out
@@ -130,6 +133,7 @@ def reorder_queue(
     runs = service.reorder(
         session, field_id=settings.field_id, run_ids=body.run_ids, actor=caller.username
     )
+    session.commit()
     ctx.hub.broadcast({"type": "queue"})
     return [_out(r) for r in runs]
 
@@ -176,6 +180,10 @@ def stop_run(
     run = service.transition(
         session, run_id, "aborted", actor=caller.username, reason=reason, expect=("running",)
     )
+    # Should this commit fail (the database gone since the read above), the reply is a 503 and
+    # the abort is not lost: the worker heard the stop and records the run aborted with this
+    # reason through its outbox (backend/worker/executor.py).
+    session.commit()
     out = _out(run)
     ctx.hub.broadcast({"type": "run", "run": out.model_dump()})
     return out
@@ -191,6 +199,7 @@ def cancel_run(run_id: RunId, session: SessionDep, ctx: ContextDep, caller: Oper
         reason=f"cancelled by {caller.username}",
         expect=("queued", "armed"),
     )
+    session.commit()
     out = _out(run)
     ctx.hub.broadcast({"type": "run", "run": out.model_dump()})
     return out
