@@ -67,6 +67,8 @@ describe("ApiClient", () => {
     await api.reorderQueue([4, 2]);
     await api.audit({ limit: 100, actor: "op" });
     await api.resetField();
+    await api.confirmGo();
+    await api.estop();
     await api.telemetry(9);
     expect(sent.map((s) => `${s.method} ${s.path}`)).toEqual([
       "POST /api/runs/3/cancel",
@@ -76,6 +78,8 @@ describe("ApiClient", () => {
       "POST /api/queue/order",
       "GET /api/audit?limit=100&actor=op",
       "POST /api/field/reset",
+      "POST /api/field/confirm",
+      "POST /api/field/estop",
       "GET /api/runs/9/telemetry",
     ]);
     expect(JSON.parse(sent[4]?.body ?? "")).toEqual({ run_ids: [4, 2] });

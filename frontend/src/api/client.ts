@@ -20,6 +20,7 @@ import type {
   CreateRunRequest,
   Dashboards,
   ErrorBody,
+  Estop,
   FieldStatus,
   LoginRequest,
   LoginResponse,
@@ -272,13 +273,19 @@ export class ApiClient {
     return this.refined(this.http.GET("/api/field"));
   }
 
-  estop(): Promise<unknown> {
+  /** Every logged-in role may e-stop; the reply says whom it was sent to (acks follow). */
+  estop(): Promise<Estop> {
     return this.call(this.http.POST("/api/field/estop"));
   }
 
-  /** Clears a latched emergency stop (instructor). */
+  /** Clears a latched emergency stop (instructor); the field stays on hold until `confirmGo`. */
   resetField(): Promise<FieldStatus> {
     return this.refined(this.http.POST("/api/field/reset"));
+  }
+
+  /** The instructor's go after an e-stop or a restart: the field may arm again. */
+  confirmGo(): Promise<FieldStatus> {
+    return this.refined(this.http.POST("/api/field/confirm"));
   }
 
   audit(query: { limit?: number; actor?: string } = {}): Promise<AuditEntry[]> {

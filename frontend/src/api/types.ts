@@ -28,7 +28,8 @@ export type Role = "vut" | "target";
 export const USER_ROLES = ["viewer", "operator", "instructor", "admin"] as const;
 export type UserRole = (typeof USER_ROLES)[number];
 
-export type FieldState = "idle" | "armed" | "running" | "resetting" | "estopped";
+/** `hold`: nothing arms until an instructor confirms the go (after an e-stop, or a crash). */
+export type FieldState = "idle" | "armed" | "running" | "resetting" | "estopped" | "hold";
 
 export type RunState = "queued" | "armed" | "running" | "completed" | "aborted" | "cancelled";
 
@@ -185,6 +186,10 @@ export type Participant = Refine<
     fix: FixQuality | null;
   }
 >;
+
+/** The latest emergency stop: per participant, sent → acknowledged (backend/field/estop.py). */
+export type Estop = Schemas["EstopOut"];
+export type EstopParticipant = Schemas["EstopParticipantOut"];
 
 export type FieldStatus = Refine<
   Schemas["FieldStatus"],

@@ -152,3 +152,47 @@ describe("FieldPanel readiness", () => {
     expect(screen.getByTestId("clock-b").textContent).toBe("—");
   });
 });
+
+describe("FieldPanel's e-stop", () => {
+  it("lists every participant's acknowledgement and says what holds the field", () => {
+    const estop = {
+      key: "k",
+      at: 1000,
+      actor: "o1",
+      role: "operator",
+      confirmed: false,
+      confirmed_at: null,
+      alarm: "e-stop not acknowledged: t1 silent for 400 ms (4 sent)",
+      active: true,
+      participants: [
+        { id: "vut", sent_at: 1000, sends: 1, acked_at: 1000.006, refused: null },
+        { id: "t1", sent_at: 1000, sends: 4, acked_at: null, refused: null },
+      ],
+    };
+    const { rerender } = render(
+      <FieldPanel
+        field={{ value: makeField({ estop_latched: true, estop }), receivedAt: 0 }}
+        now={0}
+      />,
+    );
+    expect(screen.getByTestId("estop-ack-vut").textContent).toContain("after 6 ms");
+    expect(screen.getByTestId("estop-ack-t1").textContent).toContain("4 times");
+    expect(screen.getByTestId("estop-ack-t1").textContent).toContain("not yet");
+    expect(screen.getByRole("alert").textContent).toContain("t1 silent");
+    rerender(
+      <FieldPanel
+        field={{
+          value: makeField({
+            state: "hold",
+            hold_reason: "after the emergency stop by o1: an instructor confirms the re-arm",
+            estop: { ...estop, active: false },
+          }),
+          receivedAt: 0,
+        }}
+        now={0}
+      />,
+    );
+    expect(screen.queryByTestId("estop-acks")).toBeNull();
+    expect(screen.getByTestId("field-hold").textContent).toContain("confirms the re-arm");
+  });
+});

@@ -1,4 +1,4 @@
-import type { FieldState, FieldStatus, FixQuality, Participant } from "../api/types";
+import type { Estop, FieldState, FieldStatus, FixQuality, Participant } from "../api/types";
 import { DASH } from "../lib/format";
 import { classifyAge } from "../lib/staleness";
 import type { Received } from "../live/store";
@@ -157,6 +157,46 @@ function Services({ status }: { status: FieldStatus }) {
   );
 }
 
+/** Per participant: when the latest e-stop was sent, how often, and when it was acknowledged. */
+export function EstopAcks({ estop }: { estop: Estop }) {
+  return (
+    <div data-testid="estop-acks">
+      <p className={estop.alarm ? "error" : "muted"} role={estop.alarm ? "alert" : undefined}>
+        E-stop by {estop.actor} ({estop.role}) at {new Date(estop.at * 1000).toLocaleTimeString()}
+        {estop.alarm
+          ? `: ${estop.alarm}`
+          : estop.confirmed
+            ? ": confirmed by every participant"
+            : ""}
+      </p>
+      <table className="dense">
+        <thead>
+          <tr>
+            <th>id</th>
+            <th>sent</th>
+            <th>acknowledged</th>
+          </tr>
+        </thead>
+        <tbody>
+          {estop.participants.map((p) => (
+            <tr key={p.id} data-testid={`estop-ack-${p.id}`}>
+              <td>{p.id}</td>
+              <td>{p.sends === 1 ? "once" : `${p.sends} times`}</td>
+              <td className={p.refused ? "bad" : p.acked_at === null ? "bad" : "ok"}>
+                {p.refused
+                  ? `refused: ${p.refused}`
+                  : p.acked_at === null
+                    ? "not yet"
+                    : `after ${Math.round((p.acked_at - p.sent_at) * 1000)} ms`}
+              </td>
+            </tr>
+          ))}
+        </tbody>
+      </table>
+    </div>
+  );
+}
+
 /**
  * Every participant's link health, as last reported. Once reports stop arriving, the ages keep
  * growing locally, so a silent field turns amber, then red, instead of looking frozen-fresh.
@@ -173,7 +213,13 @@ export function FieldPanel({ field, now }: Props) {
           Emergency stop latched: nothing arms until an instructor resets the field.
         </p>
       )}
-      {status?.reason && !status.estop_latched && (
+      {status?.estop?.active && <EstopAcks estop={status.estop} />}
+      {status?.hold_reason && !status.estop_latched && (
+        <p className="late" data-testid="field-hold">
+          On hold: {status.hold_reason}
+        </p>
+      )}
+      {status?.reason && !status.estop_latched && status.state !== "hold" && (
         <p className="late" data-testid="field-panel-reason">
           Field {status.state}: {status.reason}
         </p>

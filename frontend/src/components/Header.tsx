@@ -100,7 +100,11 @@ export function Header({ session, field, link, now, route, dashboards, onLogout,
           "not logged in"
         )}
       </div>
-      <EstopButton onEstop={onEstop} />
+      <EstopButton
+        onEstop={onEstop}
+        estop={field?.value.estop ?? null}
+        latched={field?.value.estop_latched ?? false}
+      />
     </header>
   );
 }

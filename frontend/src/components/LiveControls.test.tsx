@@ -16,6 +16,7 @@ describe("LiveControls", () => {
         userRole="instructor"
         onAction={onAction}
         onReset={vi.fn()}
+        onConfirm={vi.fn()}
       />,
     );
     expect(button("live-stop").disabled).toBe(true);
@@ -28,6 +29,7 @@ describe("LiveControls", () => {
         userRole="instructor"
         onAction={onAction}
         onReset={vi.fn()}
+        onConfirm={vi.fn()}
       />,
     );
     await waitFor(() => expect(button("live-stop").disabled).toBe(false));
@@ -43,6 +45,7 @@ describe("LiveControls", () => {
         userRole="admin"
         onAction={vi.fn()}
         onReset={onReset}
+        onConfirm={vi.fn()}
       />,
     );
     expect(button("field-reset").disabled).toBe(true);
@@ -53,6 +56,7 @@ describe("LiveControls", () => {
         userRole="admin"
         onAction={vi.fn()}
         onReset={onReset}
+        onConfirm={vi.fn()}
       />,
     );
     fireEvent.click(button("field-reset"));
@@ -64,10 +68,52 @@ describe("LiveControls", () => {
         userRole="operator"
         onAction={vi.fn()}
         onReset={onReset}
+        onConfirm={vi.fn()}
       />,
     );
     expect(button("field-reset").disabled).toBe(true);
     expect(button("field-reset").title).toContain("needs the instructor role");
+  });
+
+  it("offers the go only while the field is on hold and not latched, to instructors", async () => {
+    const onConfirm = vi.fn().mockResolvedValue(undefined);
+    const held = makeField({ state: "hold", hold_reason: "after the emergency stop by o1" });
+    const { rerender } = render(
+      <LiveControls
+        run={null}
+        field={makeField({ estop_latched: true, hold_reason: "after the emergency stop by o1" })}
+        userRole="instructor"
+        onAction={vi.fn()}
+        onReset={vi.fn()}
+        onConfirm={onConfirm}
+      />,
+    );
+    expect(button("field-confirm").disabled).toBe(true);
+    expect(button("field-confirm").title).toContain("Reset the e-stop first");
+    rerender(
+      <LiveControls
+        run={null}
+        field={held}
+        userRole="instructor"
+        onAction={vi.fn()}
+        onReset={vi.fn()}
+        onConfirm={onConfirm}
+      />,
+    );
+    expect(button("field-confirm").title).toContain("after the emergency stop by o1");
+    fireEvent.click(button("field-confirm"));
+    await waitFor(() => expect(onConfirm).toHaveBeenCalledTimes(1));
+    rerender(
+      <LiveControls
+        run={null}
+        field={held}
+        userRole="operator"
+        onAction={vi.fn()}
+        onReset={vi.fn()}
+        onConfirm={onConfirm}
+      />,
+    );
+    expect(button("field-confirm").disabled).toBe(true);
   });
 
   it("shows the backend's refusal", async () => {
@@ -79,6 +125,7 @@ describe("LiveControls", () => {
         userRole="instructor"
         onAction={onAction}
         onReset={vi.fn()}
+        onConfirm={vi.fn()}
       />,
     );
     fireEvent.click(button("live-start"));

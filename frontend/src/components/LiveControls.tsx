@@ -13,19 +13,23 @@ interface Props {
   onAction: (id: number, action: RunAction) => Promise<unknown>;
   /** Clears a latched emergency stop. */
   onReset: () => Promise<unknown>;
+  /** The go after an e-stop reset or a restart: lifts the hold, so the field may arm. */
+  onConfirm: () => Promise<unknown>;
 }
 
 /**
  * The instructor's buttons for the run on the field: Start once it is armed, Stop while it
- * runs, and Reset after an emergency stop (which latches: nothing arms until then). The
- * emergency stop itself is in the header, on every view.
+ * runs, Reset after an emergency stop (which latches: nothing moves until then), and the
+ * go/no-go after it (nothing arms until an instructor confirms). The emergency stop itself is
+ * in the header, on every view.
  */
-export function LiveControls({ run, field, userRole, onAction, onReset }: Props) {
+export function LiveControls({ run, field, userRole, onAction, onReset, onConfirm }: Props) {
   const [busy, setBusy] = useState(false);
   const [message, setMessage] = useState<Status | null>(null);
   const instructor = hasRole(userRole, "instructor");
   const hint = roleHint(userRole, "instructor");
   const latched = field?.estop_latched ?? false;
+  const held = !latched && (field?.hold_reason ?? null) !== null;
 
   async function attempt(what: string, fn: () => Promise<unknown>) {
     setBusy(true);
@@ -71,6 +75,23 @@ export function LiveControls({ run, field, userRole, onAction, onReset }: Props)
         onClick={() => attempt("Reset", onReset)}
       >
         Reset e-stop
+      </button>
+      <button
+        type="button"
+        className={held ? "action-confirm held" : "action-confirm"}
+        data-testid="field-confirm"
+        title={
+          hint ??
+          (held
+            ? `Go: ${field?.hold_reason ?? ""}`
+            : latched
+              ? "Reset the e-stop first"
+              : "Nothing to confirm: the field is not on hold")
+        }
+        disabled={busy || !instructor || !held}
+        onClick={() => attempt("Confirm re-arm", onConfirm)}
+      >
+        Confirm re-arm
       </button>
       {message && <span {...statusProps(message.ok)}>{message.text}</span>}
     </div>

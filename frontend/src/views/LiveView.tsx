@@ -134,6 +134,7 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
           userRole={userRole}
           onAction={act}
           onReset={() => api.resetField()}
+          onConfirm={() => api.confirmGo()}
         />
         <PlannerReadout store={store} now={now} targetPetS={targetPetS} commandPetS={commandPetS} />
         {mapError && <p className="error">Map not loaded: {mapError}</p>}
