@@ -7,8 +7,12 @@ field (about 1.5 µs), and caches parsed topics.
 
 The contract: the fast path only ever *accepts* what the codec accepts, with the same values.
 Anything it does not accept at once — malformed JSON, a value out of range, NaN, a lax-typed
-value such as ``"seq": 5.0`` — goes to ``protocol.decode_for_topic``, so a rejection carries the
-codec's own error text and a payload the codec would accept is still accepted.  The shared test
+value such as ``"seq": 5.0``, a payload without ``fix`` — goes to ``protocol.decode_for_topic``,
+so a rejection carries the codec's own error text and a payload the codec would accept is still
+accepted.  Both are strict (msgspec by default, the codec by pydantic's strict mode), and both
+refuse a repeated key: msgspec would take the last value, so the fast path counts the payload's
+colons (see ``decode_state_wire``).  Deep nesting cannot reach msgspec's recursion: a state is
+one flat object and msgspec stops at the first value of the wrong type.  The shared test
 vectors (tests/vectors/protocol_v1.json) run against both.
 """
 
@@ -49,7 +53,11 @@ class StateWire(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
     yaw_rad: Annotated[float, Meta(ge=-4 * math.pi, le=4 * math.pi)]
     speed_mps: Annotated[float, Meta(ge=-5.0, le=100.0)]
     accel_mps2: Annotated[float, Meta(ge=-50.0, le=50.0)]
-    fix: Literal["rtk_fixed", "rtk_float", "dgps", "gps", "none"] = "rtk_fixed"
+    # Required here (the codec defaults it): see decode_state_wire for why.
+    fix: Literal["rtk_fixed", "rtk_float", "dgps", "gps", "none"]
+
+
+_STATE_FIELDS = len(StateWire.__struct_fields__)
 
 
 _STATE_DECODER = msgspec.json.Decoder(StateWire)
@@ -76,7 +84,11 @@ def decode_state_wire(topic: Topic, payload: bytes) -> StateWire | None:
     None means "ask the codec": the payload may still be valid (lax types) or is invalid and
     the codec says why.  Never returns a state that the codec would reject.
     """
-    if len(payload) > MAX_PAYLOAD_BYTES:
+    # A payload msgspec accepts holds no ':' inside a string (every string is a known key, a
+    # participant id, "state" or a fix literal), so its colons are its key/value pairs.  It also
+    # names every field (all are required), so more pairs than fields means a repeated key,
+    # which the codec refuses and msgspec would resolve by taking the last one.
+    if len(payload) > MAX_PAYLOAD_BYTES or payload.count(b":") != _STATE_FIELDS:
         return None
     try:
         state = _STATE_DECODER.decode(payload)

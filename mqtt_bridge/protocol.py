@@ -3,13 +3,23 @@
 Every message carries the protocol version ``v``, its ``type``, the sending or addressed
 ``participant``, a per-sender sequence number ``seq`` and the sender's clock ``t`` (unix seconds).
 Decoding validates everything a field engineer could get wrong and raises ``ProtocolError`` with a
-message that says what; it never returns a half-valid message.
+message that says what; it never returns a half-valid message.  Whatever the bytes, ``decode``
+and ``decode_for_topic`` raise nothing but ``ProtocolError`` (docs/protocol.md, "Rejection"):
+
+- size and nesting depth are bounded *before* the JSON parser runs, so no payload can make it
+  recurse (``b"[" * 20000`` once raised ``RecursionError`` and killed paho's network thread);
+- the text must be UTF-8, every string valid Unicode (no lone surrogates: they cannot be
+  re-encoded, stored or forwarded), and no object may repeat a key (two parsers would read a
+  different message);
+- types are strict (pydantic strict mode on the wire only): no string for a number, no bool for
+  a number or a number for a bool, no float for an integer; an integer for a float stays valid.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
@@ -18,6 +28,9 @@ from mqtt_bridge.topics import PROTOCOL_VERSION, Topic, TopicError
 
 MAX_PAYLOAD_BYTES = 64 * 1024
 MAX_TRAJECTORY_POINTS = 400
+MAX_NESTING_DEPTH = 3
+"""The deepest valid message: trajectory (object → points list → point object), planner
+(object → plan_xy list → [x, y] list)."""
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
@@ -165,25 +178,95 @@ def encode(message: Message) -> bytes:
     return message.model_dump_json(exclude_none=True).encode()
 
 
-def decode(payload: bytes) -> Message:
-    """Parse and validate one payload, whatever its topic."""
+# A JSON string, possessively matched and always matching from an opening quote (to the closing
+# one, or to the end of an unterminated string): linear time on any input, no backtracking.
+_JSON_STRING = re.compile(rb'"(?:[^"\\]++|\\.)*+(?:"|\\?\Z)', re.DOTALL)
+_NOT_BRACKETS = bytes(b for b in range(256) if b not in b"[]{}")
+_ONE_BRACKET_KIND = bytes.maketrans(b"{}", b"[]")
+
+
+def nesting_depth_exceeds(payload: bytes, limit: int = MAX_NESTING_DEPTH) -> bool:
+    """Whether the JSON text nests arrays/objects deeper than ``limit`` (or its brackets do not
+    balance), outside strings; without parsing it, in time linear in its length.
+
+    Each pass of ``replace("[]", "")`` removes every innermost pair, i.e. lowers the nesting by
+    exactly one, so ``limit`` passes leave nothing iff the depth is at most ``limit``."""
+    brackets = _JSON_STRING.sub(b"", payload).translate(_ONE_BRACKET_KIND, _NOT_BRACKETS)
+    for _ in range(limit):
+        if not brackets:
+            return False
+        brackets = brackets.replace(b"[]", b"")
+    return bool(brackets)
+
+
+def _object_without_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    obj = dict(pairs)
+    if len(obj) != len(pairs):
+        seen: set[str] = set()
+        for key, _ in pairs:
+            if key in seen:
+                raise ProtocolError(f"payload repeats the key {key!r}")
+            seen.add(key)
+    return obj
+
+
+def _has_lone_surrogate(value: object) -> bool:
+    """Whether any string (key or value) of a parsed payload holds a lone UTF-16 surrogate
+    (``"\\ud800"``): valid JSON, but no valid Unicode text."""
+    if isinstance(value, str):
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError:
+            return True
+        return False
+    if isinstance(value, dict):
+        return any(_has_lone_surrogate(k) or _has_lone_surrogate(v) for k, v in value.items())
+    if isinstance(value, list):
+        return any(_has_lone_surrogate(v) for v in value)
+    return False
+
+
+def _parse(payload: bytes) -> dict[str, Any]:
+    """The payload as a JSON object, after the checks that must come before any parser."""
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise ProtocolError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD_BYTES}")
+    if nesting_depth_exceeds(payload):
+        raise ProtocolError(
+            f"payload nests deeper than {MAX_NESTING_DEPTH} levels (or its brackets do not balance)"
+        )
     try:
-        raw = json.loads(payload)
-    except (UnicodeDecodeError, ValueError) as exc:
+        text = payload.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ProtocolError(
+            f"payload is not JSON: not UTF-8 ({exc.reason} at byte {exc.start})"
+        ) from None
+    try:
+        raw = json.loads(text, object_pairs_hook=_object_without_duplicates)
+    except ProtocolError:
+        raise
+    except ValueError as exc:  # JSONDecodeError, and integers longer than 4300 digits
         raise ProtocolError(f"payload is not JSON: {exc}") from None
     if not isinstance(raw, dict):
         raise ProtocolError("payload must be a JSON object")
+    if "\\u" in text and _has_lone_surrogate(raw):
+        raise ProtocolError("payload has a lone UTF-16 surrogate escape in a string")
+    return raw
+
+
+def decode(payload: bytes) -> Message:
+    """Parse and validate one payload, whatever its topic.  Raises only ``ProtocolError``."""
+    raw = _parse(payload)
     version = raw.get("v")
-    if version != PROTOCOL_VERSION:
+    # type() and not ==: True == 1 and 1.0 == 1 in Python, and neither is version 1.
+    if type(version) is not int or version != PROTOCOL_VERSION:
         raise ProtocolError(f"protocol version {version!r} is not supported (expected 1)")
     kind = raw.get("type")
-    model = _BY_TYPE.get(kind) if isinstance(kind, str) else None
+    model = _BY_TYPE.get(kind) if type(kind) is str else None
     if model is None:
         raise ProtocolError(f"unknown message type {kind!r}")
     try:
-        return model.model_validate(raw)  # type: ignore[return-value]
+        # JSON mode, strict: a JSON array is a tuple (plan_xy), nothing else is coerced.
+        return model.model_validate_json(payload, strict=True)  # type: ignore[return-value]
     except ValidationError as exc:
         problems = "; ".join(
             f"{'.'.join(str(p) for p in err['loc']) or kind}: {err['msg']}"

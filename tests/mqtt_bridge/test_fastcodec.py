@@ -59,12 +59,15 @@ def test_the_fast_path_takes_a_plain_state() -> None:
 
 
 EDGE_CASES = [
-    {"seq": 5.0},  # lax: the codec accepts a whole float
+    {"seq": 5.0},  # lax types: both refuse them (issue 13, item 7)
     {"seq": True},
     {"v": True},
     {"v": 1.0},
     {"x_m": True},
     {"x_m": "1.5"},
+    {"x_m": "10"},
+    {"x_m": 10},  # an integer for a float is valid for both
+    {"accel_mps2": None},
     {"x_m": 10**400},
     {"t": 0},
     {"t": 1e308 * 10},
@@ -85,6 +88,28 @@ def test_edge_cases_match_the_codec(change: dict) -> None:
     assert _outcome(decode_for_topic_fast, TOPIC, payload) == _outcome(
         decode_for_topic, TOPIC, payload
     )
+
+
+def test_a_state_without_fix_is_valid_through_the_codec() -> None:
+    payload = json.dumps({k: v for k, v in STATE.items() if k != "fix"}).encode()
+    assert decode_state_wire(parse_topic(TOPIC), payload) is None
+    _, message = decode_for_topic_fast(TOPIC, payload)
+    assert message.fix == "rtk_fixed"  # type: ignore[union-attr]
+
+
+def test_repeated_keys_are_refused_by_both() -> None:
+    """msgspec alone takes the last value; the fast path must not accept what the codec
+    refuses, even when the repeat is spelled with an escape or replaces the optional fix."""
+    text = json.dumps(STATE)
+    no_fix = json.dumps({k: v for k, v in STATE.items() if k != "fix"})
+    for raw in (
+        text[:-1] + ', "x_m": 2.0}',
+        text[:-1] + ', "x\\u005fm": 2.0}',
+        no_fix[:-1] + ', "seq": 43}',
+    ):
+        assert decode_state_wire(parse_topic(TOPIC), raw.encode()) is None
+        with pytest.raises(ProtocolError, match="repeats the key"):
+            decode_for_topic_fast(TOPIC, raw.encode())
 
 
 def test_duplicate_keys_match_the_codec() -> None:

@@ -4,12 +4,14 @@ from pathlib import Path
 import pytest
 
 from mqtt_bridge.protocol import (
+    MAX_NESTING_DEPTH,
     MAX_PAYLOAD_BYTES,
     ProtocolError,
     StateMsg,
     decode,
     decode_for_topic,
     encode,
+    nesting_depth_exceeds,
 )
 
 VECTORS = json.loads((Path(__file__).parents[1] / "vectors" / "protocol_v1.json").read_text())
@@ -52,3 +54,87 @@ def test_encoding_is_compact_json_with_version() -> None:
     raw = json.loads(encode(msg))
     assert raw["v"] == 1 and raw["type"] == "state"
     assert b" " not in encode(msg)
+
+
+STATE = VECTORS["valid"][0]["payload"]
+STATE_TOPIC = VECTORS["valid"][0]["topic"]
+
+
+def _state(**changes: object) -> bytes:
+    return json.dumps({**STATE, **changes}).encode()
+
+
+def test_the_40_kb_bracket_bomb_is_a_protocol_error_not_a_recursion_error() -> None:
+    """Issue 13, item 1: json.loads raised RecursionError, which killed paho's thread."""
+    bomb = b"[" * 20000 + b"]" * 20000
+    assert len(bomb) < MAX_PAYLOAD_BYTES
+    for payload in (bomb, b"[" * 40000, b'{"v": 1, "x": ' + bomb + b"}", b"{" * 30000):
+        with pytest.raises(ProtocolError, match="nests deeper than 3 levels"):
+            decode_for_topic("tm/v1/field1/t1/state", payload)
+
+
+@pytest.mark.parametrize(
+    ("text", "deeper"),
+    [
+        ("{}", False),
+        ('{"a": [{"b": 1}]}', False),  # a trajectory's shape
+        ('{"a": [[1, 2]]}', False),  # plan_xy's shape
+        ('{"a": [{"b": [1]}]}', True),
+        ('{"a": "[[[[{{{{"}', False),  # brackets in a string do not nest
+        ('{"a": "\\\\"}', False),  # an escaped backslash, then the closing quote
+        ('{"a": "\\"[[[["}', False),  # an escaped quote does not close the string
+        ('{"a": "\\\\", "b": [[[[]]]]}', True),
+        ('{"a": "x\\', True),  # unterminated: the brackets do not balance
+        ('{"a": 1', True),
+    ],
+)
+def test_nesting_depth_is_measured_outside_strings(text: str, deeper: bool) -> None:
+    assert nesting_depth_exceeds(text.encode(), MAX_NESTING_DEPTH) is deeper
+
+
+def test_the_depth_check_is_linear_on_hostile_strings() -> None:
+    # A regex that backtracked, or retried every quote to the end, would take minutes here.
+    import time
+
+    for payload in (b'"' + b'\\"' * 30000, b'"a' * 30000, b'"\\' * 20000):
+        started = time.perf_counter()
+        nesting_depth_exceeds(payload)
+        assert time.perf_counter() - started < 0.1
+
+
+@pytest.mark.parametrize(
+    ("payload", "error"),
+    [
+        (_state(x_m="10"), "x_m: Input should be a valid number"),
+        (_state(seq=True), "seq: Input should be a valid integer"),
+        (_state(seq=5.0), "seq: Input should be a valid integer"),
+        (_state(v=True), "protocol version True"),
+        (_state(yaw_rad=None), "yaw_rad"),
+        (b"\xff" + _state(), "not UTF-8"),
+        (_state()[:-2] + b'\xc3"}', "not UTF-8"),
+        (_state().decode().encode("utf-16"), "not UTF-8"),
+        (b"\xef\xbb\xbf" + _state(), "not JSON"),  # a BOM
+        (_state(fix="\udc00"), "lone UTF-16 surrogate"),
+        (_state(x_m=10**400), "x_m: Input should be a finite number"),
+        (_state(seq=10**400), "seq"),
+        (_state()[:-1] + b', "seq": ' + b"9" * 4400 + b"}", "not JSON"),
+        (_state()[:-1] + b', "seq": 2}', "repeats the key 'seq'"),
+    ],
+)
+def test_hostile_and_lax_payloads_raise_only_protocol_error(payload: bytes, error: str) -> None:
+    with pytest.raises(ProtocolError) as info:
+        decode_for_topic(STATE_TOPIC, payload)
+    assert error in str(info.value)
+
+
+def test_an_integer_for_a_float_field_stays_valid() -> None:
+    _, message = decode_for_topic(STATE_TOPIC, _state(x_m=10, speed_mps=3))
+    assert isinstance(message, StateMsg) and message.x_m == 10.0
+
+
+def test_a_valid_surrogate_pair_is_text() -> None:
+    status = VECTORS["valid"][1]
+    payload = json.dumps({**status["payload"], "detail": "\U0001f697 parked"}).encode()
+    _, message = decode_for_topic(status["topic"], payload)
+    assert message.detail == "\U0001f697 parked"  # type: ignore[union-attr]
+    assert decode(encode(message)) == message
