@@ -38,6 +38,7 @@ from backend.field.service import roles_of_all_scenarios
 from backend.field.supervisor import FieldSupervisor
 from backend.field.writer import OrderedWriter
 from backend.live.router import router as live_router
+from backend.outbox import open_outbox
 from backend.queue import make_queue
 from backend.runs.router import router as runs_router
 from backend.scenarios import service as scenario_service
@@ -150,6 +151,7 @@ def create_app(settings: Settings) -> FastAPI:
             queue=queue,
         )
         viewers = contextlib.AsyncExitStack()
+        app.state.outbox = viewers.enter_context(open_outbox(settings, "api"))
         app.state.ctx.viewers = await viewers.enter_async_context(
             dashboards.serve(settings, hub=hub, view=supervisor.view)
         )
@@ -176,7 +178,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.settings = settings
     app.add_exception_handler(DomainError, domain_error_handler)
     app.add_exception_handler(OperationalError, database_unavailable_handler)
-    audit.install(app, database_url=settings.database_url, secret=settings.secret_key)
+    audit.install(app, secret=settings.secret_key)
     routers = (
         auth_router,
         scenarios_router,

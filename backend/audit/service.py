@@ -1,4 +1,10 @@
-"""The audit log: every write request to the API, whoever sent it and however it ended."""
+"""The audit log: every write request to the API, whoever sent it and however it ended.
+
+Each row goes through the API's outbox (db/outbox.py), after the reply has been sent: no reply
+waits for the database or the disk (the e-stop's least of all), and a row made while the
+database is away is written when it is back, never dropped.  The cost is that a row shows in
+``GET /api/audit`` a few milliseconds after its request's reply.
+"""
 
 from __future__ import annotations
 
@@ -8,12 +14,13 @@ import time
 from fastapi import FastAPI, Request
 from sqlalchemy import select
 from sqlalchemy.orm import Session
-from starlette.concurrency import run_in_threadpool
+from starlette.background import BackgroundTask, BackgroundTasks
 
 from backend.auth.service import decode_token
 from backend.errors import Unauthorized
 from db.models import AuditEntry
-from db.session import session_scope
+from db.outbox import Outbox, OutboxFull
+from db.records import AuditRow
 
 log = logging.getLogger(__name__)
 WRITE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
@@ -29,15 +36,18 @@ def _caller(request: Request, secret: str) -> tuple[str | None, str | None]:
         return None, None
 
 
-def _write(database_url: str, entry: AuditEntry) -> None:
+def _spool(outbox: Outbox, row: AuditRow) -> None:
     try:
-        with session_scope(database_url) as session:
-            session.add(entry)
-    except Exception:  # the audit must never take a command down with it
-        log.exception("could not write the audit entry %s %s", entry.method, entry.path)
+        outbox.submit(row)
+    except OutboxFull:
+        # The request has been served; the operator sees the outbox full in the field view.
+        log.exception("audit row %s %s by %s not kept", row.method, row.path, row.actor)
 
 
-def install(app: FastAPI, *, database_url: str, secret: str) -> None:
+def install(app: FastAPI, *, secret: str) -> None:
+    """Audit every write request to ``app``, through ``app.state.outbox`` (set in the app's
+    lifespan, before any request is served)."""
+
     @app.middleware("http")
     async def audit(request: Request, call_next):  # type: ignore[no-untyped-def]
         if request.method not in WRITE_METHODS:
@@ -47,7 +57,7 @@ def install(app: FastAPI, *, database_url: str, secret: str) -> None:
         actor, role = _caller(request, secret)
         if request.url.path == "/api/auth/login":
             actor = actor or "(login attempt)"
-        entry = AuditEntry(
+        row = AuditRow(
             at=started,
             actor=actor,
             role=role,
@@ -57,7 +67,16 @@ def install(app: FastAPI, *, database_url: str, secret: str) -> None:
             client=request.client.host if request.client else None,
             duration_ms=(time.time() - started) * 1000.0,
         )
-        await run_in_threadpool(_write, database_url, entry)
+        # Run by the response once its body is sent, in a worker thread (the spool's fsync
+        # takes milliseconds): the reply waits for neither the disk nor the database.
+        spool = BackgroundTask(_spool, request.app.state.outbox, row)
+        if response.background is not None:
+            tasks = BackgroundTasks()
+            tasks.add_task(response.background)
+            tasks.add_task(spool)
+            response.background = tasks
+        else:
+            response.background = spool
         return response
 
 

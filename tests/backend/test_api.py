@@ -125,6 +125,7 @@ def test_audit_log_records_every_command(client: TestClient) -> None:
     headers = login(client)
     _schedule(client, headers)
     client.post("/api/field/estop")  # refused: no token; still audited
+    assert client.app.state.outbox.flush(5)  # type: ignore[attr-defined]  # rows follow replies
     entries = client.get("/api/audit", headers=headers).json()
     paths = [(e["method"], e["path"], e["status"], e["actor"]) for e in entries]
     assert ("POST", "/api/runs", 201, "admin") in paths

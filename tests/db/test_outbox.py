@@ -3,16 +3,12 @@ back-off while the database is away, bounded."""
 
 from __future__ import annotations
 
-import contextlib
-import socket
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import psycopg
 import pytest
-from psycopg.conninfo import conninfo_to_dict
 
 from backend.outbox import KINDS
 from backend.runs import service as runs
@@ -21,6 +17,7 @@ from backend.scenarios.service import sync_catalog
 from db.outbox import Outbox, OutboxFull, Record
 from db.records import AuditRow, EstopRow
 from db.session import session_scope
+from tests.pgproxy import PgProxy
 
 pytestmark = pytest.mark.database
 
@@ -232,75 +229,15 @@ def test_two_processes_of_one_name_keep_two_spools(database_url: str, tmp_path: 
         assert two.spool.name == "test-2.spool"
 
 
-class _Proxy:
-    """A TCP proxy in front of Postgres that can take the database away: while down it accepts
-    and closes every connection (counting them) and has cut the open ones."""
-
-    def __init__(self, url: str) -> None:
-        info = conninfo_to_dict(url)
-        host, port = str(info.get("host") or "127.0.0.1"), int(info.get("port") or 5432)
-        self._upstream: tuple[int, str | tuple[str, int]] = (
-            (socket.AF_UNIX, f"{host}/.s.PGSQL.{port}")
-            if host.startswith("/")
-            else (socket.AF_INET, (host, port))
-        )
-        self._server = socket.create_server(("127.0.0.1", 0))
-        self.port = self._server.getsockname()[1]
-        user, dbname = info.get("user", "postgres"), info.get("dbname", "postgres")
-        password = f":{info['password']}" if info.get("password") else ""
-        self.url = f"postgresql://{user}{password}@127.0.0.1:{self.port}/{dbname}"
-        self.down = False
-        self.refused = 0
-        self._open: list[socket.socket] = []
-        threading.Thread(target=self._accept, daemon=True).start()
-
-    def _accept(self) -> None:
-        while True:
-            try:
-                client, _ = self._server.accept()
-            except OSError:
-                return
-            if self.down:
-                self.refused += 1
-                client.close()
-                continue
-            upstream = socket.socket(self._upstream[0], socket.SOCK_STREAM)
-            upstream.connect(self._upstream[1])
-            self._open += [client, upstream]
-            for a, b in ((client, upstream), (upstream, client)):
-                threading.Thread(target=self._pipe, args=(a, b), daemon=True).start()
-
-    @staticmethod
-    def _pipe(a: socket.socket, b: socket.socket) -> None:
-        with contextlib.suppress(OSError):
-            while data := a.recv(65536):
-                b.sendall(data)
-        for s in (a, b):
-            with contextlib.suppress(OSError):
-                s.shutdown(socket.SHUT_RDWR)
-            s.close()
-
-    def take_down(self) -> None:
-        self.down = True
-        for s in self._open:
-            with contextlib.suppress(OSError):
-                s.shutdown(socket.SHUT_RDWR)
-            s.close()
-        self._open.clear()
-
-    def close(self) -> None:
-        self._server.close()
-
-
 @pytest.fixture
-def proxy(database_url: str) -> Iterator[_Proxy]:
-    p = _Proxy(database_url)
+def proxy(database_url: str) -> Iterator[PgProxy]:
+    p = PgProxy(database_url)
     yield p
     p.close()
 
 
 def test_database_away_the_records_wait_with_back_off_then_go(
-    proxy: _Proxy, database_url: str, tmp_path: Path
+    proxy: PgProxy, database_url: str, tmp_path: Path
 ) -> None:
     with _outbox(proxy.url, tmp_path, max_wait_s=1.0) as outbox:
         outbox.submit(_audit("/before"))
@@ -315,7 +252,7 @@ def test_database_away_the_records_wait_with_back_off_then_go(
         # Back-off: waits of 0.1, 0.2, 0.4, 0.8, 1 s (± 0.1 s) make 5-7 attempts in 2.5 s,
         # where a loop without it would have made hundreds.
         assert 3 <= proxy.refused <= 9, proxy.refused
-        proxy.down = False
+        proxy.bring_back()
         assert outbox.flush(10)
         assert outbox.state().last_error is None
     with psycopg.connect(database_url) as conn:
@@ -328,7 +265,7 @@ def test_database_away_the_records_wait_with_back_off_then_go(
 
 
 def test_closing_while_the_database_is_away_keeps_the_records(
-    proxy: _Proxy, database_url: str, tmp_path: Path
+    proxy: PgProxy, database_url: str, tmp_path: Path
 ) -> None:
     proxy.take_down()
     outbox = _outbox(proxy.url, tmp_path)
