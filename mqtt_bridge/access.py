@@ -42,13 +42,19 @@ class Rules:
 
 
 def rules_for(account: Account, field_id: str) -> Rules:
+    # Every account may probe its own link's liveness (QoS 1, acknowledged, no subscriber).
+    from mqtt_bridge.client import liveness_topic  # defined with the probe
+
     base = f"{ROOT}/{field_id}"
+    probe = liveness_topic(account.username)
     match account.role:
         case "participant":
             me = f"{base}/{account.username}"
-            return Rules(read=(f"{me}/cmd",), write=(f"{me}/state", f"{me}/status", f"{me}/ack"))
+            return Rules(
+                read=(f"{me}/cmd",), write=(f"{me}/state", f"{me}/status", f"{me}/ack", probe)
+            )
         case "api":
-            return Rules(read=(f"{base}/#",), write=(f"{base}/+/cmd", f"{base}/run_control"))
+            return Rules(read=(f"{base}/#",), write=(f"{base}/+/cmd", f"{base}/run_control", probe))
         case "worker":
             return Rules(
                 read=(
@@ -57,10 +63,10 @@ def rules_for(account: Account, field_id: str) -> Rules:
                     f"{base}/+/ack",
                     f"{base}/run_control",
                 ),
-                write=(f"{base}/+/cmd", f"{base}/planner"),
+                write=(f"{base}/+/cmd", f"{base}/planner", probe),
             )
         case "bridge":
-            return Rules(read=(f"{base}/#",), write=(f"{base}/bridge/status",))
+            return Rules(read=(f"{base}/#",), write=(f"{base}/bridge/status", probe))
 
 
 def generate_accounts(participants: list[str]) -> list[Account]:

@@ -1,13 +1,52 @@
-"""One long-lived MQTT connection per process, with reconnects, on paho-mqtt 2.
+"""One long-lived MQTT connection per process, with reconnects and a liveness check, on paho-mqtt 2.
 
-Handlers run on paho's network thread; they get decoded, validated messages only.  A payload that
-fails validation is counted and logged, never passed on (``rejected``).
+Receiving
+    Handlers run on paho's network thread; they get decoded, validated messages only.  Nothing
+    that arrives may end that thread (a payload that made ``json.loads`` raise ``RecursionError``
+    once did, silently: issue 13, item 1).  A payload the codec refuses, or any exception while
+    decoding it, is counted in ``rejected``; an exception in a handler in ``handler_errors``; each
+    is logged at most once per topic per ``LOG_EVERY_S`` with the number not logged since, not a
+    traceback per message at 20 Hz; then the next message is handled as usual.
+
+Liveness
+    paho's "connected" only says that no error was seen.  A dead network thread, or a broker that
+    keeps a connection open but no longer serves it, leaves it true while nothing goes out: paho
+    writes at most 20 QoS 1 messages without their PUBACK, then queues the rest in memory.  So
+    every link checks itself every ``PROBE_EVERY_S``:
+
+    - paho's network thread is running (``Client._thread``: paho has no public accessor; it
+      sets it to None when the thread ends), and
+    - a QoS 1 PUBLISH of an empty payload on ``liveness_topic`` (no subscriber; the ACL lets each
+      account write its own, ``access.rules_for``) is acknowledged within ``ROUND_TRIP_LIMIT_S``.
+
+    Why a QoS 1 PUBACK and not PINGREQ/PINGRESP: the PUBACK goes the very way an e-stop goes —
+    the same in-flight window (a full one delays the probe as it delays the e-stop), the same
+    socket, the broker's publish path and its ACL check — and it proves that paho's thread reads
+    what comes back.  A PINGRESP proves less (a broker answers pings on a connection whose
+    publishes it no longer handles), paho sends PINGREQ only when idle, exposes neither the time
+    nor a way to ask for one.  It costs one 20-byte packet each way per 0.5 s per connection.
+    The probe is published whatever the link otherwise does, so a publish-only link (the API's
+    command link, the e-stop link) is checked like any other.
+
+    When the check fails, ``connected`` is false at once, and either the process exits
+    (``exit_on_failure``, for processes that ``troublemaker up`` restarts) or a fresh paho client
+    connects (a new thread, a new socket, a new client id).  The old client stays in place
+    until the fresh one is connected — a radio outage under a TCP connection that survives it
+    delays both the same, and what the old one buffered then still arrives — and QoS 1 messages
+    that were not acknowledged in the last ``RESEND_WINDOW_S`` are published again on the fresh
+    one (QoS 1 is at-least-once: a receiver may see them twice).  ``round_trip_s`` is the last
+    measured PUBACK round trip; ``healthy`` says that one was measured within the limit lately.
 """
 
 from __future__ import annotations
 
+import collections
+import contextlib
 import itertools
 import logging
+import math
+import os
+import signal
 import threading
 import time
 import uuid
@@ -24,6 +63,20 @@ log = logging.getLogger(__name__)
 
 Handler = Callable[[Topic, Message, float], None]
 """Called with the parsed topic, the message and the local receive time (unix s)."""
+
+LOG_EVERY_S = 5.0
+PROBE_EVERY_S = 0.5
+ROUND_TRIP_LIMIT_S = 1.0
+RESEND_WINDOW_S = 5.0
+KEEPALIVE_S = 5
+EXIT_GRACE_S = 10.0
+_LIVENESS_ROOT = "tm/liveness"
+
+
+def liveness_topic(name: str) -> str:
+    """The topic a link probes the broker on: its MQTT user name (or, on a broker without
+    accounts, its client id).  Outside ``tm/v1/``, so no receiver of the protocol sees it."""
+    return f"{_LIVENESS_ROOT}/{name}"
 
 
 class LinkError(RuntimeError):
@@ -52,8 +105,82 @@ class BrokerAddress:
         )
 
 
+class ThrottledLog:
+    """A recurring problem logged at most once per key (a topic) per ``every_s``, saying how
+    many were not logged since; thread-safe.  ``exc_info`` as for ``logging``."""
+
+    _MAX_KEYS = 10_000
+
+    def __init__(
+        self,
+        logger: logging.Logger,
+        every_s: float = LOG_EVERY_S,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self._log = logger
+        self.every_s = every_s
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._last: dict[str, tuple[float, int]] = {}
+
+    def warning(self, key: str, msg: str, *args: object, exc_info: bool = False) -> bool:
+        """Log unless ``key`` was logged less than ``every_s`` ago; whether it logged."""
+        now = self._clock()
+        with self._lock:
+            last, skipped = self._last.get(key, (-math.inf, 0))
+            if now - last < self.every_s:
+                self._last[key] = (last, skipped + 1)
+                return False
+            if len(self._last) >= self._MAX_KEYS:
+                self._last.clear()
+            self._last[key] = (now, 0)
+        if skipped:
+            msg += " (%d more since the last report)"
+            args = (*args, skipped)
+        self._log.warning(msg, *args, exc_info=exc_info)
+        return True
+
+
+@dataclass
+class _Unacked:
+    """A QoS 1 publish not yet known to be acknowledged."""
+
+    at: float  # monotonic s
+    info: mqtt.MQTTMessageInfo
+    topic: str
+    payload: bytes
+    qos: int
+    retain: bool
+
+
+def _acked(info: mqtt.MQTTMessageInfo) -> bool:
+    try:
+        return info.is_published()
+    except (RuntimeError, ValueError):  # queued while disconnected, or the queue was full
+        return False
+
+
+def _network_thread_alive(client: mqtt.Client) -> bool:
+    # paho sets _thread to None when its network thread ends (Client._thread_main).
+    thread: threading.Thread | None = client._thread
+    return thread is not None and thread.is_alive()
+
+
+def exit_process(reason: str) -> None:
+    """SIGTERM to this process (a graceful shutdown), and ``os._exit`` after ``EXIT_GRACE_S``
+    if that shutdown hangs: the supervisor (``troublemaker up``) starts it again."""
+    log.critical("exiting: %s; the supervisor restarts this process", reason)
+    timer = threading.Timer(EXIT_GRACE_S, os._exit, args=(70,))
+    timer.daemon = True
+    timer.start()
+    os.kill(os.getpid(), signal.SIGTERM)
+
+
 class MqttLink:
-    """A connected client: publish protocol messages and subscribe handlers to topic filters."""
+    """A connected client: publish protocol messages and subscribe handlers to topic filters.
+
+    ``exit_on_failure``: when the liveness check fails, end the process (``exit_process``)
+    instead of reconnecting.  ``probe_every_s`` and ``round_trip_limit_s`` tune the check."""
 
     def __init__(
         self,
@@ -63,36 +190,71 @@ class MqttLink:
         will: tuple[str, Message] | None = None,
         username: str | None = None,
         password: str | None = None,
+        exit_on_failure: bool = False,
+        probe_every_s: float = PROBE_EVERY_S,
+        round_trip_limit_s: float = ROUND_TRIP_LIMIT_S,
     ) -> None:
         self.address = BrokerAddress.from_url(url)
-        self.client_id = f"{client_id}-{uuid.uuid4().hex[:6]}"
-        self._client = mqtt.Client(
-            mqtt.CallbackAPIVersion.VERSION2, client_id=self.client_id, clean_session=True
-        )
-        user = username or self.address.username
-        if user:
-            self._client.username_pw_set(user, password or self.address.password)
-        if will is not None:
-            topic, message = will
-            self._client.will_set(topic, encode(message), qos=1, retain=True)
-        self._client.reconnect_delay_set(min_delay=0.1, max_delay=2.0)
-        self._client.on_connect = self._on_connect
-        self._client.on_disconnect = self._on_disconnect
-        self._client.on_message = self._on_message
+        self._base_id = client_id
+        self._will = None if will is None else (will[0], encode(will[1]))
+        self._username = username or self.address.username
+        self._password = password or self.address.password
+        self.exit_on_failure = exit_on_failure
+        self.probe_every_s = probe_every_s
+        self.round_trip_limit_s = round_trip_limit_s
         self._subscriptions: dict[str, tuple[int, Handler]] = {}
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()  # subscriptions
+        # Which paho client is current, its replacement, and the unacknowledged publishes.
+        self._client_lock = threading.Lock()
+        self._unacked: collections.deque[_Unacked] = collections.deque()
+        self._replacement: mqtt.Client | None = None
+        self._client = self._new_client()
         self._connected = threading.Event()
         self._ever_connected = False
+        self._stop = threading.Event()
+        self._watchdog: threading.Thread | None = None
         self._seq = itertools.count()
+        self._throttled = ThrottledLog(log)
         self.rejected = 0
+        self.handler_errors = 0
+        self.liveness_failures = 0
+        self.fresh_clients = 0
+        self.round_trip_s: float | None = None
+        self._last_round_trip_at = -math.inf
         self.on_reconnect: Callable[[], None] | None = None
+
+    @property
+    def client_id(self) -> str:
+        """The current paho client's id (``client_id`` + a random suffix, new per client)."""
+        return _id_of(self._client)
+
+    def _new_client(self) -> mqtt.Client:
+        client_id = f"{self._base_id}-{uuid.uuid4().hex[:6]}"
+        client = mqtt.Client(
+            mqtt.CallbackAPIVersion.VERSION2,
+            client_id=client_id,
+            clean_session=True,
+            userdata=client_id,
+        )
+        # Our callbacks catch everything themselves; this keeps paho's thread alive should one
+        # of them still raise (paho then logs it instead of re-raising).
+        client.suppress_exceptions = True
+        if self._username:
+            client.username_pw_set(self._username, self._password)
+        if self._will is not None:
+            client.will_set(self._will[0], self._will[1], qos=1, retain=True)
+        client.reconnect_delay_set(min_delay=0.1, max_delay=2.0)
+        client.on_connect = self._on_connect
+        client.on_disconnect = self._on_disconnect
+        client.on_message = self._on_message
+        return client
 
     # -- lifecycle -------------------------------------------------------------------------
     def connect(self, timeout_s: float = 10.0) -> MqttLink:
         deadline = time.monotonic() + timeout_s
         while True:
             try:
-                self._client.connect(self.address.host, self.address.port, keepalive=5)
+                self._client.connect(self.address.host, self.address.port, keepalive=KEEPALIVE_S)
                 break
             except OSError as exc:
                 if time.monotonic() > deadline:
@@ -104,28 +266,57 @@ class MqttLink:
         if not self._connected.wait(max(0.1, deadline - time.monotonic())):
             self.close()
             raise LinkError(f"broker {self.address.host}:{self.address.port} did not accept us")
+        self._watchdog = threading.Thread(
+            target=self._watch, daemon=True, name=f"mqtt-liveness-{self._base_id}"
+        )
+        self._watchdog.start()
         return self
 
     def close(self) -> None:
-        self._client.disconnect()
-        self._client.loop_stop()
-        # paho leaves its wake-up socket pair to the garbage collector; close it now.
-        self._client._reset_sockets()
+        self._stop.set()
+        if self._watchdog is not None and self._watchdog is not threading.current_thread():
+            self._watchdog.join(timeout=2 * self.round_trip_limit_s + self.probe_every_s)
+        with self._client_lock:
+            clients = [c for c in (self._client, self._replacement) if c is not None]
+            self._replacement = None
+        for client in clients:
+            _dispose(client)
+        self._connected.clear()
 
     @property
     def connected(self) -> bool:
+        """Connected, and not known to be dead: false from the moment the liveness check fails
+        until a fresh client is connected."""
         return self._connected.is_set()
+
+    @property
+    def healthy(self) -> bool:
+        """Connected, with a PUBACK round trip within the limit measured in the last
+        ``probe_every_s + round_trip_limit_s`` (plus a little slack)."""
+        recent = time.monotonic() - self._last_round_trip_at <= (
+            self.probe_every_s + 2 * self.round_trip_limit_s
+        )
+        rtt = self.round_trip_s
+        return self.connected and recent and rtt is not None and rtt <= self.round_trip_limit_s
 
     def next_seq(self) -> int:
         return next(self._seq)
 
     # -- traffic ---------------------------------------------------------------------------
     def publish(self, topic: str, message: Message, *, qos: int = 0, retain: bool = False) -> None:
-        self._client.publish(topic, encode(message), qos=qos, retain=retain)
+        self._publish(topic, encode(message), qos=qos, retain=retain)
 
-    def publish_raw(self, topic: str, payload: bytes, *, qos: int = 0) -> None:
+    def publish_raw(
+        self, topic: str, payload: bytes, *, qos: int = 0, retain: bool = False
+    ) -> None:
         """For tests and fuzzing only: send bytes that may not be a valid message."""
-        self._client.publish(topic, payload, qos=qos)
+        self._publish(topic, payload, qos=qos, retain=retain)
+
+    def _publish(self, topic: str, payload: bytes, *, qos: int, retain: bool) -> None:
+        with self._client_lock:
+            info = self._client.publish(topic, payload, qos=qos, retain=retain)
+            if qos > 0:
+                self._unacked.append(_Unacked(time.monotonic(), info, topic, payload, qos, retain))
 
     def subscribe(self, topic_filter: str, handler: Handler, *, qos: int = 0) -> None:
         with self._lock:
@@ -133,33 +324,135 @@ class MqttLink:
         if self.connected:
             self._client.subscribe(topic_filter, qos=qos)
 
-    # -- paho callbacks --------------------------------------------------------------------
+    # -- liveness --------------------------------------------------------------------------
+    def _watch(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._check()
+            except Exception:  # the watchdog must outlive any bug of its own, too
+                self._throttled.warning("liveness", "liveness check failed", exc_info=True)
+            self._stop.wait(self.probe_every_s)
+
+    def _check(self) -> None:
+        with self._client_lock:
+            client, connecting = self._client, self._replacement is not None
+            self._forget_acknowledged()
+        if connecting:
+            return  # a fresh client is on its way; paho retries its connection by itself
+        if not _network_thread_alive(client):
+            self._failed(client, "paho's network thread is not running")
+            return
+        if not self._connected.is_set():
+            return  # paho saw the connection drop and reconnects by itself
+        sent = time.monotonic()
+        probe = client.publish(liveness_topic(self._username or self.client_id), b"", qos=1)
+        if probe.rc == mqtt.MQTT_ERR_NO_CONN:
+            return  # disconnected meanwhile: as above
+        try:
+            probe.wait_for_publish(self.round_trip_limit_s)
+        except (RuntimeError, ValueError) as exc:
+            self._failed(client, f"the liveness probe could not be sent ({exc})")
+            return
+        if _acked(probe):
+            self.round_trip_s = time.monotonic() - sent
+            self._last_round_trip_at = time.monotonic()
+        elif client is self._client and not self._stop.is_set():
+            self._failed(client, f"no PUBACK from the broker within {self.round_trip_limit_s} s")
+
+    def _failed(self, client: mqtt.Client, reason: str) -> None:
+        self.liveness_failures += 1
+        self._connected.clear()
+        broker = f"{self.address.host}:{self.address.port}"
+        if self.exit_on_failure:
+            exit_process(f"MQTT link {self.client_id} to {broker} is not alive: {reason}")
+            return
+        log.error(
+            "MQTT link %s to %s is not alive: %s; connecting a fresh client",
+            self.client_id,
+            broker,
+            reason,
+        )
+        fresh = self._new_client()
+        with self._client_lock:
+            self._replacement = fresh
+        if not _network_thread_alive(client):
+            _dispose(client)  # nothing reads or writes it any more: say goodbye now
+        fresh.connect_async(self.address.host, self.address.port, keepalive=KEEPALIVE_S)
+        fresh.loop_start()
+
+    def _forget_acknowledged(self) -> None:
+        """Drop acknowledged and too old entries (caller holds ``_client_lock``)."""
+        horizon = time.monotonic() - RESEND_WINDOW_S
+        kept = [u for u in self._unacked if u.at >= horizon and not _acked(u.info)]
+        self._unacked = collections.deque(kept)
+
+    # -- paho callbacks (on a network thread; they must never raise) -----------------------
     def _on_connect(self, client, userdata, flags, reason_code, properties) -> None:  # type: ignore[no-untyped-def]
         if reason_code.is_failure:
             log.error("broker refused connection: %s", reason_code)
             return
+        old = None
+        resend: list[_Unacked] = []
+        with self._client_lock:
+            if client is self._replacement:
+                old, self._client, self._replacement = self._client, client, None
+                self.fresh_clients += 1
+                self._forget_acknowledged()
+                resend, self._unacked = list(self._unacked), collections.deque()
+            elif client is not self._client:
+                return  # a client we already replaced
         with self._lock:
             subs = list(self._subscriptions.items())
         for topic_filter, (qos, _) in subs:
             client.subscribe(topic_filter, qos=qos)
+        for u in resend:
+            self._publish(u.topic, u.payload, qos=u.qos, retain=u.retain)
+        if old is not None:
+            log.warning(
+                "MQTT link %s connected (replaces %s; %d unacknowledged messages sent again)",
+                self.client_id,
+                _id_of(old),
+                len(resend),
+            )
+            # In a thread: loop_stop() joins a network thread that may still be stuck.
+            threading.Thread(target=_dispose, args=(old,), daemon=True).start()
         first = not self._ever_connected
         self._ever_connected = True
         self._connected.set()
         if not first and self.on_reconnect is not None:
-            self.on_reconnect()
+            try:
+                self.on_reconnect()
+            except Exception:
+                log.exception("on_reconnect failed")
 
     def _on_disconnect(self, client, userdata, flags, reason_code, properties) -> None:  # type: ignore[no-untyped-def]
+        if client is not self._client:
+            return
         self._connected.clear()
         if reason_code != 0:
             log.warning("lost the MQTT broker (%s); reconnecting", reason_code)
 
     def _on_message(self, client, userdata, msg: mqtt.MQTTMessage) -> None:  # type: ignore[no-untyped-def]
+        # Messages of a client being replaced are still handled: an e-stop may be among them.
         received = time.time()
         try:
             topic, message = decode_for_topic(msg.topic, msg.payload)
         except ProtocolError as exc:
             self.rejected += 1
-            log.warning("rejected message on %s: %s", msg.topic, exc)
+            self._throttled.warning(
+                msg.topic, "rejected message on %s (%d so far): %s", msg.topic, self.rejected, exc
+            )
+            return
+        except Exception as exc:  # a codec bug: the message is refused, the thread lives on
+            self.rejected += 1
+            self._throttled.warning(
+                msg.topic,
+                "rejected message on %s (%d so far): the codec failed: %r",
+                msg.topic,
+                self.rejected,
+                exc,
+                exc_info=True,
+            )
             return
         with self._lock:
             handlers = [
@@ -171,4 +464,26 @@ class MqttLink:
             try:
                 handler(topic, message, received)
             except Exception:  # a handler bug must not kill the network thread
-                log.exception("handler failed on %s", msg.topic)
+                self.handler_errors += 1
+                self._throttled.warning(
+                    f"handler {msg.topic}",
+                    "handler failed on %s (%d failures so far)",
+                    msg.topic,
+                    self.handler_errors,
+                    exc_info=True,
+                )
+
+
+def _id_of(client: mqtt.Client) -> str:
+    client_id: str = client.user_data_get()  # set to the client id by MqttLink._new_client
+    return client_id
+
+
+def _dispose(client: mqtt.Client) -> None:
+    """Disconnect (a DISCONNECT: the broker sends no last will for a client we end on purpose),
+    stop its network thread, close its sockets."""
+    with contextlib.suppress(OSError):  # a socket that is already gone
+        client.disconnect()
+    client.loop_stop()
+    # paho leaves its wake-up socket pair to the garbage collector; close it now.
+    client._reset_sockets()
