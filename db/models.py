@@ -140,9 +140,11 @@ class TelemetrySample(Base):
 
     __tablename__ = "telemetry"
     __table_args__ = (
-        # (field, time) rather than (field, participant, time): a run's telemetry is a time
-        # range of its field, and the narrower index doubles COPY throughput (benchmarks/bridge).
-        Index("ix_telemetry_field_t", "field_id", "t_sent"),
+        # (field, time) first rather than (field, participant, time): a run's telemetry is a
+        # time range of its field, and an index in arrival order doubles COPY throughput
+        # (benchmarks/bridge).  Unique with the rest of a message's identity: the bridge
+        # stores a redelivered state once (migration 0011).
+        Index("ux_telemetry_message", "field_id", "t_sent", "participant", "seq", unique=True),
     )
 
     id: Mapped[int] = mapped_column(BigInteger, primary_key=True)
@@ -163,7 +165,19 @@ class CommandRecord(Base):
     """Every non-state message on the wire: commands, acks, statuses, planner output."""
 
     __tablename__ = "commands"
-    __table_args__ = (Index("ix_commands_field_t", "field_id", "t_sent"),)
+    __table_args__ = (
+        # One row per message, however often the broker delivers it (migration 0011).
+        Index(
+            "ux_commands_message",
+            "field_id",
+            "t_sent",
+            "participant",
+            "channel",
+            "kind",
+            "seq",
+            unique=True,
+        ),
+    )
 
     id: Mapped[int] = mapped_column(BigInteger, primary_key=True)
     field_id: Mapped[str] = mapped_column(String(32))

@@ -10,6 +10,15 @@ Everything that publishes keeps using ``MqttLink`` (paho); this is no general MQ
 ``on_publish(topic, payload, received)`` runs on this client's thread with the raw bytes and
 the local receive time (unix s) of the chunk the frame came in.  Exceptions in it are logged and
 counted, never allowed to stop the reader.
+
+Liveness: a PINGREQ goes out every 0.5 s whatever else flows, and a link on which nothing (no
+PINGRESP, no packet at all) has arrived for 1 s after a ping is dropped and reconnected: a
+frozen broker or a half-open connection is found within 1.5 s, not after a TCP timeout.
+
+For the bridge (``persistent=True, defer_acks=True``): a fixed client id and
+``clean_session=False``, so the broker keeps the subscription and queues what arrives while the
+subscriber is away; and a QoS 1 message is acknowledged only when the owner says it is safe
+(``acknowledge``), so what was received but not yet stored is redelivered after a crash.
 """
 
 from __future__ import annotations
@@ -22,6 +31,7 @@ import struct
 import threading
 import time
 import uuid
+from collections import deque
 from collections.abc import Callable
 
 from mqtt_bridge.client import BrokerAddress, LinkError
@@ -56,10 +66,21 @@ def _utf8(s: str) -> bytes:
     return struct.pack("!H", len(raw)) + raw
 
 
+PING_EVERY_S = 0.5
+"""A PINGREQ at least this often."""
+PONG_TIMEOUT_S = 1.0
+"""No packet for this long after a PINGREQ: the link is dead, reconnect."""
+
+
 def connect_packet(
-    client_id: str, keepalive_s: int, username: str | None, password: str | None
+    client_id: str,
+    keepalive_s: int,
+    username: str | None,
+    password: str | None,
+    *,
+    clean_session: bool = True,
 ) -> bytes:
-    flags = 0x02  # clean session
+    flags = 0x02 if clean_session else 0x00
     payload = _utf8(client_id)
     if username:
         flags |= 0x80
@@ -80,7 +101,14 @@ def subscribe_packet(packet_id: int, filters: dict[str, int]) -> bytes:
 
 class FastSubscriber:
     """One connection that subscribes ``filters`` (topic filter → QoS 0 or 1) and hands on
-    every PUBLISH.  ``start()`` returns once subscribed; reconnects on its own afterwards."""
+    every PUBLISH.  ``start()`` returns once subscribed; reconnects on its own afterwards.
+
+    ``persistent``: ``client_id`` as given (else a random suffix is added) and
+    ``clean_session=False``.  ``defer_acks``: QoS 1 messages are acknowledged only through
+    ``acknowledge(n)``, once the first ``n`` messages handed to ``on_publish`` (see ``handled``)
+    are safe; the broker redelivers the rest when this client reconnects, so the owner must
+    tolerate duplicates.
+    """
 
     def __init__(
         self,
@@ -91,12 +119,16 @@ class FastSubscriber:
         on_publish: RawHandler,
         username: str | None = None,
         password: str | None = None,
-        keepalive_s: int = 10,
+        keepalive_s: int = 5,
+        persistent: bool = False,
+        defer_acks: bool = False,
     ) -> None:
         if any(qos not in (0, 1) for qos in filters.values()):
             raise ValueError("FastSubscriber subscribes at QoS 0 or 1 only")
         self.address = BrokerAddress.from_url(url)
-        self.client_id = f"{client_id}-{uuid.uuid4().hex[:6]}"
+        self.client_id = client_id if persistent else f"{client_id}-{uuid.uuid4().hex[:6]}"
+        self.persistent = persistent
+        self.defer_acks = defer_acks
         self.filters = dict(filters)
         self.on_publish = on_publish
         self._username = username or self.address.username
@@ -106,6 +138,14 @@ class FastSubscriber:
         self._subscribed = threading.Event()
         self._thread: threading.Thread | None = None
         self._sock: socket.socket | None = None
+        # Wakes the reader when there are acknowledgements to send (created by start()).
+        self._wake: tuple[socket.socket, socket.socket] | None = None
+        # (delivery number, packet id) of QoS 1 messages not yet acknowledged, oldest first;
+        # only the reader thread touches it.
+        self._unacked: deque[tuple[int, bytes]] = deque()
+        self._ack_through = 0
+        self.handled = 0
+        """PUBLISH packets handed to ``on_publish`` whose call has returned (since start)."""
         self.received = 0
         self.handler_errors = 0
         self.rejected = 0  # for handlers that validate: payloads they refused
@@ -126,6 +166,10 @@ class FastSubscriber:
                         f"no MQTT broker at {self.address.host}:{self.address.port}: {exc}"
                     ) from None
                 time.sleep(0.2)
+        if self.defer_acks:
+            self._wake = socket.socketpair()
+            for end in self._wake:
+                end.setblocking(False)
         self._thread = threading.Thread(
             target=self._run, args=(sock,), daemon=True, name=f"mqtt-{self.client_id}"
         )
@@ -143,10 +187,28 @@ class FastSubscriber:
                 sock.sendall(b"\xe0\x00")  # DISCONNECT
         if self._thread is not None:
             self._thread.join(timeout=5)
+        if self._wake is not None:
+            for end in self._wake:
+                end.close()
+            self._wake = None
 
     @property
     def connected(self) -> bool:
         return self._subscribed.is_set()
+
+    def acknowledge(self, through: int) -> None:
+        """The first ``through`` messages handed to ``on_publish`` are safe: acknowledge those
+        of them that came at QoS 1 on the current connection (any thread; sent by the reader
+        at once).  Only with ``defer_acks``."""
+        if not self.defer_acks:
+            raise RuntimeError("acknowledge() is for a subscriber with defer_acks=True")
+        if through <= self._ack_through:
+            return
+        self._ack_through = through
+        wake = self._wake
+        if wake is not None:
+            with contextlib.suppress(OSError):  # a full pipe is already a pending wake-up
+                wake[1].send(b"\x00")
 
     # -- the connection --------------------------------------------------------------------
     def _open(self) -> socket.socket:
@@ -156,18 +218,28 @@ class FastSubscriber:
         # maximum, 6-32 MiB), which is what rides out a pause of the reader without the
         # broker's per-client queue overflowing (and dropping QoS 0 messages).
         sock.sendall(
-            connect_packet(self.client_id, self.keepalive_s, self._username, self._password)
+            connect_packet(
+                self.client_id,
+                self.keepalive_s,
+                self._username,
+                self._password,
+                clean_session=not self.persistent,
+            )
         )
         connack = b""
         while len(connack) < 4:
             chunk = sock.recv(4 - len(connack))
             if not chunk:
+                sock.close()
                 raise OSError("broker closed the connection before CONNACK")
             connack += chunk
         if connack[0] != 0x20 or connack[3] != 0:
             sock.close()
             reason = _CONNACK_CODES.get(connack[3], f"code {connack[3]}")
             raise LinkError(f"broker refused the connection: {reason}")
+        # Subscribe even when the broker kept our session (CONNACK's session-present flag):
+        # the filters may have changed since, and the retained messages it sends again are
+        # duplicates the owner already tolerates.
         sock.sendall(subscribe_packet(1, self.filters))
         sock.settimeout(None)
         sock.setblocking(False)
@@ -202,20 +274,33 @@ class FastSubscriber:
     def _read_loop(self, sock: socket.socket) -> None:
         buf = b""
         topics: dict[bytes, str] = {}
-        last_rx = last_tx = time.monotonic()
-        ping_every = self.keepalive_s / 2
+        # What was not acknowledged on an earlier connection the broker sends again.
+        self._unacked.clear()
+        unacked = self._unacked
+        wake = self._wake[0] if self._wake is not None else None
+        watched = [sock] if wake is None else [sock, wake]
+        last_ping = time.monotonic()
+        waiting_since: float | None = None  # a PINGREQ went out and nothing has come since
+        ping_every = min(PING_EVERY_S, self.keepalive_s / 2)
         handler = self.on_publish
+        defer = self.defer_acks
         while not self._stop.is_set():
-            readable, _, _ = select.select([sock], [], [], 0.25)
+            readable, _, _ = select.select(watched, [], [], 0.1)
             now_mono = time.monotonic()
             # Keepalive counts what *we* send: a subscriber busy receiving QoS 0 sends nothing,
             # so the ping is due whether or not data is waiting.
-            if now_mono - last_tx > ping_every:
+            if now_mono - last_ping >= ping_every:
                 self._send(sock, b"\xc0\x00")  # PINGREQ
-                last_tx = now_mono
-            if not readable:
-                if now_mono - last_rx > 1.5 * self.keepalive_s:
-                    raise LinkError(f"no packet from the broker for {1.5 * self.keepalive_s} s")
+                last_ping = now_mono
+                if waiting_since is None:
+                    waiting_since = now_mono
+            if wake is not None and wake in readable:
+                with contextlib.suppress(BlockingIOError):
+                    wake.recv(4096)
+                self._send_deferred_acks(sock)
+            if sock not in readable:
+                if waiting_since is not None and now_mono - waiting_since > PONG_TIMEOUT_S:
+                    raise LinkError(f"no answer from the broker for {PONG_TIMEOUT_S:.0f} s")
                 continue
             try:
                 chunk = sock.recv(_RECV_BYTES)
@@ -224,7 +309,7 @@ class FastSubscriber:
             if not chunk:
                 raise LinkError("broker closed the connection")
             received = time.time()
-            last_rx = now_mono
+            waiting_since = None
             data = buf + chunk if buf else chunk
             end = len(data)
             pos = 0
@@ -260,8 +345,13 @@ class FastSubscriber:
                         if len(topics) < 100_000:
                             topics[traw] = topic
                     body = tstart + tlen
+                    number = self.handled + 1
                     if header & 0x06:  # QoS 1 (2 is never granted: we subscribe at most 1)
-                        acks.append(b"\x40\x02" + data[body : body + 2])
+                        packet_id = data[body : body + 2]
+                        if defer:
+                            unacked.append((number, packet_id))
+                        else:
+                            acks.append(b"\x40\x02" + packet_id)
                         body += 2
                     self.received += 1
                     try:
@@ -269,6 +359,8 @@ class FastSubscriber:
                     except Exception:  # a handler bug must not kill the reader
                         self.handler_errors += 1
                         log.exception("handler failed on %s", topic)
+                    finally:
+                        self.handled = number
                 elif kind == 9:  # SUBACK
                     codes = data[i + 2 : i + length]
                     if any(code == 0x80 for code in codes):
@@ -282,11 +374,22 @@ class FastSubscriber:
             buf = data[pos:] if pos < end else b""
             if acks:
                 self._send(sock, b"".join(acks))
-                last_tx = now_mono
+            if defer and unacked and unacked[0][0] <= self._ack_through:
+                self._send_deferred_acks(sock)
+
+    def _send_deferred_acks(self, sock: socket.socket) -> None:
+        """PUBACK, in order, every QoS 1 message up to ``acknowledge()``'s mark."""
+        through, unacked = self._ack_through, self._unacked
+        acks = []
+        while unacked and unacked[0][0] <= through:
+            acks.append(b"\x40\x02" + unacked.popleft()[1])
+        if acks:
+            self._send(sock, b"".join(acks))
 
     @staticmethod
     def _send(sock: socket.socket, data: bytes) -> None:
-        sock.setblocking(True)
+        # Blocking, but bounded: a broker that stops reading must not hang the reader.
+        sock.settimeout(PONG_TIMEOUT_S)
         try:
             sock.sendall(data)
         finally:

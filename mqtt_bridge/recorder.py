@@ -2,10 +2,18 @@
 and the field's link statistics.
 
 States go to ``telemetry`` and everything else to ``commands``, one binary COPY per batch and
-table (a batch is what arrived in ``flush_interval_s``, at most ``max_batch`` rows).  While the
-database is away the batches wait in memory and are written when it returns, oldest first;
-nothing that reached the recorder is dropped unless memory would run out (``max_buffered`` rows,
-then the oldest are dropped *and counted*).
+table (a batch is what arrived in ``flush_interval_s``, at most ``max_batch`` rows) into a
+temporary table, then ``INSERT … ON CONFLICT DO NOTHING``: a message the broker delivers twice
+(a redelivery after a crash or a reconnect, a retained status sent again on subscribing) is
+stored once (unique indexes of migration 0010) and counted in ``already_stored``.
+
+Nothing that reached the broker is lost to a bridge crash: the bridge's subscriber is a
+persistent session (``tm-bridge-<field>``, ``clean_session=False``) at QoS 1, and a message is
+acknowledged to the broker only once every row received up to it is committed.  Until then the
+broker keeps it, and redelivers it to the restarted bridge.  While the database is away the
+rows wait in memory (at most the broker's in-flight window, ``mqtt_bridge.access.BrokerLimits``)
+and the broker queues the rest; they are written when it returns, oldest first.  Memory is
+bounded here too (``max_buffered`` rows, then the oldest are dropped *and counted*).
 
 Two ways in, the same rows out:
 
@@ -112,6 +120,9 @@ LINK_STATS_TYPES = (
     "float8",
     "float8",
 )
+# Where a batch lands first: COPY cannot skip rows that are already stored, INSERT … SELECT can.
+# Temporary tables (one per table and connection) emptied by every commit.
+_STAGING = {"telemetry": "tm_staging_telemetry", "commands": "tm_staging_commands"}
 _T_SENT = TELEMETRY_COLUMNS.index("t_sent")
 _C_T_SENT = COMMAND_COLUMNS.index("t_sent")
 _REJECTION_LOG_EVERY_S = 5.0
@@ -121,6 +132,9 @@ _REJECTION_LOG_EVERY_S = 5.0
 class RecorderStats:
     received: int = 0
     persisted: int = 0
+    """Rows known to be in the database: written now, or found there already."""
+    already_stored: int = 0
+    """Of ``persisted``, rows the database had already (delivered twice by the broker)."""
     dropped: int = 0
     rejected: int = 0
     flush_failures: int = 0
@@ -151,6 +165,7 @@ class Recorder:
         self.stats = RecorderStats()
         self.links = LinkStats()
         self.db_lag = LagHistogram()
+        self._subscriber: FastSubscriber | None = None
         self._store_link_stats = True
         self._stats_due = time.monotonic() + stats_interval_s
         self._next_flush = time.monotonic()
@@ -165,19 +180,24 @@ class Recorder:
         self,
         url: str,
         *,
-        client_id: str = "tm-bridge",
+        client_id: str | None = None,
         username: str | None = None,
         password: str | None = None,
     ) -> FastSubscriber:
-        """A (not yet started) fast subscriber to the whole field that feeds ``on_raw``."""
-        return FastSubscriber(
+        """A (not yet started) fast subscriber to the whole field that feeds ``on_raw``: the
+        persistent session ``client_id`` (default ``tm-bridge-<field>``; one bridge per field,
+        a second one with the same id takes the session over), acknowledged by ``flush``."""
+        self._subscriber = FastSubscriber(
             url,
-            client_id=client_id,
+            client_id=client_id or f"tm-bridge-{self.field_id}",
             filters={everything(self.field_id): 1},
             on_publish=self.on_raw,
             username=username,
             password=password,
+            persistent=True,
+            defer_acks=True,
         )
+        return self._subscriber
 
     def on_raw(self, topic: str, payload: bytes, received: float) -> None:
         """A raw MQTT message: states on the fast path, everything else through the codec.
@@ -256,7 +276,12 @@ class Recorder:
             return len(self._states) + len(self._commands)
 
     def flush(self) -> int:
-        """Write what is buffered; returns rows written.  Keeps the rows if the database fails."""
+        """Write what is buffered; returns rows written (or found stored already).  Keeps the
+        rows if the database fails.  Once all is written, acknowledges to the broker every
+        message the subscriber had handed on when the flush began."""
+        subscriber = self._subscriber
+        # Read before the queues: every message handled by now has its row queued already.
+        handled = subscriber.handled if subscriber is not None else 0
         written = 0
         for queue, table, columns, types, t_index in (
             (self._states, "telemetry", TELEMETRY_COLUMNS, TELEMETRY_TYPES, _T_SENT),
@@ -268,7 +293,7 @@ class Recorder:
                 if not batch:
                     break
                 try:
-                    self._copy(table, columns, types, batch)
+                    inserted = self._store(table, columns, types, batch)
                 except psycopg.Error as exc:
                     self._failed(exc)
                     return written
@@ -277,10 +302,13 @@ class Recorder:
                     for _ in batch:
                         queue.popleft()
                     self.stats.persisted += len(batch)
+                    self.stats.already_stored += len(batch) - inserted
                 self.db_lag.add([done - row[t_index] for row in batch])
                 written += len(batch)
                 if len(batch) < self.max_batch:
                     break
+        if subscriber is not None and handled:
+            subscriber.acknowledge(handled)
         if self._store_link_stats and time.monotonic() >= self._stats_due:
             self._stats_due = time.monotonic() + self.stats_interval_s
             self._write_link_stats()
@@ -300,20 +328,61 @@ class Recorder:
     def _copy(
         self, table: str, columns: tuple[str, ...], types: tuple[str, ...], rows: list[tuple]
     ) -> None:
+        """COPY ``rows`` into ``table`` and commit."""
         conn = self._connection()
-        statement = sql.SQL("COPY {} ({}) FROM STDIN (FORMAT BINARY)").format(
-            sql.Identifier(table), sql.SQL(", ").join(map(sql.Identifier, columns))
-        )
         try:
-            with conn.cursor() as cur, cur.copy(statement) as copy:
-                copy.set_types(list(types))
-                for row in rows:
-                    copy.write_row(row)
+            with conn.cursor() as cur:
+                self._copy_rows(cur, table, columns, types, rows)
             conn.commit()
         except psycopg.Error:
             with contextlib.suppress(psycopg.Error):
                 conn.rollback()
             raise
+
+    def _store(
+        self, table: str, columns: tuple[str, ...], types: tuple[str, ...], rows: list[tuple]
+    ) -> int:
+        """``rows`` into ``table`` unless stored already, committed; how many were new."""
+        conn = self._connection()
+        staging = sql.Identifier(_STAGING[table])
+        names = sql.SQL(", ").join(map(sql.Identifier, columns))
+        try:
+            with conn.cursor() as cur:
+                cur.execute(
+                    sql.SQL(
+                        "CREATE TEMPORARY TABLE IF NOT EXISTS {} ON COMMIT DELETE ROWS AS"
+                        " SELECT {} FROM {} WITH NO DATA"
+                    ).format(staging, names, sql.Identifier(table))
+                )
+                self._copy_rows(cur, _STAGING[table], columns, types, rows)
+                cur.execute(
+                    sql.SQL("INSERT INTO {} ({}) SELECT {} FROM {} ON CONFLICT DO NOTHING").format(
+                        sql.Identifier(table), names, names, staging
+                    )
+                )
+                inserted = cur.rowcount
+            conn.commit()
+        except psycopg.Error:
+            with contextlib.suppress(psycopg.Error):
+                conn.rollback()
+            raise
+        return inserted
+
+    @staticmethod
+    def _copy_rows(
+        cur: psycopg.Cursor,
+        table: str,
+        columns: tuple[str, ...],
+        types: tuple[str, ...],
+        rows: list[tuple],
+    ) -> None:
+        statement = sql.SQL("COPY {} ({}) FROM STDIN (FORMAT BINARY)").format(
+            sql.Identifier(table), sql.SQL(", ").join(map(sql.Identifier, columns))
+        )
+        with cur.copy(statement) as copy:
+            copy.set_types(list(types))
+            for row in rows:
+                copy.write_row(row)
 
     def _write_link_stats(self) -> None:
         now = time.time()
@@ -360,6 +429,7 @@ class Recorder:
             "field_id": self.field_id,
             "received": self.stats.received,
             "persisted": self.stats.persisted,
+            "already_stored": self.stats.already_stored,
             "dropped": self.stats.dropped,
             "rejected": self.stats.rejected,
             "backlog": self.backlog,

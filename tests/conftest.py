@@ -66,6 +66,7 @@ def database_url(empty_database_url: str) -> str:
 
 @pytest.fixture(scope="session")
 def mqtt_url() -> Iterator[str]:
+    """MQTT_URL, or a Mosquitto of this test session configured as `up`'s (tests/brokers.py)."""
     url = os.environ.get("MQTT_URL")
     if url:
         yield url

@@ -1,10 +1,11 @@
 """``troublemaker up``: start the whole stack as child processes and stop it cleanly.
 
-Order: Postgres (embedded unless DATABASE_URL), broker (embedded unless MQTT_URL), migrations,
-then API, bridge, worker and the simulated field.  A child that dies is restarted (a dead worker
-has already had its run aborted by the field supervisor, and the targets stopped by their own
-watchdogs); a child that keeps dying stops everything, because a crash loop on a track day needs
-a human, not more restarts.
+Order: Postgres (embedded unless DATABASE_URL), the broker (Debian's Mosquitto, embedded unless
+MQTT_URL, a child like the others), migrations, then API, bridge, worker and the simulated field.
+A child that dies is restarted (a dead worker has already had its run aborted by the field
+supervisor, and the targets stopped by their own watchdogs; a restarted broker is reconnected to
+by every client); a child that keeps dying stops everything, because a crash loop on a track day
+needs a human, not more restarts.
 """
 
 from __future__ import annotations
@@ -18,9 +19,8 @@ import time
 import urllib.request
 from collections import deque
 from dataclasses import dataclass, field
-from pathlib import Path
 
-from troublemaker.services import EmbeddedBroker, port_open
+from troublemaker.services import broker_accounts, mosquitto_binary, port_open, wait_listening
 from troublemaker.settings import get_settings
 
 log = logging.getLogger(__name__)
@@ -83,33 +83,6 @@ def _terminate(children: list[Child]) -> None:
             child.process.wait()  # type: ignore[union-attr]
 
 
-def _embedded_broker_accounts(data_dir: Path, field_id: str) -> Path:
-    """Accounts for every participant of every built-in scenario and each cloud service, made
-    once per data folder and field (secrets stay in the data folder, mode 0600)."""
-    from mqtt_bridge import access
-    from solver import catalog
-
-    path = data_dir / "mqtt" / f"credentials-{field_id}.json"
-    if not path.exists():
-        path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
-        ids = sorted({p.id for s in catalog.scenarios().values() for p in s.participants})
-        access.write_credentials(access.generate_accounts(ids), path)
-    return path
-
-
-def _embedded_broker_config(data_dir: Path, field_id: str, port: int, credentials: Path) -> dict:
-    from mqtt_bridge import access
-
-    accounts = access.read_credentials(credentials)
-    return access.amqtt_config(
-        accounts,
-        field_id,
-        host="127.0.0.1",
-        port=port,
-        password_file=data_dir / "mqtt" / f"amqtt-passwd-{field_id}",
-    )
-
-
 def run_stack(*, sim: bool, vut: str) -> int:
     from db import migrate
     from troublemaker.cli import resolved_settings
@@ -118,8 +91,8 @@ def run_stack(*, sim: bool, vut: str) -> int:
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     settings = resolved_settings()
     assert settings.database_url is not None
-    broker: EmbeddedBroker | None = None
     env = dict(os.environ, DATABASE_URL=settings.database_url)
+    children: list[Child] = []
     if settings.mqtt_url is None:
         port = settings.embedded_mqtt_port
         if port_open("127.0.0.1", port):
@@ -129,24 +102,45 @@ def run_stack(*, sim: bool, vut: str) -> int:
                 port,
             )
             return 1
-        credentials = _embedded_broker_accounts(settings.data_dir, settings.field_id)
-        broker = EmbeddedBroker(
-            port,
-            config=_embedded_broker_config(settings.data_dir, settings.field_id, port, credentials),
-        ).start()
-        env["MQTT_URL"] = broker.url
+        try:
+            mosquitto_binary()
+        except FileNotFoundError as exc:
+            log.error("%s", exc)
+            return 1
+        credentials = broker_accounts(settings.data_dir, settings.field_id)
+        env["MQTT_URL"] = f"mqtt://127.0.0.1:{port}"
         env["TM_MQTT_CREDENTIALS"] = str(credentials)
-        log.info("embedded MQTT broker on %s (authenticated, per-participant ACL)", broker.url)
+        # `troublemaker broker` writes the config from these accounts and becomes Mosquitto.
+        broker = Child("broker", ["broker", "--port", str(port)], env)
+        broker.start()
+        assert broker.process is not None
+        try:
+            wait_listening("127.0.0.1", port, broker.process, timeout_s=15)
+        except RuntimeError as exc:
+            log.error("%s", exc)
+            _terminate([broker])
+            return 1
+        children.append(broker)
+        log.info(
+            "embedded MQTT broker on %s (Mosquitto; authenticated, per-participant ACL)",
+            env["MQTT_URL"],
+        )
     else:
         log.info("using MQTT broker %s", settings.mqtt_url)
     log.info("applying migrations")
-    migrate.upgrade(settings.database_url)
+    try:
+        migrate.upgrade(settings.database_url)
+    except Exception:
+        _terminate(children)
+        raise
 
     specs = [("api", ["api"]), ("bridge", ["bridge"]), ("worker", ["worker"])]
     if sim:
         reset = "--place" if settings.reset_mode == "place" else "--drive-back"
         specs.append(("sim", ["sim", "--vut", vut, reset]))
-    children = [Child(name, args, env) for name, args in specs]
+    services = [Child(name, args, env) for name, args in specs]
+    # The broker first: `_terminate` stops them in reverse order, the broker last.
+    children += services
     stopping = False
 
     def on_signal(signum: int, frame: object) -> None:
@@ -157,7 +151,7 @@ def run_stack(*, sim: bool, vut: str) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     code = 0
     try:
-        for child in children:
+        for child in services:
             child.start()
         url = f"http://{settings.api_host}:{settings.api_port}"
         if not _wait_http(f"{url}/api/health", 90, children):
@@ -192,6 +186,4 @@ def run_stack(*, sim: bool, vut: str) -> int:
     finally:
         log.info("stopping")
         _terminate(children)
-        if broker is not None:
-            broker.stop()
     return code

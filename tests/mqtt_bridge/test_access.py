@@ -1,26 +1,22 @@
-"""The ACL, enforced by a real Mosquitto and by the embedded broker: a target may publish only
-its own state and read only its own commands; nobody gets in without a password."""
+"""The ACL, enforced by the embedded Mosquitto: a target may publish only its own state and read
+only its own commands; nobody gets in without a password."""
 
 from __future__ import annotations
 
-import shutil
-import subprocess
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
-from mqtt_bridge.access import Account, amqtt_config, generate_accounts, mosquitto_files
+from mqtt_bridge.access import Account, generate_accounts
 from mqtt_bridge.client import LinkError, MqttLink
 from mqtt_bridge.protocol import Message, StateMsg
 from mqtt_bridge.topics import Topic, participant_topic
-from tests.brokers import BrokerProcess
-from troublemaker.services import free_port, port_open
+from troublemaker.services import EmbeddedBroker, free_port
 
 pytestmark = pytest.mark.broker
 FIELD = "acl"
-MOSQUITTO = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
 
 
 def _state(pid: str) -> StateMsg:
@@ -34,41 +30,15 @@ def accounts() -> list[Account]:
     return generate_accounts(["vut", "t1", "t2"])
 
 
-@pytest.fixture(params=["mosquitto", "amqtt"])
-def broker_url(
-    request: pytest.FixtureRequest, accounts: list[Account], tmp_path: Path
-) -> Iterator[str]:
-    port = free_port()
-    if request.param == "mosquitto":
-        if not Path(MOSQUITTO).exists():
-            pytest.fail("mosquitto is not installed: run scripts/ensure-system-deps.sh")
-        for name, text in mosquitto_files(accounts, FIELD, port=port, directory=tmp_path).items():
-            (tmp_path / name).write_text(text)
-            (tmp_path / name).chmod(0o644)
-        # Started as root, Mosquitto drops to its own user, which must be able to read these.
-        for directory in (tmp_path, *tmp_path.parents):
-            if directory == Path("/tmp"):
-                break
-            directory.chmod(directory.stat().st_mode | 0o055)
-        log = (tmp_path / "mosquitto.log").open("wb")
-        process = subprocess.Popen([MOSQUITTO, "-c", str(tmp_path / "mosquitto.conf")], stderr=log)
-        deadline = time.monotonic() + 10
-        while not port_open("127.0.0.1", port):
-            assert time.monotonic() < deadline and process.poll() is None, (
-                tmp_path / "mosquitto.log"
-            ).read_text()
-            time.sleep(0.05)
-        yield f"mqtt://127.0.0.1:{port}"
-        process.terminate()
-        process.wait(timeout=10)
-        log.close()
-    else:
-        config = amqtt_config(
-            accounts, FIELD, host="127.0.0.1", port=port, password_file=tmp_path / "amqtt-passwd"
-        )
-        broker = BrokerProcess(port, config=config, workdir=tmp_path).start()
-        yield broker.url
-        broker.stop()
+@pytest.fixture
+def broker_url(accounts: list[Account], tmp_path: Path) -> Iterator[str]:
+    """The broker `troublemaker up` starts: Mosquitto with accounts and ACL, files 0600 in a
+    folder of their own (handed to the mosquitto user when started as root)."""
+    broker = EmbeddedBroker(
+        free_port(), accounts=accounts, field_id=FIELD, directory=tmp_path / "broker"
+    ).start()
+    yield broker.url
+    broker.stop()
 
 
 def _link(url: str, account: Account) -> MqttLink:
