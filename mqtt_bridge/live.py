@@ -34,6 +34,7 @@ from mqtt_bridge.topics import Topic, all_participants, field_topic
 
 if TYPE_CHECKING:
     from mqtt_bridge.fastcodec import StateWire
+    from mqtt_bridge.fastsub import FastSubscriber
 
 RATE_WINDOW_S = 2.0
 OTHER_FRAMES_MAX = 2000
@@ -168,6 +169,9 @@ class LiveHub:
         self._lock = threading.Lock()
         self._consumers: tuple[LiveConsumer, ...] = ()
         self.last_planner: PlannerMsg | None = None
+        self.feed: FastSubscriber | None = None
+        """The connection feeding the hub, if it is ``livefeed.fast_subscriber`` (whose counts
+        ``services`` shows)."""
 
     def attach(self, link: MqttLink) -> None:
         """Feed from a paho link (decoded messages).  The API uses the fast subscriber
@@ -219,6 +223,22 @@ class LiveHub:
             for consumer in consumers:
                 consumer.offer(text)
 
+    def _feed_service(self) -> dict[str, Any] | None:
+        """The live feed as a service: connected, and what it received and refused."""
+        feed = self.feed
+        if feed is None:
+            return None
+        return {
+            "id": "live",
+            "online": feed.connected,
+            "healthy": feed.connected,
+            "detail": (
+                f"received {feed.received}, rejected {feed.rejected},"
+                f" hub failures {feed.handler_errors}"
+            ),
+            "t": time.time(),
+        }
+
     def broadcast_to(self, consumer: LiveConsumer, frame: dict[str, Any]) -> None:
         """Offer a frame to one consumer."""
         consumer.offer(encode_frame(frame))
@@ -243,7 +263,8 @@ class LiveHub:
             return self._links.get(participant)
 
     def services(self) -> list[dict[str, Any]]:
-        """Health of the cloud services that report on the wire (the bridge)."""
+        """Health of the cloud services that report on the wire (the bridge), and of the live
+        feed (``live``: its counts of received and rejected messages)."""
         out = []
         for sid, link in self.links().items():
             if sid in SERVICE_IDS and link.status is not None:
@@ -256,6 +277,9 @@ class LiveHub:
                         "t": link.status.t,
                     }
                 )
+        feed = self._feed_service()
+        if feed is not None:
+            out.append(feed)
         return out
 
     def snapshot(self, participants: list[str]) -> list[dict[str, Any]]:

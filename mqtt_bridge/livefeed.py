@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 
+from mqtt_bridge.client import ThrottledLog
 from mqtt_bridge.fastcodec import StateWire, decode_fast
 from mqtt_bridge.fastsub import FastSubscriber
 from mqtt_bridge.live import LiveHub
@@ -30,19 +31,47 @@ def fast_subscriber(
     password: str | None = None,
 ) -> FastSubscriber:
     """A (not yet started) fast subscriber to what ``LiveHub.attach`` subscribes, feeding
-    ``hub``.  Invalid payloads are counted in ``.rejected`` (and logged at debug level)."""
+    ``hub`` (which shows its counts among its services, ``LiveHub.services``).
+
+    Nothing ends its reader: a payload that does not decode, whatever the exception, is counted
+    in ``.rejected``; an exception in the hub in ``.handler_errors``; each logged at most once per
+    topic per 5 s (at 20 Hz a traceback per message would be the log's only content)."""
+    throttled = ThrottledLog(log)
 
     def feed(topic: str, payload: bytes, received: float) -> None:
         try:
             parsed, message = decode_fast(topic, payload)
         except ProtocolError as exc:
             subscriber.rejected += 1
-            log.debug("rejected message on %s: %s", topic, exc)
+            throttled.warning(
+                topic, "rejected message on %s (%d so far): %s", topic, subscriber.rejected, exc
+            )
             return
-        if isinstance(message, StateWire):
-            hub.on_state(message, received)
-        else:
-            hub.on_message(parsed, message, received)
+        except Exception as exc:  # a codec bug: refuse the payload, keep reading
+            subscriber.rejected += 1
+            throttled.warning(
+                topic,
+                "rejected message on %s (%d so far): the codec failed: %r",
+                topic,
+                subscriber.rejected,
+                exc,
+                exc_info=True,
+            )
+            return
+        try:
+            if isinstance(message, StateWire):
+                hub.on_state(message, received)
+            else:
+                hub.on_message(parsed, message, received)
+        except Exception:
+            subscriber.handler_errors += 1
+            throttled.warning(
+                f"hub {topic}",
+                "the live hub failed on %s (%d failures so far)",
+                topic,
+                subscriber.handler_errors,
+                exc_info=True,
+            )
 
     subscriber = FastSubscriber(
         url,
@@ -56,4 +85,5 @@ def fast_subscriber(
         username=username,
         password=password,
     )
+    hub.feed = subscriber
     return subscriber

@@ -2,6 +2,7 @@
 
 import asyncio
 import json
+import logging
 import threading
 import time
 
@@ -152,3 +153,48 @@ async def test_fast_subscriber_feeds_the_hub(mqtt_url: str, field_id: str) -> No
     assert sub.rejected == 1
     (row,) = hub.snapshot(["p3"])[:1]
     assert row["id"] == "p3" and row["lost"] == 0 and row["rate_hz"] > 0
+
+
+@pytest.mark.broker
+def test_the_live_feed_survives_hostile_payloads_and_a_failing_hub(
+    mqtt_url: str, field_id: str, caplog: pytest.LogCaptureFixture
+) -> None:
+    """Issue 13, item 2: the live feed logged a traceback per message and did not count the
+    bracket bomb as rejected.  Now it counts it, once in the log per 5 s, and streams on."""
+
+    class FailingOnce(LiveHub):
+        failed = False
+
+        def on_state(self, state, received):  # type: ignore[no-untyped-def]
+            if not self.failed:
+                self.failed = True
+                raise RuntimeError("a hub bug")
+            super().on_state(state, received)
+
+    hub = FailingOnce(field_id)
+    sub = fast_subscriber(hub, mqtt_url).start()
+    pub = MqttLink(mqtt_url, client_id="test-pub").connect()
+    topic = participant_topic(field_id, "t1", "state")
+    valid = json.loads(_state("t1", 0).model_dump_json())
+    lax = [json.dumps({**valid, **c}).encode() for c in ({"x_m": "10"}, {"seq": True})]
+    try:
+        with caplog.at_level(logging.WARNING, logger="mqtt_bridge.livefeed"):
+            for seq in range(20):
+                pub.publish_raw(topic, b"[" * 20000 + b"]" * 20000, qos=1)
+                for payload in lax:
+                    pub.publish_raw(topic, payload, qos=1)
+                pub.publish(topic, _state("t1", seq), qos=1)
+            deadline = time.monotonic() + 10
+            while (link := hub.link("t1")) is None or link.last_seq != 19:
+                assert time.monotonic() < deadline, "t1's states stopped reaching the hub"
+                time.sleep(0.02)
+    finally:
+        pub.close()
+        sub.stop()
+    assert sub.rejected == 60 and sub.handler_errors == 1
+    assert hub.link("t1").lost == 0  # type: ignore[union-attr]
+    logged = [r.getMessage() for r in caplog.records]
+    assert len([m for m in logged if "rejected message" in m]) == 1, logged
+    assert len([m for m in logged if "live hub failed" in m]) == 1, logged
+    (service,) = [s for s in hub.services() if s["id"] == "live"]
+    assert "rejected 60" in service["detail"] and "hub failures 1" in service["detail"]
