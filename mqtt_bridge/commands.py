@@ -80,6 +80,9 @@ class Commander:
         return cmd_id
 
     def run_control(self, run_id: int, action: str, reason: str | None = None) -> None:
+        """Tell the worker running ``run_id`` to stop or e-stop.  An e-stop is retained, so a
+        worker that subscribes after it (one that was just claiming the run) still hears it; a
+        retained e-stop of an older run names another run id and is ignored."""
         message = RunControlMsg(
             participant=CLOUD_ID,
             seq=self.link.next_seq(),
@@ -88,7 +91,9 @@ class Commander:
             action=action,  # type: ignore[arg-type]
             reason=reason,
         )
-        self.link.publish(field_topic(self.field_id, "run_control"), message, qos=1)
+        self.link.publish(
+            field_topic(self.field_id, "run_control"), message, qos=1, retain=action == "estop"
+        )
 
     def planner(
         self,
@@ -99,7 +104,9 @@ class Commander:
         strategy: str | None,
         plan_xy: list[tuple[float, float]],
         cycle_ms: float | None,
+        alarm: str | None = None,
     ) -> None:
+        """``alarm``: a text the operator must see now (e.g. a standoff at the conflict area)."""
         message = PlannerMsg(
             participant=participant,
             seq=self.link.next_seq(),
@@ -109,5 +116,6 @@ class Commander:
             strategy=strategy,
             plan_xy=plan_xy,
             cycle_ms=cycle_ms,
+            alarm=alarm,
         )
         self.link.publish(field_topic(self.field_id, "planner"), message)

@@ -106,19 +106,19 @@ def emergency_stop(ctx: AppContext, *, actor: str, role: str) -> EstopOut:
 
     def write(session: Session) -> None:
         safety.save_latch(session, field_id, actor=actor, at=estop.at)
-        _abort_running(ctx, session, field_id=field_id, actor=actor, reason=reason)
+        _abort_running(ctx, session, field_id=field_id, actor=actor, reason=reason, told=running)
 
     ctx.writer.submit(write, what=f"the e-stop latch by {actor}")
     return estop_out(ctx.estops.snapshot()) or estop_out(estop)  # type: ignore[return-value]
 
 
 def _abort_running(
-    ctx: AppContext, session: Session, *, field_id: str, actor: str, reason: str
+    ctx: AppContext, session: Session, *, field_id: str, actor: str, reason: str, told: int | None
 ) -> None:
     running = runs.active_run(session, field_id=field_id, states=("running",))
     if running is None:
         return
-    if running.id != ctx.supervisor.view.active_run_id:
+    if running.id != told:
         # Started after the supervisor's last look: the worker has not been told yet.
         ctx.commander.run_control(running.id, "estop", reason=reason)
     runs.transition(session, running.id, "aborted", actor=actor, reason=reason)

@@ -27,6 +27,7 @@ from db.models import Run
 from db.session import session_scope
 from mqtt_bridge.clocksync import ClockBook
 from mqtt_bridge.commands import Commander
+from mqtt_bridge.health import SERVICE_IDS
 from mqtt_bridge.live import LiveHub
 from mqtt_bridge.protocol import Pose as WirePose
 from solver.scenario import Pose
@@ -312,5 +313,7 @@ class FieldSupervisor:
 
 
 def known_participants(view: FieldView, hub: LiveHub) -> list[str]:
-    """Everyone an e-stop must reach: the current run's participants and every link heard."""
-    return list(dict.fromkeys([*view.participants, *hub.links()]))
+    """Everyone an e-stop must reach: the current run's participants and every participant
+    heard on the wire (not the cloud services that report there too, such as the bridge)."""
+    heard = [pid for pid in hub.links() if pid not in SERVICE_IDS]
+    return list(dict.fromkeys([*view.participants, *heard]))

@@ -274,10 +274,20 @@ def test_emergency_stop_during_a_run(page: Page, stack: Stack, artifacts: Path) 
     page.screenshot(path=str(artifacts / "e2e-estop.png"))
     # The latch holds until an instructor resets it, from the live view.
     expect(page.get_by_test_id("estop-latched")).to_be_visible()
+    # Every participant acknowledged it: the header says so, the field panel lists each.
+    expect(page.get_by_test_id("estop-progress")).to_have_attribute(
+        "data-confirmed", "true", timeout=5_000
+    )
+    for participant in stack.get("/api/field")["estop"]["participants"]:
+        expect(page.get_by_test_id(f"estop-ack-{participant['id']}")).to_contain_text("after")
     page.get_by_test_id("field-reset").click()
     expect(page.get_by_test_id("estop-latched")).to_be_hidden(timeout=10_000)
-    stack.post("/api/field/reset")
     stack.wait_for("the latch to clear", lambda: not stack.get("/api/field")["estop_latched"])
+    # Reset is not a go: the field holds until an instructor confirms the re-arm.
+    expect(page.get_by_test_id("field-hold")).to_be_visible(timeout=10_000)
+    page.get_by_test_id("field-confirm").click()
+    expect(page.get_by_test_id("field-hold")).to_be_hidden(timeout=10_000)
+    assert stack.get("/api/field")["hold_reason"] is None
 
 
 def test_queue_reorder_history_and_audit(page: Page, stack: Stack, artifacts: Path) -> None:
