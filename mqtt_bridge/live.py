@@ -92,6 +92,7 @@ def planner_frame(message: PlannerMsg) -> dict[str, Any]:
         "strategy": message.strategy,
         "plan": [list(p) for p in message.plan_xy],
         "cycle_ms": message.cycle_ms,
+        "alarm": message.alarm,
     }
 
 

@@ -31,6 +31,7 @@ from solver.metrics import pet_error
 from solver.motion import MotionPlanner, SafeOutput, Trajectory, TrajectoryLimits
 from solver.pet import Passage, passage, pet, predicted_passage, time_to_point
 from solver.scenario import ConcreteScenario, ParticipantSpec
+from solver.standoff import CLEAR_ACCEL_MPS2, CLEAR_SPEED_MPS, Approach, Standoff, StandoffMonitor
 from solver.trajectory import PathTrajectory, speed_profile
 
 METHODS = ("baseline", "troublemaker")
@@ -85,6 +86,8 @@ class StepOutput:
     """ψ predicted by the game (s; > 0: the VUT first); None for the baseline."""
     fallback: bool = False
     """True when a target was sent its previous trajectory shifted (solver or motion failure)."""
+    alarm: str | None = None
+    """Something the operator must see now (a standoff at the conflict area), else None."""
 
 
 @dataclass
@@ -171,6 +174,7 @@ class RunLoop:
         self.vut_cruise_mps = float(params.get("vut_cruise_speed_mps", DEFAULT_VUT_CRUISE_MPS))
         self._games: dict[str, _TargetGame] = {}
         self._log = _PlannerLog()
+        self._standoffs = {t.id: StandoffMonitor(t.id) for t in self.scenario.targets}
         if method == "troublemaker":
             config = game_config or GameConfig()
             self._games = {t.id: _TargetGame(self, t, config) for t in self.scenario.targets}
@@ -230,10 +234,13 @@ class RunLoop:
                 steps=int(HORIZON_S / TRAJECTORY_DT_S) + 1,
             )
             predicted = self._predicted_pet(target.id, t_s)
+            standoff = self._standoff_trajectory(target.id, t_s)
+            if standoff is not None:
+                trajectories[target.id] = standoff
         if predicted is not None:
             self.predicted_pets.append((t_s, predicted))
         done, reason = self._finished(t_s)
-        return StepOutput(trajectories, predicted, "baseline", done, reason)
+        return StepOutput(trajectories, predicted, "baseline", done, reason, alarm=self._alarm(t_s))
 
     def _frenet(self, participant: str, t_s: float) -> FrenetState | None:
         """The latest observed state, moved on to t_s at its speed (s, s_dot, l; l_dot = 0)."""
@@ -289,7 +296,11 @@ class RunLoop:
             log.cycles += 1
             log.solve_ms.append(1e3 * (solved - started))
             log.cycle_ms.append(1e3 * (done_ms - started))
-            traj = game.last = result.trajectory
+            traj = result.trajectory
+            held = self._standoff_trajectory(target_id, t_s)
+            if held is not None:
+                traj = game.output.override(_as_trajectory(held))
+            game.last = traj
             fallback = fallback or result.fallback
             trajectories[target_id] = PathTrajectory(
                 t0_s=float(traj.t[0]),
@@ -303,7 +314,12 @@ class RunLoop:
                 if plan.terminated and log.delta_fired_s is None:
                     log.delta_fired_s = t_s
             shown = plan or game.last_plan
-            if shown is not None and strategy is None:
+            standoff = self._standoffs[target_id].standoff
+            if held is not None and standoff is not None and strategy is None:
+                # The planner's strategy and ψ mean nothing while the standoff decides.
+                strategy, psi = f"standoff: {standoff.action}", None
+                log.strategies.append(strategy)
+            elif shown is not None and strategy is None:
                 strategy, psi = shown.strategy, shown.psi_s
                 log.strategies.append(strategy)
         predicted = None if psi is None else abs(psi)
@@ -318,7 +334,50 @@ class RunLoop:
             reason_done,
             predicted_signed_pet_s=psi,
             fallback=fallback,
+            alarm=self._alarm(t_s),
         )
+
+    # -- standoff (solver.standoff) ----------------------------------------------------------
+    def _approach(self, participant: str, t_s: float, target: str) -> Approach | None:
+        state = self._frenet(participant, t_s)
+        if state is None:
+            return None
+        occupancy = self.scenario.occupancy(participant, None if participant == target else target)
+        return Approach(state.s_m, state.s_dot_mps, occupancy.s_in_m, occupancy.s_out_m)
+
+    def _standoff_trajectory(self, target_id: str, t_s: float) -> PathTrajectory | None:
+        """Update the target's standoff monitor; while a standoff controls the target, the
+        trajectory that carries out its action (a hold at rest, or a creep out of the area),
+        which replaces the planner's.  None otherwise."""
+        target = self._approach(target_id, t_s, target_id)
+        vut = self._approach(self.scenario.vut.id, t_s, target_id)
+        if target is None or vut is None:
+            return None
+        standoff = self._standoffs[target_id].update(t_s, target, vut)
+        if standoff is None or not standoff.controls_target:
+            return None
+        clearing = standoff.action == "clear" and not standoff.ends_run
+        return speed_profile(
+            t0_s=t_s,
+            s0_m=target.s_m,
+            v0_mps=target.speed_mps,
+            v_goal_mps=CLEAR_SPEED_MPS if clearing else 0.0,
+            accel_max_mps2=CLEAR_ACCEL_MPS2,
+            decel_max_mps2=TARGET_DECEL_MPS2,
+            dt_s=TRAJECTORY_DT_S,
+            steps=int(HORIZON_S / TRAJECTORY_DT_S) + 1,
+        )
+
+    def _alarm(self, t_s: float) -> str | None:
+        for monitor in self._standoffs.values():
+            if monitor.standoff is not None and (text := monitor.standoff.alarm(t_s)):
+                return text
+        return None
+
+    @property
+    def standoffs(self) -> dict[str, Standoff]:
+        """The standoff of each target that had one (solver.standoff)."""
+        return {k: m.standoff for k, m in self._standoffs.items() if m.standoff is not None}
 
     def _interaction_elapsed(self, t_s: float, game: _TargetGame) -> float:
         """Algorithm 1's game duration, checked against δ: from the first cycle whose plan had
@@ -371,6 +430,9 @@ class RunLoop:
         return None if result is None else result.pet_s
 
     def _finished(self, t_s: float) -> tuple[bool, str | None]:
+        for standoff in self.standoffs.values():
+            if standoff.ends_run:
+                return True, standoff.alarm(t_s)
         if t_s - self.t_start_s > self.scenario.max_duration_s:
             return True, f"time limit of {self.scenario.max_duration_s:.0f} s reached"
         exits = [self.passage_of(p.id).t_out_s for p in self.scenario.participants]
@@ -385,14 +447,35 @@ class RunLoop:
         target = self.scenario.targets[0].id
         measured = pet(self.passage_of(self.scenario.vut.id, target), self.passage_of(target))
         predicted = [p for _, p in self.predicted_pets]
-        valid = measured is not None
+        standoffs = self.standoffs
+        invalid_reason = None
+        if standoffs:
+            # Ended by the target's standoff rule, not by the game: a PET, if any, is no
+            # realisation of ψ* (docs/method.md §10).
+            what = ", ".join(
+                f"{tid} {s.action}" + ("" if s.resolved_at_s is not None else ", unresolved")
+                for tid, s in standoffs.items()
+            )
+            invalid_reason = f"standoff at the conflict area ({what})"
+        elif measured is None:
+            invalid_reason = "a vehicle never passed the conflict area"
+        valid = invalid_reason is None
         out: dict[str, object] = {
             "min_pet_s": None if measured is None else round(measured.pet_s, 3),
             "signed_pet_s": None if measured is None else round(measured.signed_pet_s, 3),
             "first": None if measured is None else measured.first,
             "min_predicted_pet_s": round(min(predicted), 3) if predicted else None,
             "valid": valid,
-            "invalid_reason": None if valid else "a vehicle never passed the conflict area",
+            "invalid_reason": invalid_reason,
+            "standoff": {tid: self._standoff_summary(s) for tid, s in standoffs.items()} or None,
+            "standoff_resolved_at_s": min(
+                (
+                    round(s.resolved_at_s - self.t_start_s, 3)
+                    for s in standoffs.values()
+                    if s.resolved_at_s is not None
+                ),
+                default=None,
+            ),
             "trigger_t_s": self.triggers[target].triggered_at_s
             if self.method == "baseline"
             else None,
@@ -401,6 +484,21 @@ class RunLoop:
         if self.method == "troublemaker":
             out |= self._troublemaker_result(measured.signed_pet_s if measured else None)
         return out
+
+    def _standoff_summary(self, s: Standoff) -> dict[str, object]:
+        """A standoff for the result: its action, and its times in s since the run's start."""
+
+        def rel(t: float | None) -> float | None:
+            return None if t is None else round(t - self.t_start_s, 3)
+
+        return {
+            "action": s.action,
+            "began_at_s": rel(s.began_at_s),
+            "decided_at_s": rel(s.decided_at_s),
+            "resolved_at_s": rel(s.resolved_at_s),
+            "unresolved_at_s": rel(s.unresolved_at_s),
+            "released_at_s": rel(s.released_at_s),
+        }
 
     def _troublemaker_result(self, signed_pet_s: float | None) -> dict[str, object]:
         log = self._log
@@ -437,3 +535,15 @@ class RunLoop:
             "rationality_check_fired": log.delta_fired_s is not None,
             "rationality_check_t_s": log.delta_fired_s,
         }
+
+
+def _as_trajectory(p: PathTrajectory) -> Trajectory:
+    """A path trajectory as the motion layer's ``Trajectory`` (on the lane centre, l = 0)."""
+    n = len(p.s_m)
+    return Trajectory(
+        t=p.t0_s + p.dt_s * np.arange(n, dtype=float),
+        s=np.asarray(p.s_m, dtype=float),
+        l=np.zeros(n),
+        v=np.asarray(p.speed_mps, dtype=float),
+        a=np.asarray(p.accel_mps2, dtype=float),
+    )

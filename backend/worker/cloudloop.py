@@ -82,6 +82,9 @@ class CloudLoop:
         self._stop: Outcome | None = None
         self._t_start: float | None = None
         self._cycle_ms = cycle_ms
+        self.alarms: list[tuple[float, str]] = []
+        """Each distinct alarm the run raised, with when it first appeared (our clock, s): for
+        the run's record after the run (no database write inside the 10 Hz loop)."""
 
     # -- wiring ----------------------------------------------------------------------------
     def attach(self) -> None:
@@ -136,6 +139,9 @@ class CloudLoop:
                             "aborted", f"{pid}: no state for {age * 1000:.0f} ms, run aborted"
                         )
             out = self.loop.step(now)
+        if out.alarm is not None and (not self.alarms or self.alarms[-1][1] != out.alarm):
+            self.alarms.append((now, out.alarm))
+            log.warning("run %s: %s", self.run_id, out.alarm)
         scenario = self.loop.scenario
         for pid, trajectory in out.trajectories.items():
             points = trajectory_points(trajectory, scenario.path(pid))
@@ -153,6 +159,7 @@ class CloudLoop:
                 strategy=out.strategy,
                 plan_xy=[(p.x_m, p.y_m) for p in points],
                 cycle_ms=self._cycle_ms() if self._cycle_ms else None,
+                alarm=out.alarm,
             )
         return Outcome("completed", out.done_reason) if out.done else None
 

@@ -254,6 +254,14 @@ class SafeOutput:
     def reset(self) -> None:
         self._last, self.fallbacks = None, 0
 
+    def override(self, traj: Trajectory) -> Trajectory:
+        """Send ``traj`` instead of this cycle's plan (a standoff's hold or creep,
+        solver.standoff), validated; it becomes what a later failure falls back to, so that a
+        failed solve never revives a plan the override replaced."""
+        validate(traj, self._motion.limits)
+        self._last = traj
+        return traj
+
     def accept(
         self,
         game: GamePlan | None,
