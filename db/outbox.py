@@ -244,8 +244,13 @@ class Outbox:
             )
 
     # -- life cycle -------------------------------------------------------------------------
-    def start(self) -> None:
-        self._thread = threading.Thread(target=self._run, name=f"outbox-{self.spool.stem}")
+    def start(self, *, daemon: bool = False) -> None:
+        """Start applying.  ``daemon``: for an outbox never closed, whose process may exit with
+        it running; an exit in the middle of a transaction leaves the record to be applied again
+        by the next process of this name."""
+        self._thread = threading.Thread(
+            target=self._run, name=f"outbox-{self.spool.stem}", daemon=daemon
+        )
         self._thread.start()
 
     def close(self, timeout_s: float = 5.0) -> None:

@@ -77,7 +77,7 @@ class RunOutcome(Record, frozen=True, kw_only=True):
     kind: ClassVar[str] = "run.outcome"
     run_id: int
     state: Literal["completed", "aborted"]
-    reason: str
+    reason: str | None
     result: dict[str, Any]
     metrics: list[MetricValue]
     at: float = msgspec.field(default_factory=time.time)

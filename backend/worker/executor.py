@@ -1,15 +1,18 @@
 """The solver worker's real-time adapter: one run's ``CloudLoop`` over MQTT at 10 Hz on the
-wall clock, then the outcome written to the database."""
+wall clock, then the outcome written to the database through the worker's outbox, so that a run
+that ends while the database is away (or a worker killed before it came back) keeps its
+result."""
 
 from __future__ import annotations
 
 import logging
 import time
-from typing import Any
+from typing import Any, Literal, cast
 
-from backend.errors import Conflict
 from backend.runs import service as runs
+from backend.runs.records import MetricValue, RunOutcome
 from backend.worker.cloudloop import CYCLE_S, CloudLoop, Outcome
+from db.outbox import Outbox
 from db.session import session_scope
 from mqtt_bridge.client import MqttLink
 from solver import catalog
@@ -17,6 +20,9 @@ from solver.closedloop import RunLoop
 from troublemaker.settings import Settings
 
 log = logging.getLogger(__name__)
+# How long a finished run's job waits for its outcome to be committed before it lets go (the
+# outbox goes on trying; the log then says the result is waiting for the database).
+COMMIT_WAIT_S = 2.0
 
 
 def run_metrics(result: dict[str, Any]) -> list[dict[str, Any]]:
@@ -50,7 +56,7 @@ def run_metrics(result: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def execute(run_id: int, settings: Settings) -> None:
+def execute(run_id: int, settings: Settings, *, outbox: Outbox) -> None:
     assert settings.database_url is not None
     with session_scope(settings.database_url) as session:
         run = runs.get_run(session, run_id)
@@ -89,7 +95,7 @@ def execute(run_id: int, settings: Settings) -> None:
         raise
     finally:
         cloud.finish(outcome)
-        _finish(settings, run_id, outcome, loop)
+        _finish(outbox, run_id, outcome, loop)
         link.close()
 
 
@@ -111,29 +117,27 @@ def drive_realtime(cloud: CloudLoop, timing: dict[str, float], run_id: int) -> O
             next_tick = time.monotonic()
 
 
-def _finish(settings: Settings, run_id: int, outcome: Outcome, loop: RunLoop) -> None:
+def _finish(outbox: Outbox, run_id: int, outcome: Outcome, loop: RunLoop) -> None:
+    """The outcome, the result, the metrics and the final transition: one outbox record."""
     result = loop.result()
     result["end_reason"] = outcome.reason
-    assert settings.database_url is not None
-    with session_scope(settings.database_url) as session:
-        try:
-            runs.transition(
-                session,
-                run_id,
-                outcome.state,
-                actor="worker",
-                reason=outcome.reason,
-                expect=("running",),
-                result=result,
-            )
-        except Conflict:
-            # Already aborted by the backend (stop / e-stop): keep its reason, add the data.
-            run = runs.get_run(session, run_id, lock=True)
-            run.result = result
-            return
-        runs.record_metrics(
-            session,
+    record = RunOutcome(
+        run_id=run_id,
+        state=cast(Literal["completed", "aborted"], outcome.state),
+        reason=outcome.reason,
+        result=result,
+        metrics=[MetricValue(**m) for m in run_metrics(result)],
+    )
+    outbox.submit(record)
+    pet = result.get("min_pet_s")
+    if outbox.wait_applied(record.key, COMMIT_WAIT_S):
+        log.info("run %s %s: %s (PET %s s)", run_id, outcome.state, outcome.reason, pet)
+    else:
+        log.warning(
+            "run %s %s: %s (PET %s s); the database is away: the result waits in %s",
             run_id,
-            run_metrics(result),
+            outcome.state,
+            outcome.reason,
+            pet,
+            outbox.spool,
         )
-    log.info("run %s %s: %s (PET %s s)", run_id, outcome.state, outcome.reason, result["min_pet_s"])
