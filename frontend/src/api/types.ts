@@ -248,6 +248,8 @@ export interface PlannerMessage {
   plan: Point[] | null;
   /** Wall time of the planner cycle that produced this, ms. */
   cycle_ms?: number | null;
+  /** Something the operator must see now (a standoff at the conflict area); null otherwise. */
+  alarm?: string | null;
 }
 
 export type LiveMessage = StateMessage | FieldMessage | RunMessage | QueueMessage | PlannerMessage;

@@ -77,6 +77,27 @@ describe("PlannerReadout", () => {
     expect(timing.className).toBe("late");
   });
 
+  it("shows the planner's alarm as an alert, and nothing once it is gone", () => {
+    const text = "standoff at the conflict area: target t1 yields";
+    const { unmount } = render(
+      <PlannerReadout store={storeWith([{}, { alarm: text }])} now={1000} />,
+    );
+    const alert = screen.getByRole("alert");
+    expect(alert.textContent).toBe(text);
+    expect(alert.dataset.testid).toBe("planner-alarm");
+    unmount();
+    render(<PlannerReadout store={storeWith([{ alarm: text }, { alarm: null }])} now={1000} />);
+    expect(screen.queryByRole("alert")).toBeNull();
+  });
+
+  it("keeps the alarm of a run the standoff ended in view after the planner went quiet", () => {
+    const text =
+      "standoff at the conflict area: target t1 yielded, the VUT did not take the way; run stopped";
+    render(<PlannerReadout store={storeWith([{ alarm: text }], 1000)} now={1010} />);
+    expect(screen.getByTestId("planner").className).toContain("stale");
+    expect(screen.getByRole("alert").textContent).toBe(text);
+  });
+
   it("greys out with its age when the planner goes quiet", () => {
     const store = storeWith([{}], 1000);
     render(<PlannerReadout store={store} now={1003} />);

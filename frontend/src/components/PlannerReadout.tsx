@@ -42,6 +42,25 @@ function RiskGauge({ risk, stale }: { risk: number | null; stale: boolean }) {
 }
 
 /**
+ * The planner's alarms, one per target whose latest frame carries one (the worker keeps it on
+ * while a standoff at the conflict area lasts and a few seconds after; a run it ended keeps
+ * its last frame, so the reason stays in view).
+ */
+function PlannerAlarms({ store }: { store: LiveStore }) {
+  const alarms = [...store.planners.values()]
+    .map((track) => track.latest.value.alarm)
+    .filter((a): a is string => typeof a === "string" && a.length > 0);
+  if (alarms.length === 0) return null;
+  return (
+    <div className="planner-alarm" role="alert" data-testid="planner-alarm">
+      {alarms.map((a) => (
+        <strong key={a}>{a}</strong>
+      ))}
+    </div>
+  );
+}
+
+/**
  * The planner, now: predicted PET and the risk it means, the game's strategy per target, and
  * how long its cycles take. Greyed with its age once the planner goes quiet.
  */
@@ -83,6 +102,7 @@ export function PlannerReadout({ store, now, targetPetS = null, commandPetS = nu
 
   return (
     <div className={stale ? "planner stale" : "planner"} data-testid="planner">
+      <PlannerAlarms store={store} />
       <span>run #{p.run_id}</span>
       <span>
         predicted PET <strong data-testid="predicted-pet">{formatSeconds(pet)}</strong>
