@@ -209,6 +209,9 @@ class SimField:
                 accel_mps2=st.accel_mps2,
                 fix="rtk_fixed",
             ),
+            # QoS 1: the broker acknowledges each state, keeps it for the bridge's persistent
+            # session, and paho sends again what was not acknowledged when a link drops.
+            qos=1,
         )
 
     def _publish_status(self, pid: str, *, online: bool = True) -> None:

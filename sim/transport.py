@@ -189,8 +189,9 @@ class MemoryLink:
 
 
 # -- impairment --------------------------------------------------------------------------------
-QOS0_TYPES = frozenset({"state", "trajectory", "planner"})
-"""Message types protocol v1 publishes at QoS 0 (a newer one follows within 100 ms)."""
+QOS0_TYPES = frozenset({"trajectory", "planner"})
+"""Message types protocol v1 publishes at QoS 0 (a newer one follows within 100 ms).  States go
+at QoS 1, so that every one reaches the recorder."""
 
 
 @dataclass(frozen=True)
@@ -200,9 +201,9 @@ class Impairment:
     Latency is Gamma-distributed with the given mean and standard deviation (``jitter_s``);
     delivery stays in order per direction, as over one TCP connection (a late message holds up
     the ones behind it, so the measured mean is a little above the configured one at high
-    message rates).  Loss drops QoS 0 messages (states, trajectories) with probability
-    ``loss``; QoS 1 messages (control, ack, status) are never lost, MQTT retransmits them, but
-    such a message arrives ``retransmit_s`` later and holds up what follows it.
+    message rates).  Loss drops QoS 0 messages (trajectories, planner output) with probability
+    ``loss``; QoS 1 messages (state, control, ack, status) are never lost, MQTT retransmits
+    them, but such a message arrives ``retransmit_s`` later and holds up what follows it.
 
     ``clock_offsets_s``: per participant, how far its clock is ahead of the true time (s; a
     VBOX or chassis PC that is not synchronised).  Added to the ``t`` of everything it sends;

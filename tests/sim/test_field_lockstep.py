@@ -175,12 +175,15 @@ def test_injected_latency_shows_in_measured_link_latency():
     assert ls.t_s - t_sent > 2 * 0.05
 
 
-def test_packet_loss_drops_states_but_not_commands():
+def test_packet_loss_delays_states_and_commands_but_loses_neither():
+    """States go at QoS 1 (so the bridge's persistent session gets every one): a lost packet is
+    sent again, ``retransmit_s`` later, and holds up the states behind it."""
     ls = Lockstep(field_id="loss", impairment=Impairment(loss=0.2))
     cloud = Cloud(ls.client("cloud"), "loss")
     ls.run_for(5.0)
     seqs = [m.seq for m, _ in cloud.states["t1"]]
-    received = len(seqs) / (seqs[-1] + 1)
-    assert 0.7 < received < 0.9, "a gap in seq is a lost state"
+    assert seqs == list(range(seqs[0], seqs[-1] + 1)), "a gap in seq is a lost state"
+    latency = np.array([t_recv - m.t for m, t_recv in cloud.states["t1"]])
+    assert latency.max() >= 0.2 and np.mean(latency > 0.0) > 0.2
     cmd = cloud.control("t1", "start", ls.t_s)
     assert ls.run_until(lambda: cmd in cloud.acks, timeout_s=2.0)
