@@ -118,6 +118,7 @@ def runs_from_campaign(campaign: Mapping[str, Any]) -> list[RunRecord]:
                 signed_pet_s=_optional_float(run.get("signed_pet_s"), f"{where}.signed_pet_s"),
                 vut_entered_conflict=bool(_field(run, "vut_entered_conflict", where)),
                 delta_reached=bool(run.get("delta_reached", False)),
+                standoff=bool(run.get("standoff", False)),
                 psi_target_s=_optional_float(run.get("psi_target_s"), f"{where}.psi_target_s"),
                 weight=_optional_float(run.get("weight"), f"{where}.weight"),
             )

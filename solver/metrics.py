@@ -375,6 +375,7 @@ INVALID_NO_VUT = "vut-never-reached-conflict"
 INVALID_NO_PET = "no-pet"
 INVALID_DELTA = "game-hit-delta"
 INVALID_LIMITS = "target-limits"
+INVALID_STANDOFF = "standoff"
 
 
 @dataclass(frozen=True)
@@ -391,10 +392,12 @@ def run_validity(
     delta_reached: bool,
     delta_s: float = 10.0,
     limit_violations: Sequence[str] = (),
+    standoff: bool = False,
 ) -> Validity:
     """A run is invalid when the VUT never reached the conflict area, no PET was measured (a
-    vehicle never passed through it), the game hit its rationality limit δ, or a target broke
-    its limits.  Every reason that applies is listed."""
+    vehicle never passed through it), the game hit its rationality limit δ, a standoff at the
+    conflict area was resolved by the target's standoff rule (solver/standoff.py), or a target
+    broke its limits.  Every reason that applies is listed."""
     reasons: list[tuple[str, str]] = []
     if not vut_entered_conflict:
         reasons.append((INVALID_NO_VUT, "the VUT never reached the conflict area"))
@@ -403,6 +406,14 @@ def run_validity(
     if delta_reached:
         reasons.append(
             (INVALID_DELTA, f"the game reached δ = {delta_s:.0f} s before the conflict resolved")
+        )
+    if standoff:
+        reasons.append(
+            (
+                INVALID_STANDOFF,
+                "a standoff at the conflict area was resolved by the target's standoff rule,"
+                " not by the game",
+            )
         )
     reasons.extend((INVALID_LIMITS, v) for v in limit_violations)
     return Validity(not reasons, tuple(reasons))
@@ -428,7 +439,8 @@ class RunRecord:
 
     ``signed_pet_s`` is the measured conflict-area PET of solver/pet.py (None when a vehicle
     never passed through the area); ``vut_entered_conflict`` whether the VUT ever entered it;
-    ``delta_reached`` whether the game's rationality check fired.
+    ``delta_reached`` whether the game's rationality check fired; ``standoff`` whether a
+    standoff at the conflict area happened (the run's result has a ``standoff``).
     """
 
     run_id: str
@@ -443,6 +455,7 @@ class RunRecord:
     psi_target_s: float | None = None
     weight: float | None = None
     """p/q of the run's ψ* (exposure campaigns), for the importance-sampling estimates."""
+    standoff: bool = False
 
 
 @dataclass(frozen=True)
@@ -502,6 +515,7 @@ def run_metrics(
         delta_reached=record.delta_reached,
         delta_s=delta_s,
         limit_violations=violations,
+        standoff=record.standoff,
     )
     psi = record.signed_pet_s
     err = None

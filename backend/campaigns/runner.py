@@ -216,6 +216,7 @@ def measure_run(
         delta_reached=bool(result.get("delta_reached", False)),
         psi_target_s=psi_target_s,
         weight=weight,
+        standoff=result.get("standoff") is not None,
     )
     t0 = float(t[0])
     entry = {
@@ -226,6 +227,7 @@ def measure_run(
         "signed_pet_s": record.signed_pet_s,
         "vut_entered_conflict": record.vut_entered_conflict,
         "delta_reached": record.delta_reached,
+        "standoff": record.standoff,
         "t_s": record.t_s.round(3).tolist(),
         "vut": {
             "speed_mps": record.vut_speed_mps.round(3).tolist(),

@@ -14,6 +14,7 @@ from solver.metrics import (
     INVALID_LIMITS,
     INVALID_NO_PET,
     INVALID_NO_VUT,
+    INVALID_STANDOFF,
     JerkFilter,
     MetricsError,
     RunRecord,
@@ -241,6 +242,10 @@ def test_validity_lists_every_reason() -> None:
     assert [k for k, _ in v.reasons] == [INVALID_NO_VUT, INVALID_DELTA, INVALID_LIMITS]
     no_pet = run_validity(vut_entered_conflict=True, signed_pet_s=None, delta_reached=False)
     assert [k for k, _ in no_pet.reasons] == [INVALID_NO_PET]
+    standoff = run_validity(
+        vut_entered_conflict=True, signed_pet_s=2.5, delta_reached=False, standoff=True
+    )
+    assert [k for k, _ in standoff.reasons] == [INVALID_STANDOFF]
 
 
 # -- one campaign ----------------------------------------------------------------------------
