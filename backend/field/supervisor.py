@@ -74,6 +74,8 @@ class FieldSupervisor:
         self.safety = SafetyState()
         """The latch and the hold (kept in Postgres by backend/field/service.py)."""
         self.database_ok = True
+        self._database_back_at = 0.0
+        """When the database answered again after an outage (unix s; 0: no outage seen)."""
         self._reset_target: dict[str, Pose] | None = None
         self._reset_sent_at = 0.0
         self._restop_sent_at = 0.0
@@ -231,8 +233,16 @@ class FieldSupervisor:
         planner = self.hub.last_planner
         heard = planner is not None and planner.run_id == run.id
         started = run.started_at or now
-        silent_for = now - (planner.t if heard and planner else started)
+        silent_since = planner.t if heard and planner else started
         limit = WORKER_SILENCE_S if heard else WORKER_CLAIM_S
+        if not self.database_ok:  # the first look after an outage (set true after this tick)
+            self._database_back_at = now
+        if silent_since < self._database_back_at:
+            # The run may have ended during the outage: its worker's outcome then waits in the
+            # worker's outbox (db/outbox.py), written within its back-off (<= 5 s) of the
+            # database's return.  Silence counts from then, with a claim's allowance.
+            silent_since, limit = self._database_back_at, WORKER_CLAIM_S
+        silent_for = now - silent_since
         if silent_for > limit:
             reason = (
                 f"no solver worker output for {silent_for:.1f} s: run aborted, targets stopped"
