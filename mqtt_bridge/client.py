@@ -24,18 +24,25 @@ Liveness
     socket, the broker's publish path and its ACL check — and it proves that paho's thread reads
     what comes back.  A PINGRESP proves less (a broker answers pings on a connection whose
     publishes it no longer handles), paho sends PINGREQ only when idle, exposes neither the time
-    nor a way to ask for one.  It costs one 20-byte packet each way per 0.5 s per connection.
+    nor a way to ask for one.  It costs a ~30-byte PUBLISH and a 4-byte PUBACK per 0.5 s.
     The probe is published whatever the link otherwise does, so a publish-only link (the API's
     command link, the e-stop link) is checked like any other.
 
-    When the check fails, ``connected`` is false at once, and either the process exits
-    (``exit_on_failure``, for processes that ``troublemaker up`` restarts) or a fresh paho client
-    connects (a new thread, a new socket, a new client id).  The old client stays in place
-    until the fresh one is connected — a radio outage under a TCP connection that survives it
-    delays both the same, and what the old one buffered then still arrives — and QoS 1 messages
-    that were not acknowledged in the last ``RESEND_WINDOW_S`` are published again on the fresh
-    one (QoS 1 is at-least-once: a receiver may see them twice).  ``round_trip_s`` is the last
-    measured PUBACK round trip; ``healthy`` says that one was measured within the limit lately.
+    When the check fails, ``connected`` is false at once (true again with the next PUBACK), and
+    either the process exits (``exit_on_failure``, for processes that ``troublemaker up``
+    restarts) or the link reconnects:
+
+    - paho's thread died: a fresh paho client (a new thread, socket and client id) takes over
+      at once, and QoS 1 messages given to the dead one in the last ``RESEND_WINDOW_S`` and not
+      acknowledged are published again on it (at least once: a receiver may see one twice);
+    - paho's thread runs but nothing comes back: after ``reconnect_after_s`` (5 s, the
+      keepalive) without a PUBACK, its socket is shut down and paho reconnects on its own,
+      sending again, in order, every QoS 1 message not acknowledged.  Not sooner: while the
+      network is out a new connection cannot get through either, and cutting a TCP connection
+      that survives the outage would throw away what it holds (tests/integration/test_link_drop).
+
+    ``round_trip_s`` is the last measured PUBACK round trip; ``healthy`` says that one within
+    the limit was measured lately.
 """
 
 from __future__ import annotations
@@ -47,6 +54,7 @@ import logging
 import math
 import os
 import signal
+import socket
 import threading
 import time
 import uuid
@@ -67,6 +75,7 @@ Handler = Callable[[Topic, Message, float], None]
 LOG_EVERY_S = 5.0
 PROBE_EVERY_S = 0.5
 ROUND_TRIP_LIMIT_S = 1.0
+RECONNECT_AFTER_S = 5.0
 RESEND_WINDOW_S = 5.0
 KEEPALIVE_S = 5
 EXIT_GRACE_S = 10.0
@@ -180,7 +189,8 @@ class MqttLink:
     """A connected client: publish protocol messages and subscribe handlers to topic filters.
 
     ``exit_on_failure``: when the liveness check fails, end the process (``exit_process``)
-    instead of reconnecting.  ``probe_every_s`` and ``round_trip_limit_s`` tune the check."""
+    instead of reconnecting.  ``probe_every_s``, ``round_trip_limit_s`` and
+    ``reconnect_after_s`` tune the check (module docstring)."""
 
     def __init__(
         self,
@@ -193,6 +203,7 @@ class MqttLink:
         exit_on_failure: bool = False,
         probe_every_s: float = PROBE_EVERY_S,
         round_trip_limit_s: float = ROUND_TRIP_LIMIT_S,
+        reconnect_after_s: float = RECONNECT_AFTER_S,
     ) -> None:
         self.address = BrokerAddress.from_url(url)
         self._base_id = client_id
@@ -202,14 +213,15 @@ class MqttLink:
         self.exit_on_failure = exit_on_failure
         self.probe_every_s = probe_every_s
         self.round_trip_limit_s = round_trip_limit_s
+        self.reconnect_after_s = reconnect_after_s
         self._subscriptions: dict[str, tuple[int, Handler]] = {}
         self._lock = threading.Lock()  # subscriptions
-        # Which paho client is current, its replacement, and the unacknowledged publishes.
+        # Which paho client is current, and the QoS 1 publishes not known to be acknowledged.
         self._client_lock = threading.Lock()
         self._unacked: collections.deque[_Unacked] = collections.deque()
-        self._replacement: mqtt.Client | None = None
         self._client = self._new_client()
-        self._connected = threading.Event()
+        self._session = threading.Event()  # paho's view: CONNACK received, no disconnect since
+        self._alive = True  # the liveness check's view: the last probe was acknowledged
         self._ever_connected = False
         self._stop = threading.Event()
         self._watchdog: threading.Thread | None = None
@@ -219,8 +231,9 @@ class MqttLink:
         self.handler_errors = 0
         self.liveness_failures = 0
         self.fresh_clients = 0
+        self.forced_reconnects = 0
         self.round_trip_s: float | None = None
-        self._last_round_trip_at = -math.inf
+        self._last_ack_at = time.monotonic()
         self.on_reconnect: Callable[[], None] | None = None
 
     @property
@@ -243,7 +256,7 @@ class MqttLink:
             client.username_pw_set(self._username, self._password)
         if self._will is not None:
             client.will_set(self._will[0], self._will[1], qos=1, retain=True)
-        client.reconnect_delay_set(min_delay=0.1, max_delay=2.0)
+        client.reconnect_delay_set(min_delay=0.1, max_delay=2.0)  # type: ignore[arg-type]
         client.on_connect = self._on_connect
         client.on_disconnect = self._on_disconnect
         client.on_message = self._on_message
@@ -263,7 +276,7 @@ class MqttLink:
                     ) from None
                 time.sleep(0.2)
         self._client.loop_start()
-        if not self._connected.wait(max(0.1, deadline - time.monotonic())):
+        if not self._session.wait(max(0.1, deadline - time.monotonic())):
             self.close()
             raise LinkError(f"broker {self.address.host}:{self.address.port} did not accept us")
         self._watchdog = threading.Thread(
@@ -276,24 +289,20 @@ class MqttLink:
         self._stop.set()
         if self._watchdog is not None and self._watchdog is not threading.current_thread():
             self._watchdog.join(timeout=2 * self.round_trip_limit_s + self.probe_every_s)
-        with self._client_lock:
-            clients = [c for c in (self._client, self._replacement) if c is not None]
-            self._replacement = None
-        for client in clients:
-            _dispose(client)
-        self._connected.clear()
+        _dispose(self._client)
+        self._session.clear()
 
     @property
     def connected(self) -> bool:
-        """Connected, and not known to be dead: false from the moment the liveness check fails
-        until a fresh client is connected."""
-        return self._connected.is_set()
+        """Connected, and not known to be dead: false from the moment a liveness probe goes
+        unacknowledged until one is acknowledged again (or paho connects afresh)."""
+        return self._session.is_set() and self._alive
 
     @property
     def healthy(self) -> bool:
         """Connected, with a PUBACK round trip within the limit measured in the last
-        ``probe_every_s + round_trip_limit_s`` (plus a little slack)."""
-        recent = time.monotonic() - self._last_round_trip_at <= (
+        ``probe_every_s + 2 * round_trip_limit_s``."""
+        recent = time.monotonic() - self._last_ack_at <= (
             self.probe_every_s + 2 * self.round_trip_limit_s
         )
         rtt = self.round_trip_s
@@ -321,7 +330,7 @@ class MqttLink:
     def subscribe(self, topic_filter: str, handler: Handler, *, qos: int = 0) -> None:
         with self._lock:
             self._subscriptions[topic_filter] = (qos, handler)
-        if self.connected:
+        if self._session.is_set():
             self._client.subscribe(topic_filter, qos=qos)
 
     # -- liveness --------------------------------------------------------------------------
@@ -335,48 +344,81 @@ class MqttLink:
 
     def _check(self) -> None:
         with self._client_lock:
-            client, connecting = self._client, self._replacement is not None
+            client = self._client
             self._forget_acknowledged()
-        if connecting:
-            return  # a fresh client is on its way; paho retries its connection by itself
         if not _network_thread_alive(client):
-            self._failed(client, "paho's network thread is not running")
+            self._failed("paho's network thread is not running")
+            if not self.exit_on_failure:
+                self._replace_dead_client(client)
             return
-        if not self._connected.is_set():
+        if not self._session.is_set():
             return  # paho saw the connection drop and reconnects by itself
         sent = time.monotonic()
         probe = client.publish(liveness_topic(self._username or self.client_id), b"", qos=1)
         if probe.rc == mqtt.MQTT_ERR_NO_CONN:
             return  # disconnected meanwhile: as above
-        try:
+        with contextlib.suppress(RuntimeError, ValueError):  # not queued: _acked says False
             probe.wait_for_publish(self.round_trip_limit_s)
-        except (RuntimeError, ValueError) as exc:
-            self._failed(client, f"the liveness probe could not be sent ({exc})")
+        if self._stop.is_set() or client is not self._client:
             return
         if _acked(probe):
             self.round_trip_s = time.monotonic() - sent
-            self._last_round_trip_at = time.monotonic()
-        elif client is self._client and not self._stop.is_set():
-            self._failed(client, f"no PUBACK from the broker within {self.round_trip_limit_s} s")
-
-    def _failed(self, client: mqtt.Client, reason: str) -> None:
-        self.liveness_failures += 1
-        self._connected.clear()
-        broker = f"{self.address.host}:{self.address.port}"
-        if self.exit_on_failure:
-            exit_process(f"MQTT link {self.client_id} to {broker} is not alive: {reason}")
+            self._last_ack_at = time.monotonic()
+            if not self._alive:
+                log.warning("MQTT link %s is alive again", self.client_id)
+            self._alive = True
             return
+        self._failed(f"no PUBACK from the broker within {self.round_trip_limit_s} s")
+        silent_s = time.monotonic() - self._last_ack_at
+        if not self.exit_on_failure and silent_s >= self.reconnect_after_s:
+            self._force_reconnect(client, silent_s)
+
+    def _failed(self, reason: str) -> None:
+        """The check failed: not connected; exit if asked to (once per failure, not per probe)."""
+        was_alive, self._alive = self._alive, False
+        if not was_alive:
+            return
+        self.liveness_failures += 1
+        what = f"MQTT link {self.client_id} to {self.address.host}:{self.address.port}"
+        if self.exit_on_failure:
+            exit_process(f"{what} is not alive: {reason}")
+        else:
+            log.error("%s is not alive: %s", what, reason)
+
+    def _force_reconnect(self, client: mqtt.Client, silent_s: float) -> None:
+        """Shut the socket down under paho's running thread: it reconnects as after any lost
+        connection, keeping (and then sending again) its unacknowledged QoS 1 messages."""
         log.error(
-            "MQTT link %s to %s is not alive: %s; connecting a fresh client",
-            self.client_id,
-            broker,
-            reason,
+            "MQTT link %s: nothing acknowledged for %.1f s; reconnecting", self.client_id, silent_s
         )
+        self.forced_reconnects += 1
+        self._last_ack_at = time.monotonic()  # give the new connection its own grace
+        sock = client.socket()
+        if sock is not None:
+            with contextlib.suppress(OSError):
+                sock.shutdown(socket.SHUT_RDWR)
+
+    def _replace_dead_client(self, dead: mqtt.Client) -> None:
+        """A fresh paho client in place of one whose thread ended; what the dead one held of
+        the last ``RESEND_WINDOW_S`` (QoS 1, not acknowledged) is handed to the fresh one,
+        which sends it once connected."""
         fresh = self._new_client()
         with self._client_lock:
-            self._replacement = fresh
-        if not _network_thread_alive(client):
-            _dispose(client)  # nothing reads or writes it any more: say goodbye now
+            self._forget_acknowledged()
+            resend, self._unacked = list(self._unacked), collections.deque()
+            self._client = fresh
+            self.fresh_clients += 1
+            self._session.clear()
+        for u in resend:  # queued by paho until the fresh client is connected
+            self._publish(u.topic, u.payload, qos=u.qos, retain=u.retain)
+        log.error(
+            "MQTT link %s replaces %s, whose network thread ended (%d unacknowledged messages"
+            " handed over)",
+            _id_of(fresh),
+            _id_of(dead),
+            len(resend),
+        )
+        _dispose(dead)  # nothing reads or writes it any more: say goodbye (no last will)
         fresh.connect_async(self.address.host, self.address.port, keepalive=KEEPALIVE_S)
         fresh.loop_start()
 
@@ -388,37 +430,21 @@ class MqttLink:
 
     # -- paho callbacks (on a network thread; they must never raise) -----------------------
     def _on_connect(self, client, userdata, flags, reason_code, properties) -> None:  # type: ignore[no-untyped-def]
+        if client is not self._client:
+            return  # a client we replaced
         if reason_code.is_failure:
             log.error("broker refused connection: %s", reason_code)
             return
-        old = None
-        resend: list[_Unacked] = []
-        with self._client_lock:
-            if client is self._replacement:
-                old, self._client, self._replacement = self._client, client, None
-                self.fresh_clients += 1
-                self._forget_acknowledged()
-                resend, self._unacked = list(self._unacked), collections.deque()
-            elif client is not self._client:
-                return  # a client we already replaced
         with self._lock:
             subs = list(self._subscriptions.items())
         for topic_filter, (qos, _) in subs:
             client.subscribe(topic_filter, qos=qos)
-        for u in resend:
-            self._publish(u.topic, u.payload, qos=u.qos, retain=u.retain)
-        if old is not None:
-            log.warning(
-                "MQTT link %s connected (replaces %s; %d unacknowledged messages sent again)",
-                self.client_id,
-                _id_of(old),
-                len(resend),
-            )
-            # In a thread: loop_stop() joins a network thread that may still be stuck.
-            threading.Thread(target=_dispose, args=(old,), daemon=True).start()
         first = not self._ever_connected
         self._ever_connected = True
-        self._connected.set()
+        # A CONNACK is a round trip too: the new connection starts alive.
+        self._last_ack_at = time.monotonic()
+        self._alive = True
+        self._session.set()
         if not first and self.on_reconnect is not None:
             try:
                 self.on_reconnect()
@@ -428,7 +454,7 @@ class MqttLink:
     def _on_disconnect(self, client, userdata, flags, reason_code, properties) -> None:  # type: ignore[no-untyped-def]
         if client is not self._client:
             return
-        self._connected.clear()
+        self._session.clear()
         if reason_code != 0:
             log.warning("lost the MQTT broker (%s); reconnecting", reason_code)
 

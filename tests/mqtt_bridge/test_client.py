@@ -165,11 +165,22 @@ def test_a_dead_network_thread_is_noticed_and_a_fresh_client_takes_over(
         observer.close()
 
 
+def _publish_states_while(link: MqttLink, topic: str, first: int, until) -> int:  # type: ignore[no-untyped-def]
+    """Publish t1's states at 20 Hz (QoS 1) while ``until()`` is false; the next seq."""
+    seq = first
+    while not until():
+        link.publish(topic, _state("f", seq), qos=1)
+        seq += 1
+        time.sleep(0.05)
+    return seq
+
+
 @pytest.mark.broker
 def test_a_connection_that_carries_nothing_is_not_connected(mqtt_url: str, field_id: str) -> None:
     """The socket stays open and paho's thread runs, but no byte moves (a broker that stopped
-    serving the connection, a cut link): ``connected`` turns false within ~1.5 s, a fresh client
-    takes over once it can, and what was sent meanwhile arrives."""
+    serving the connection, a radio outage under TCP): ``connected`` turns false within ~1.5 s
+    and true again once the link carries again; a 3 s outage costs no reconnect, and nothing
+    sent meanwhile is lost."""
     topic = participant_topic(field_id, "t1", "state")
     inbox = Inbox()
     observer = MqttLink(mqtt_url, client_id="test-observer")
@@ -181,22 +192,43 @@ def test_a_connection_that_carries_nothing_is_not_connected(mqtt_url: str, field
         wait_until(lambda: link.healthy, timeout_s=3)
         proxy.freeze("test-frozen", 3.0)
         frozen_at = time.monotonic()
-        seq = 0
-        while link.connected and time.monotonic() - frozen_at < 3.0:
-            link.publish(topic, _state(field_id, seq), qos=1)
-            seq += 1
-            time.sleep(0.05)
-        assert not link.connected
-        assert time.monotonic() - frozen_at < link.probe_every_s + link.round_trip_limit_s + 0.3
+        seq = _publish_states_while(link, topic, 0, lambda: not link.connected)
+        noticed_s = time.monotonic() - frozen_at
+        assert noticed_s < link.probe_every_s + link.round_trip_limit_s + 0.3, noticed_s
         assert not link.healthy
-        while time.monotonic() - frozen_at < 3.0:
-            link.publish(topic, _state(field_id, seq), qos=1)
-            seq += 1
-            time.sleep(0.05)
+        seq = _publish_states_while(link, topic, seq, lambda: time.monotonic() - frozen_at > 3.0)
+        wait_until(lambda: link.healthy, timeout_s=5)
+        assert link.healthy and link.liveness_failures == 1
+        assert link.forced_reconnects == 0 and link.fresh_clients == 0
+        wait_until(lambda: len(inbox.seqs()) >= seq, timeout_s=5)
+        assert inbox.seqs() == list(range(seq)), "in order, nothing lost, nothing twice"
+    finally:
+        link.close()
+        observer.close()
+        proxy.close()
+
+
+@pytest.mark.broker
+def test_a_connection_silent_for_long_is_reconnected(mqtt_url: str, field_id: str) -> None:
+    """No PUBACK for ``reconnect_after_s``: the socket is shut down and paho reconnects, and
+    sends again what was not acknowledged; nothing is lost."""
+    topic = participant_topic(field_id, "t1", "state")
+    inbox = Inbox()
+    observer = MqttLink(mqtt_url, client_id="test-observer")
+    observer.subscribe(topic, inbox, qos=1)
+    observer.connect()
+    proxy = FreezingProxy(mqtt_url).start()
+    link = MqttLink(proxy.url, client_id="test-silent", reconnect_after_s=2.0).connect()
+    try:
+        wait_until(lambda: link.healthy, timeout_s=3)
+        proxy.freeze("test-silent", 4.0)
+        frozen_at = time.monotonic()
+        seq = _publish_states_while(link, topic, 0, lambda: time.monotonic() - frozen_at > 4.0)
+        assert link.forced_reconnects == 1
         wait_until(lambda: link.healthy, timeout_s=10)
-        assert link.healthy and link.fresh_clients == 1
+        assert link.healthy and link.fresh_clients == 0
         wait_until(lambda: set(inbox.seqs()) >= set(range(seq)), timeout_s=5)
-        assert set(inbox.seqs()) >= set(range(seq)), "nothing sent during the cut was lost"
+        assert set(inbox.seqs()) >= set(range(seq)), "nothing sent during the silence was lost"
     finally:
         link.close()
         observer.close()
