@@ -23,7 +23,11 @@ from mqtt_bridge.topics import ROOT, check_id
 
 Role = Literal["participant", "api", "worker", "bridge"]
 CLOUD_ROLES: tuple[Role, ...] = ("api", "worker", "bridge")
-_PBKDF2_ITERATIONS = 10_000
+# Mosquitto's own default.  Key stretching buys nothing for 192-bit random passwords, and the
+# broker hashes on its only thread for every CONNECT: at 10,000 iterations a burst of connections
+# (a run start, a thousand participants coming back after a broker restart) held every message
+# up (tests/mqtt_bridge/test_broker.py).
+_PBKDF2_ITERATIONS = 101
 
 
 @dataclass(frozen=True)
