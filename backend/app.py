@@ -43,6 +43,7 @@ from backend.queue import make_queue
 from backend.runs.router import router as runs_router
 from backend.scenarios import service as scenario_service
 from backend.scenarios.router import router as scenarios_router
+from backend.security import install as install_security_headers
 from db import migrate
 from db.session import engine_for, session_scope
 from mqtt_bridge.client import MqttLink
@@ -60,12 +61,7 @@ def _bootstrap_database(settings: Settings) -> None:
     migrate.upgrade(settings.database_url)
     with session_scope(settings.database_url) as session:
         scenario_service.sync_catalog(session)
-        auth_service.ensure_user(
-            session,
-            username=settings.admin_username,
-            password=settings.admin_password,
-            role="admin",
-        )
+        auth_service.bootstrap_accounts(session, settings=settings)
 
 
 def _claim_field(database_url: str, field_id: str, instance: str) -> SafetyState:
@@ -179,6 +175,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.add_exception_handler(DomainError, domain_error_handler)
     app.add_exception_handler(OperationalError, database_unavailable_handler)
     audit.install(app, secret=settings.secret_key)
+    install_security_headers(app)
     routers = (
         auth_router,
         scenarios_router,

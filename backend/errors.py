@@ -8,6 +8,8 @@ from fastapi.responses import JSONResponse
 
 class DomainError(Exception):
     status_code = 400
+    headers: dict[str, str] | None = None
+    """Extra response headers (e.g. Retry-After of a 429)."""
 
     def __init__(self, detail: str) -> None:
         super().__init__(detail)
@@ -38,7 +40,7 @@ class Forbidden(DomainError):
 
 async def domain_error_handler(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, DomainError)
-    headers = {"WWW-Authenticate": "Bearer"} if isinstance(exc, Unauthorized) else None
+    headers = {"WWW-Authenticate": "Bearer"} if isinstance(exc, Unauthorized) else exc.headers
     return JSONResponse({"detail": exc.detail}, status_code=exc.status_code, headers=headers)
 
 

@@ -38,6 +38,9 @@ class User(Base):
     role: Mapped[str] = mapped_column(String(16))
     active: Mapped[bool] = mapped_column(Boolean, default=True)
     created_at: Mapped[float] = mapped_column(Double)
+    token_version: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
+    """Carried by every token issued to the user; bumped on a role or password change and on
+    deactivation, so the tokens issued before are refused at once (backend/auth/tokens.py)."""
 
 
 class ScenarioRow(Base):

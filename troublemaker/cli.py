@@ -1,4 +1,4 @@
-"""The one command line: ``troublemaker up|api|worker|bridge|sim|broker|db|bench``.
+"""The one command line: ``troublemaker up|api|worker|bridge|sim|broker|db|users|bench``.
 
 Each process also runs alone (as in docker-compose); ``up`` starts them all on embedded defaults.
 """
@@ -25,6 +25,12 @@ db_app = typer.Typer(no_args_is_help=True, help="Database schema (Alembic migrat
 bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks writing machine-readable JSON.")
 app.add_typer(db_app, name="db")
 app.add_typer(bench_app, name="bench")
+users_app = typer.Typer(
+    no_args_is_help=True,
+    help="Accounts of the command centre. Passwords are read from a prompt, or from the first "
+    "line of stdin when it is not a terminal; never from the command line.",
+)
+app.add_typer(users_app, name="users")
 
 
 def _logging(name: str) -> None:
@@ -254,6 +260,109 @@ def db_downgrade(revision: str) -> None:
 
     _logging("db")
     migrate.downgrade(resolved_settings().database_url, revision)  # type: ignore[arg-type]
+
+
+def _accounts_database() -> str:
+    """The database the API uses, at the current schema (so accounts can be made before the
+    API first starts)."""
+    from db import migrate
+
+    url = resolved_settings().database_url
+    assert url is not None
+    migrate.upgrade(url)
+    return url
+
+
+def _read_password() -> str:
+    """A new password: typed twice at a prompt, or the first line of a non-terminal stdin."""
+    import getpass
+
+    if not sys.stdin.isatty():
+        return sys.stdin.readline().rstrip("\r\n")
+    password = getpass.getpass("new password: ")
+    if getpass.getpass("again: ") != password:
+        typer.echo("error: the two passwords differ; nothing changed", err=True)
+        raise typer.Exit(1)
+    return password
+
+
+def _account_command(change: Any) -> None:
+    """Run one account change, print the account after it, or the refusal (exit code 1)."""
+    from backend.errors import DomainError
+
+    try:
+        user = change(_accounts_database())
+    except DomainError as exc:
+        typer.echo(f"error: {exc.detail}", err=True)
+        raise typer.Exit(1) from None
+    state = "active" if user.active else "disabled"
+    typer.echo(f"{user.username}: {user.role}, {state} (earlier logins of this account end)")
+
+
+UserArg = Annotated[str, typer.Argument(help="The account's username.")]
+RoleArg = Annotated[str, typer.Argument(help="viewer | operator | instructor | admin")]
+
+
+@users_app.command("list")
+def users_list() -> None:
+    """Every account: username, role, active or disabled."""
+    from backend.auth import service
+
+    _logging("users")
+    for user in service.list_users(_accounts_database()):
+        typer.echo(f"{user.username}\t{user.role}\t{'active' if user.active else 'disabled'}")
+
+
+@users_app.command("add")
+def users_add(
+    username: UserArg,
+    role: Annotated[str, typer.Option(help="viewer | operator | instructor | admin")] = "viewer",
+) -> None:
+    """Create an account; its password is read as for every command here (8+ characters)."""
+    from backend.auth import service
+
+    _logging("users")
+    password = _read_password()
+    _account_command(
+        lambda url: service.create_user(url, username=username, password=password, role=role)
+    )
+
+
+@users_app.command("passwd")
+def users_passwd(username: UserArg) -> None:
+    """Set a new password for an account; its tokens end."""
+    from backend.auth import service
+
+    _logging("users")
+    password = _read_password()
+    _account_command(lambda url: service.set_password(url, username=username, password=password))
+
+
+@users_app.command("role")
+def users_role(username: UserArg, role: RoleArg) -> None:
+    """Change an account's role; its tokens end."""
+    from backend.auth import service
+
+    _logging("users")
+    _account_command(lambda url: service.set_role(url, username=username, role=role))
+
+
+@users_app.command("disable")
+def users_disable(username: UserArg) -> None:
+    """Disable an account: it can no longer log in and its tokens end."""
+    from backend.auth import service
+
+    _logging("users")
+    _account_command(lambda url: service.set_active(url, username=username, active=False))
+
+
+@users_app.command("enable")
+def users_enable(username: UserArg) -> None:
+    """Enable a disabled account again."""
+    from backend.auth import service
+
+    _logging("users")
+    _account_command(lambda url: service.set_active(url, username=username, active=True))
 
 
 @app.command()

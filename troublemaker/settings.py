@@ -8,6 +8,7 @@ placeholder value outside development.
 
 from __future__ import annotations
 
+import ipaddress
 from functools import lru_cache
 from pathlib import Path
 from typing import Literal
@@ -18,6 +19,17 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 DEV_SECRET = "development-only-secret-change-me"
 DEV_ADMIN_PASSWORD = "admin"
 EMBEDDED_MQTT_PORT = 18830
+MIN_SECRET_BYTES = 32
+
+
+def is_loopback(host: str) -> bool:
+    """Whether binding ``host`` keeps a server on this machine (127.0.0.0/8, ::1, localhost)."""
+    if host.casefold() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False  # a name: it may resolve to anything
 
 
 class Settings(BaseSettings):
@@ -64,9 +76,29 @@ class Settings(BaseSettings):
     def _refuse_placeholder_secrets(self) -> Settings:
         if self.env != "development":
             if self.secret_key == DEV_SECRET:
-                raise ValueError("TM_SECRET_KEY must be set outside development")
+                raise ValueError(
+                    f"TM_ENV={self.env}: TM_SECRET_KEY still has the public development value; "
+                    f"set it to {MIN_SECRET_BYTES} or more random bytes, e.g. "
+                    "`python -c 'import secrets; print(secrets.token_urlsafe(48))'`"
+                )
+            if len(self.secret_key.encode()) < MIN_SECRET_BYTES:
+                raise ValueError(
+                    f"TM_ENV={self.env}: TM_SECRET_KEY is {len(self.secret_key.encode())} bytes; "
+                    f"it signs every login token and needs at least {MIN_SECRET_BYTES} random "
+                    "bytes, e.g. `python -c 'import secrets; print(secrets.token_urlsafe(48))'`"
+                )
             if self.admin_password == DEV_ADMIN_PASSWORD:
-                raise ValueError("TM_ADMIN_PASSWORD must be changed outside development")
+                raise ValueError(
+                    f"TM_ENV={self.env}: TM_ADMIN_PASSWORD must not be the development "
+                    f"password {DEV_ADMIN_PASSWORD!r}"
+                )
+        elif self.secret_key == DEV_SECRET and not is_loopback(self.api_host):
+            raise ValueError(
+                f"TM_API_HOST={self.api_host} is reachable from the network, but TM_SECRET_KEY "
+                "is the public development value: anyone could sign an admin token.  Set "
+                f"TM_SECRET_KEY ({MIN_SECRET_BYTES}+ random bytes), or keep the API on "
+                "127.0.0.1 in development"
+            )
         return self
 
     @property

@@ -31,9 +31,10 @@ def _caller(request: Request, secret: str) -> tuple[str | None, str | None]:
     if not header.lower().startswith("bearer "):
         return None, None
     try:
-        return decode_token(header[7:], secret=secret)
+        claims = decode_token(header[7:], secret=secret)
     except Unauthorized:
         return None, None
+    return claims.username, claims.role
 
 
 def _spool(outbox: Outbox, row: AuditRow) -> None:

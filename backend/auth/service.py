@@ -1,36 +1,350 @@
-"""Users, password hashes (argon2) and bearer tokens (JWT, HS256)."""
+"""Accounts: users, roles and passwords, logins, and the check of a token against its account.
+
+Every change that should end a user's sessions (role, password, deactivation) bumps
+``users.token_version``; a token carries the version it was issued at and is refused once they
+differ (:func:`check_claims`).  Functions here open their own short sessions: no database
+connection is held while a password is hashed, and the in-process :class:`KnownAccounts` is told
+of a change only once it is committed.  The CLI calls the same functions.
+"""
 
 from __future__ import annotations
 
+import logging
+import threading
 import time
-from typing import Literal
+from dataclasses import dataclass
 
-import jwt
-from argon2 import PasswordHasher
-from argon2.exceptions import InvalidHashError, VerifyMismatchError
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
 
-from backend.errors import Forbidden, Unauthorized
+from backend.auth import passwords
+from backend.auth.schemas import TokenResponse
+from backend.auth.throttle import LoginThrottle
+from backend.auth.tokens import (
+    ROLE_RANK,
+    ROLES,
+    Role,
+    TokenClaims,
+    decode_token,
+    issue_token,
+    require_role,
+)
+from backend.errors import Conflict, Invalid, NotFound, Unauthorized
 from db.models import User
+from db.session import session_scope
+from troublemaker.settings import DEV_ADMIN_PASSWORD, Settings
 
-Role = Literal["viewer", "operator", "instructor", "admin"]
-ROLE_RANK: dict[str, int] = {"viewer": 0, "operator": 1, "instructor": 2, "admin": 3}
-_hasher = PasswordHasher()
+__all__ = [
+    "ROLES",
+    "ROLE_RANK",
+    "Role",
+    "decode_token",
+    "require_role",
+]
+
+log = logging.getLogger(__name__)
+WRONG = "unknown user or wrong password"
 
 
-def hash_password(password: str) -> str:
-    return _hasher.hash(password)
+@dataclass(frozen=True)
+class AccountState:
+    """What a token is checked against: the account's role, active flag and token version."""
+
+    username: str
+    role: str
+    active: bool
+    version: int
+
+    @classmethod
+    def of(cls, user: User) -> AccountState:
+        return cls(user.username, user.role, user.active, user.token_version)
+
+
+class KnownAccounts:
+    """The newest state of each account this process has seen, from the database or from its
+    own committed changes.  The e-stop checks a token against it without the database
+    (backend/deps.py, ``EstopCallerDep``): a change made elsewhere (the CLI) reaches it at the
+    account's next ordinary request."""
+
+    def __init__(self) -> None:
+        self._states: dict[str, AccountState] = {}
+        self._lock = threading.Lock()
+
+    def saw(self, state: AccountState) -> None:
+        with self._lock:
+            old = self._states.get(state.username)
+            # Versions only grow: a slow read must not bring back an older state.
+            if old is None or state.version >= old.version:
+                self._states[state.username] = state
+
+    def get(self, username: str) -> AccountState | None:
+        with self._lock:
+            return self._states.get(username)
+
+
+def check_claims(claims: TokenClaims, state: AccountState | None) -> None:
+    """Refuse (401) a token whose account is gone, disabled, or changed since it was issued."""
+    who = claims.username
+    if state is None:
+        raise Unauthorized(f"account {who} does not exist: log in again")
+    if not state.active:
+        raise Unauthorized(f"account {who} is disabled")
+    if state.version != claims.version or state.role != claims.role:
+        raise Unauthorized(
+            f"this token predates a change to account {who} (role, password or "
+            "deactivation): log in again"
+        )
+
+
+def account_state(database_url: str, username: str) -> AccountState | None:
+    """The account as the database has it now (one indexed read)."""
+    with session_scope(database_url) as session:
+        row = session.execute(
+            select(User.role, User.active, User.token_version).where(User.username == username)
+        ).one_or_none()
+    return None if row is None else AccountState(username, row.role, row.active, row.token_version)
+
+
+async def check_token(
+    token: str, *, secret: str, database_url: str, known: KnownAccounts
+) -> TokenClaims:
+    """The claims of a token that is valid now: signature, expiry, and the account (database)."""
+    claims = decode_token(token, secret=secret)
+    state = await run_in_threadpool(account_state, database_url, claims.username)
+    if state is not None:
+        known.saw(state)
+    check_claims(claims, state)
+    return claims
+
+
+def check_token_cached(token: str, *, secret: str, known: KnownAccounts) -> TokenClaims:
+    """The claims of a token with a valid signature and expiry whose account this process does
+    not know to be disabled or changed.  No I/O: for the e-stop."""
+    claims = decode_token(token, secret=secret)
+    state = known.get(claims.username)
+    if state is not None:
+        check_claims(claims, state)
+    return claims
+
+
+# --- logins ---------------------------------------------------------------------------------
+
+
+def _login_lookup(database_url: str, username: str) -> tuple[str, AccountState] | None:
+    with session_scope(database_url) as session:
+        user = session.scalar(select(User).where(User.username == username))
+        return None if user is None else (user.password_hash, AccountState.of(user))
+
+
+async def login(
+    *,
+    database_url: str,
+    username: str,
+    password: str,
+    address: str | None,
+    throttle: LoginThrottle,
+    known: KnownAccounts,
+    settings: Settings,
+) -> TokenResponse:
+    """A token for a correct password of an active account.
+
+    Throttled (429) per account and address; an unknown name is checked against a dummy hash,
+    so it costs as long as a known one and the answer is the same.
+    """
+    throttle.check(username=username, address=address)
+    found = await run_in_threadpool(_login_lookup, database_url, username)
+    matches = await passwords.verify(found[0] if found else None, password)
+    if found is None or not matches or not found[1].active:
+        throttle.failed(username=username, address=address)
+        raise Unauthorized(WRONG)
+    throttle.succeeded(username=username)
+    state = found[1]
+    known.saw(state)
+    return _token_for(state, settings)
+
+
+def _token_for(state: AccountState, settings: Settings) -> TokenResponse:
+    token = issue_token(
+        username=state.username,
+        role=state.role,
+        version=state.version,
+        secret=settings.secret_key,
+        ttl_s=settings.token_ttl_s,
+    )
+    return TokenResponse(access_token=token, username=state.username, role=state.role)
+
+
+async def change_own_password(
+    *,
+    database_url: str,
+    claims: TokenClaims,
+    old_password: str,
+    new_password: str,
+    throttle: LoginThrottle,
+    address: str | None,
+    known: KnownAccounts,
+    settings: Settings,
+) -> TokenResponse:
+    """Set the caller's password, given the old one; their other tokens end, a new one is
+    returned.  The old password is throttled like a login (it is as good a guessing oracle)."""
+    _check_policy(new_password)
+    throttle.check(username=claims.username, address=address)
+    found = await run_in_threadpool(_login_lookup, database_url, claims.username)
+    if found is None or not await passwords.verify(found[0], old_password):
+        throttle.failed(username=claims.username, address=address)
+        raise Unauthorized("the old password is wrong")
+    throttle.succeeded(username=claims.username)
+    new_hash = await passwords.hash_password(new_password)
+    user = await run_in_threadpool(
+        _update, database_url, claims.username, known, password_hash=new_hash
+    )
+    return _token_for(AccountState.of(user), settings)
+
+
+# --- managing accounts (admin API and CLI) ----------------------------------------------------
+
+
+def _check_policy(password: str) -> None:
+    try:
+        passwords.check_policy(password)
+    except ValueError as exc:
+        raise Invalid(str(exc)) from None
+
+
+def _check_role(role: str) -> Role:
+    if role not in ROLE_RANK:
+        raise Invalid(f"unknown role {role!r}: one of {', '.join(ROLES)}")
+    return role  # type: ignore[return-value]
+
+
+def _locked_user(session: Session, username: str) -> User:
+    user = session.scalar(select(User).where(User.username == username).with_for_update())
+    if user is None:
+        raise NotFound(f"no user {username!r}")
+    return user
+
+
+def _keep_an_admin(session: Session, user: User, *, role: str, active: bool) -> None:
+    """Refuse to demote or disable the last active admin: nobody could manage accounts then."""
+    if user.role != "admin" or not user.active or (role == "admin" and active):
+        return
+    # Locks every active admin, so two admins demoting each other at once cannot both win.
+    admins = session.scalars(
+        select(User.id).where(User.role == "admin", User.active).with_for_update()
+    ).all()
+    if len(admins) <= 1:
+        raise Conflict(
+            f"{user.username} is the last active admin: make another admin first, "
+            "or nobody can manage accounts"
+        )
+
+
+def _update(
+    database_url: str,
+    username: str,
+    known: KnownAccounts | None,
+    *,
+    role: str | None = None,
+    active: bool | None = None,
+    password_hash: str | None = None,
+) -> User:
+    with session_scope(database_url) as session:
+        user = _locked_user(session, username)
+        new_role = user.role if role is None else _check_role(role)
+        new_active = user.active if active is None else active
+        _keep_an_admin(session, user, role=new_role, active=new_active)
+        changed = new_role != user.role or new_active != user.active or password_hash is not None
+        user.role, user.active = new_role, new_active
+        if password_hash is not None:
+            user.password_hash = password_hash
+        if changed:
+            user.token_version += 1
+        session.flush()
+    if known is not None:
+        known.saw(AccountState.of(user))
+    log.info("account %s: role %s, active %s, token version %s", *_summary(user))
+    return user
+
+
+def _summary(user: User) -> tuple[str, str, bool, int]:
+    return user.username, user.role, user.active, user.token_version
+
+
+def list_users(database_url: str) -> list[User]:
+    with session_scope(database_url) as session:
+        return list(session.scalars(select(User).order_by(User.username)))
+
+
+def create_user(
+    database_url: str,
+    *,
+    username: str,
+    password: str,
+    role: str,
+    known: KnownAccounts | None = None,
+) -> User:
+    _check_policy(password)
+    role = _check_role(role)
+    password_hash = passwords.hash_blocking(password)
+    with session_scope(database_url) as session:
+        exists = session.scalar(
+            select(func.count()).select_from(User).where(User.username == username)
+        )
+        if exists:
+            raise Conflict(f"user {username!r} exists already")
+        user = User(
+            username=username,
+            password_hash=password_hash,
+            role=role,
+            active=True,
+            token_version=0,
+            created_at=time.time(),
+        )
+        session.add(user)
+        session.flush()
+    if known is not None:
+        known.saw(AccountState.of(user))
+    log.info("account %s created with role %s", username, role)
+    return user
+
+
+def set_role(
+    database_url: str, *, username: str, role: str, known: KnownAccounts | None = None
+) -> User:
+    return _update(database_url, username, known, role=role)
+
+
+def set_active(
+    database_url: str, *, username: str, active: bool, known: KnownAccounts | None = None
+) -> User:
+    return _update(database_url, username, known, active=active)
+
+
+def set_password(
+    database_url: str, *, username: str, password: str, known: KnownAccounts | None = None
+) -> User:
+    _check_policy(password)
+    return _update(database_url, username, known, password_hash=passwords.hash_blocking(password))
+
+
+# --- start-up ---------------------------------------------------------------------------------
+
+
+class BootstrapRefused(RuntimeError):
+    """The API must not start with these accounts (production with a development password)."""
 
 
 def ensure_user(session: Session, *, username: str, password: str, role: Role) -> User:
-    """Create the user if missing (used for the bootstrap admin); never overwrites a password."""
+    """Create the user if missing (the bootstrap admin, test fixtures); never overwrites."""
     user = session.scalar(select(User).where(User.username == username))
     if user is None:
         user = User(
             username=username,
-            password_hash=hash_password(password),
+            password_hash=passwords.hash_blocking(password),
             role=role,
+            active=True,
+            token_version=0,
             created_at=time.time(),
         )
         session.add(user)
@@ -38,38 +352,27 @@ def ensure_user(session: Session, *, username: str, password: str, role: Role) -
     return user
 
 
-def authenticate(session: Session, *, username: str, password: str) -> User:
-    user = session.scalar(select(User).where(User.username == username))
-    if user is None or not user.active:
-        raise Unauthorized("unknown user or wrong password")
-    try:
-        _hasher.verify(user.password_hash, password)
-    except (VerifyMismatchError, InvalidHashError):
-        raise Unauthorized("unknown user or wrong password") from None
-    return user
-
-
-def issue_token(*, username: str, role: str, secret: str, ttl_s: int) -> str:
-    now = int(time.time())
-    return jwt.encode(
-        {"sub": username, "role": role, "iat": now, "exp": now + ttl_s}, secret, algorithm="HS256"
+def bootstrap_accounts(session: Session, *, settings: Settings) -> None:
+    """Create the first admin if missing; in production, refuse to start while any active
+    account still has the development password (also on a database made in development,
+    where ``TM_ADMIN_PASSWORD`` never reached the existing admin)."""
+    ensure_user(
+        session,
+        username=settings.admin_username,
+        password=settings.admin_password,
+        role="admin",
     )
-
-
-def decode_token(token: str, *, secret: str) -> tuple[str, str]:
-    """(username, role) of a valid token; Unauthorized otherwise."""
-    try:
-        claims = jwt.decode(
-            token, secret, algorithms=["HS256"], options={"require": ["exp", "sub"]}
+    if settings.env == "development":
+        return
+    active = session.scalars(select(User).where(User.active).order_by(User.username)).all()
+    weak = [
+        u.username for u in active if passwords.verify_blocking(u.password_hash, DEV_ADMIN_PASSWORD)
+    ]
+    if weak:
+        names = ", ".join(weak)
+        raise BootstrapRefused(
+            f"TM_ENV={settings.env}: the account(s) {names} still have the development "
+            f"password {DEV_ADMIN_PASSWORD!r}. Set a new one with "
+            f"`troublemaker users passwd {weak[0]}` (or `troublemaker users disable "
+            f"{weak[0]}`) against this database, then start again."
         )
-    except jwt.PyJWTError as exc:
-        raise Unauthorized(f"invalid or expired token: {exc}") from None
-    role = claims.get("role")
-    if role not in ROLE_RANK:
-        raise Unauthorized("token carries no valid role")
-    return str(claims["sub"]), str(role)
-
-
-def require_role(role: str, needed: Role) -> None:
-    if ROLE_RANK[role] < ROLE_RANK[needed]:
-        raise Forbidden(f"this needs the {needed} role; you are {role}")

@@ -7,7 +7,8 @@ import contextlib
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from backend.auth.service import decode_token
+from backend.auth.service import check_token
+from backend.deps import known_accounts
 from backend.errors import Unauthorized
 from backend.field import service as field_service
 
@@ -20,7 +21,12 @@ async def live(websocket: WebSocket, token: str = "") -> None:
     settings = websocket.app.state.settings
     ctx = websocket.app.state.ctx
     try:
-        decode_token(token, secret=settings.secret_key)
+        await check_token(
+            token,
+            secret=settings.secret_key,
+            database_url=settings.database_url,
+            known=known_accounts(websocket.app),
+        )
     except Unauthorized as exc:
         await websocket.close(code=4401, reason=exc.detail[:120])
         return
