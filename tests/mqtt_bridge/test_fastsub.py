@@ -1,4 +1,5 @@
 import contextlib
+import itertools
 import socket
 import threading
 import time
@@ -158,3 +159,88 @@ def test_pings_while_busy_receiving() -> None:
     broker.close()
     assert from_client.count(b"\xc0\x00") >= 2
     assert got and set(got) == {b"xy"}
+
+
+def test_pings_every_half_second_and_gives_up_on_a_silent_broker() -> None:
+    """A broker (or a link) that stops answering is found within 1.5 s, whatever the
+    keepalive: PINGREQ every 0.5 s, and nothing back within 1 s of one is a dead link."""
+    sub = FastSubscriber(
+        "mqtt://127.0.0.1:1", client_id="x", filters={"#": 0}, on_publish=print, keepalive_s=10
+    )
+    client, broker = socket.socketpair()
+    client.setblocking(False)
+    failure: list[BaseException] = []
+
+    def read() -> None:
+        try:
+            sub._read_loop(client)
+        except LinkError as exc:
+            failure.append(exc)
+
+    started = time.monotonic()
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    pings: list[float] = []
+    broker.settimeout(0.05)
+    while reader.is_alive() and time.monotonic() - started < 5.0:
+        with contextlib.suppress(TimeoutError):
+            pings += [time.monotonic() - started] * broker.recv(100).count(b"\xc0\x00")
+    reader.join(1)
+    gave_up = time.monotonic() - started
+    sub._stop.set()
+    client.close()
+    broker.close()
+    assert failure and "no answer from the broker" in str(failure[0])
+    assert 1.0 < gave_up < 1.8, gave_up
+    assert pings and pings[0] <= 0.6 and all(b - a <= 0.6 for a, b in itertools.pairwise(pings))
+
+
+def _forget_session(url: str, client_id: str) -> None:
+    """Connect once with a clean session: the broker drops what it kept for ``client_id``."""
+    address = BrokerAddress.from_url(url)
+    with socket.create_connection((address.host, address.port), timeout=5) as sock:
+        sock.sendall(connect_packet(client_id, 5, None, None, clean_session=True))
+        assert sock.recv(4)[:2] == b"\x20\x02"
+        sock.sendall(b"\xe0\x00")
+
+
+@pytest.mark.broker
+def test_a_persistent_subscriber_gets_what_it_did_not_acknowledge_and_what_it_missed(
+    mqtt_url: str, field_id: str
+) -> None:
+    topic = f"p/{field_id}/x"
+    client_id = f"persistent-{field_id}"
+
+    def subscriber(into: list[bytes]) -> FastSubscriber:
+        return FastSubscriber(
+            mqtt_url,
+            client_id=client_id,
+            filters={topic: 1},
+            on_publish=lambda t, payload, r: into.append(payload),
+            persistent=True,
+            defer_acks=True,
+        ).start()
+
+    first: list[bytes] = []
+    sub = subscriber(first)
+    pub = MqttLink(mqtt_url, client_id="test-pub").connect()
+    try:
+        for k in range(10):
+            pub.publish_raw(topic, b"%d" % k, qos=1)
+        wait_until(lambda: len(first) == 10 and sub.handled == 10)
+        sub.acknowledge(4)  # the first four are safe; the broker keeps the other six
+        time.sleep(0.3)
+        sub.stop()
+        for k in range(10, 13):  # while nobody listens: queued for the session
+            pub.publish_raw(topic, b"%d" % k, qos=1)
+        time.sleep(0.3)
+        second: list[bytes] = []
+        sub = subscriber(second)
+        wait_until(lambda: len(second) >= 9)
+        time.sleep(0.3)
+    finally:
+        pub.close()
+        sub.stop()
+        _forget_session(mqtt_url, client_id)
+    assert first == [b"%d" % k for k in range(10)]
+    assert second == [b"%d" % k for k in range(4, 13)]

@@ -1,5 +1,6 @@
 import json
 import time
+from collections import deque
 
 import psycopg
 import pytest
@@ -180,3 +181,56 @@ def test_flushes_keep_their_rate_and_a_late_one_goes_at_once() -> None:
     assert recorder.until_next_flush() == 0.0
     # Then back on the rate, counted from the late one, not from the end of a flush.
     assert 0.15 < recorder.until_next_flush() <= 0.2
+
+
+def _seqs(url: str, field_id: str) -> list[int]:
+    with psycopg.connect(libpq_url(url)) as conn:
+        rows = conn.execute(
+            "select seq from telemetry where field_id = %s order by seq", (field_id,)
+        ).fetchall()
+    return [r[0] for r in rows]
+
+
+@pytest.mark.database
+@pytest.mark.broker
+def test_a_bridge_that_dies_loses_nothing_that_reached_the_broker_and_stores_nothing_twice(
+    database_url: str, mqtt_url: str, field_id: str
+) -> None:
+    """The bridge acknowledges a state only once it is committed: what it had received but not
+    stored when it died, what it had stored but not yet acknowledged, and what arrived while
+    it was away all come from the broker to the next bridge, and each is stored once."""
+    state_topic = participant_topic(field_id, "t1", "state")
+    pub = MqttLink(mqtt_url, client_id="test-pub").connect()
+    first = Recorder(database_url, field_id)
+    sub = first.subscriber(mqtt_url).start()
+    try:
+        for seq in range(100):
+            pub.publish(state_topic, _state("t1", seq), qos=1)
+        wait_until(lambda: first.stats.received == 100)
+        assert first.flush() == 100  # stored and acknowledged
+        for seq in range(100, 200):
+            pub.publish(state_topic, _state("t1", seq), qos=1)
+        wait_until(lambda: first.stats.received == 200)
+        # The crash comes between the commit and the PUBACKs of 100-149 ...
+        sub.acknowledge = lambda through: None  # type: ignore[method-assign]
+        first._states = deque(list(first._states)[:50])
+        assert first.flush() == 50
+        # ... and before 150-199 were written.
+        sub.stop()
+        first.close()
+        for seq in range(200, 250):  # while no bridge listens
+            pub.publish(state_topic, _state("t1", seq), qos=1)
+        time.sleep(0.3)
+        assert _seqs(database_url, field_id) == list(range(150))
+
+        second = Recorder(database_url, field_id)
+        sub = second.subscriber(mqtt_url).start()
+        wait_until(lambda: second.stats.received >= 150)
+        time.sleep(0.2)
+        assert second.flush() == 150
+        second.close()
+    finally:
+        pub.close()
+        sub.stop()
+    assert _seqs(database_url, field_id) == list(range(250))
+    assert second.stats.persisted == 150 and second.stats.already_stored == 50
