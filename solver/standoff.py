@@ -59,11 +59,16 @@ expected event is ~0.7-1 s (Green, Transp. Hum. Factors 2(3), 2000) and a car th
 state bound the target's decision is out well inside ``RESOLVE_WITHIN_S``."""
 RESOLVE_WITHIN_S = 3.0
 """The target decides within this long after both came to rest (s; issue 13, item 10)."""
-NEAR_M = 10.0
-"""A vehicle at rest within this arc length of its entry of the area is waiting at it (m): a
+NEAR_M = 20.0
+"""A vehicle at rest within this arc length of its entry of the area is waiting at it (m).  A
 stop line is set back from the conflict area by a crosswalk (~3-4 m) and a stopping margin
-(1-2 m), and a cautious driver stops a car length (~5 m) short of where it would have to; the
-target's own standoff is 3 m before its entry (GameConfig.leader_approach_m)."""
+(1-2 m), a cautious driver or an ADS that sees an object near its path holds a car length or
+two (5-10 m) further back, and the target's own standoff is 3 m before its entry
+(GameConfig.leader_approach_m).  It must reach at least as far as the game's δ guard goes
+blind: with the VUT standing 15 m before its entry the VUT model's crossing never comes inside
+the game's horizon, the interaction never starts and δ never fires; both stood for the rest
+of the run (measured in lockstep).  20 m is 4.5 s from rest at 2 m/s²: a vehicle that could
+still be through the area within seconds."""
 CLEAR_MARGIN_M = 0.5
 """The VUT must be at least this far before its entry for the target to drive through (m):
 covers the VUT's lateral offset from its path and its heading error at rest, which the

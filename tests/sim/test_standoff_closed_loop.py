@@ -11,8 +11,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pytest
 
 from backend.worker.cloudloop import CYCLE_S, CloudLoop, Outcome
+from mqtt_bridge.live import planner_frame
 from mqtt_bridge.protocol import Message, PlannerMsg, StateMsg
 from mqtt_bridge.topics import Topic, all_participants, field_topic
 from sim.generic_driver import GenericDriver, crossing_zone, idm_accel, profile
@@ -24,12 +26,10 @@ from solver.metrics import first_collision
 from solver.standoff import NEAR_M, RESOLVE_WITHIN_S, REST_SPEED_MPS
 
 FIELD = "standoff"
-STOP_BEFORE_M = 2.0
-"""Where the test VUT waits: this far before the conflict zone (m)."""
 
 
 class StopAndWaitDriver:
-    """The nominal generic driver, except that it stops ``STOP_BEFORE_M`` before the conflict
+    """The nominal generic driver, except that it stops ``stop_before_m`` before the conflict
     zone of any vehicle that has not passed it and waits there until it has (a moving or a
     standing one alike: a VUT whose ADS will not enter while an object is near its path).  With
     ``patience_s`` it goes once it has waited that long at rest: a driver who takes the way a
@@ -37,8 +37,9 @@ class StopAndWaitDriver:
 
     default_cruise_speed_mps = 8.0
 
-    def __init__(self, patience_s: float = math.inf) -> None:
+    def __init__(self, patience_s: float = math.inf, stop_before_m: float = 2.0) -> None:
         self.patience_s = patience_s
+        self.stop_before_m = stop_before_m
         self._inner = GenericDriver(profile("nominal"))
         self.reset()
 
@@ -61,9 +62,9 @@ class StopAndWaitDriver:
         p = self._inner.profile
         for other in obs.others.values():
             zone = crossing_zone(obs.route, obs.own, obs.own_s_m, other)
-            if zone is None or obs.own_s_m > zone.s_in_m - STOP_BEFORE_M + 0.5:
+            if zone is None or obs.own_s_m > zone.s_in_m - self.stop_before_m + 0.5:
                 continue
-            gap = zone.s_in_m - STOP_BEFORE_M - obs.own_s_m + p.standstill_gap_m
+            gap = zone.s_in_m - self.stop_before_m - obs.own_s_m + p.standstill_gap_m
             a = idm_accel(p, v=v, v0=obs.cruise_speed_mps, gap_m=gap, dv_mps=v)
             if a < cmd.accel_mps2:
                 cmd = DriverCommand(max(a, -p.max_decel_mps2), decision=f"waiting for {other.id}")
@@ -173,6 +174,7 @@ def checks(run: Run) -> tuple[np.ndarray, dict, dict]:
     assert alarmed, "the operator saw no alarm"
     assert alarmed[0].t <= standoff.decided_at_s + CYCLE_S
     assert alarmed[0].alarm == "standoff at the conflict area: target t1 yields"
+    assert planner_frame(alarmed[0])["alarm"] == alarmed[0].alarm  # the live hub forwards it
     over = standoff.over_at_s
     assert over is not None
     assert all(m.strategy == "standoff: yield" for m in alarmed if m.t < over)
@@ -181,8 +183,12 @@ def checks(run: Run) -> tuple[np.ndarray, dict, dict]:
     return t, vut, target
 
 
-def test_a_vut_that_never_takes_the_way_ends_the_run_with_the_target_holding() -> None:
-    run = run_standoff(StopAndWaitDriver())
+@pytest.mark.parametrize("stop_before_m", [2.0, 15.0])
+def test_a_vut_that_never_takes_the_way_ends_the_run_with_the_target_holding(
+    stop_before_m: float,
+) -> None:
+    # 15 m out the game's δ guard never saw the deadlock: both stood until the time limit.
+    run = run_standoff(StopAndWaitDriver(stop_before_m=stop_before_m))
     t, _, target = checks(run)
     standoff = run.loop.standoffs["t1"]
     assert standoff.unresolved_at_s is not None

@@ -124,23 +124,28 @@ def test_a_deep_rush_is_realised_too() -> None:
 
 
 class _NeverEnters:
-    """A VUT that drives up to the conflict area and then waits before it for good."""
+    """A VUT that drives up to the conflict area, creeps on at 0.5 m/s from 8 m before it and
+    stops for good just before it.  It keeps moving while the target waits, so this is no
+    standoff (solver.standoff: both at rest): the game's δ must end the deadlock.  (A VUT that
+    stands before the area while the target waits is a standoff, which the target resolves
+    within 3 s: tests/sim/test_standoff_closed_loop.py.)"""
 
     default_cruise_speed_mps = 6.0
 
     def __init__(self) -> None:
         occupancy = catalog.get("left-turn").occupancy("vut", "t1")
-        self._stop_at_m = occupancy.s_in_m - 8.0
+        self._creep_at_m = occupancy.s_in_m - 8.0
+        self._stop_at_m = occupancy.s_in_m - 0.5
 
     def reset(self) -> None:
         pass
 
     def step(self, obs: Observation) -> DriverCommand:
-        gap = self._stop_at_m - obs.own_s_m
         v = obs.own.speed_mps
-        if gap <= 0.5:
+        if obs.own_s_m >= self._stop_at_m:
             return DriverCommand(-3.0 if v > 0.05 else 0.0, decision="waiting")
-        wanted = min(obs.cruise_speed_mps, (2.0 * 2.0 * gap) ** 0.5)
+        gap = self._creep_at_m - obs.own_s_m
+        wanted = 0.5 if gap <= 0.5 else min(obs.cruise_speed_mps, (2.0 * 2.0 * gap) ** 0.5)
         return DriverCommand(max(-3.0, min(1.5, 1.5 * (wanted - v))), decision="approaching")
 
 
@@ -155,6 +160,7 @@ def test_rationality_check_ends_a_deadlock_and_the_target_drives_on() -> None:
     assert run.loop.passage_of("vut").t_in_s is None
     assert run.outputs[-1].done_reason is not None and "time limit" in run.outputs[-1].done_reason
     assert not r["valid"]
+    assert r["standoff"] is None
     assert r["planner"]["failed_solves"] == 0
 
 
