@@ -172,10 +172,15 @@ class Outbox:
         self._rejected = _count_lines(self._rejected_path)
         self._last_error: str | None = None
         self._stopping = threading.Event()
+        self._closed = False
         self._thread: threading.Thread | None = None
-        self._load()
+        irregular = self._load()
         self._fd = os.open(self.spool, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o600)
         self._file_bytes = os.fstat(self._fd).st_size
+        if irregular:
+            # A torn last line would run into the next record appended; lines kept aside would
+            # be kept aside again at every start: rewrite the spool with what waits.
+            self._compact()
         self._retrying = tenacity.Retrying(
             retry=tenacity.retry_if_exception_type(_TRANSIENT),
             wait=tenacity.wait_exponential_jitter(multiplier=0.1, max=max_wait_s, jitter=0.1),
@@ -204,6 +209,8 @@ class Outbox:
         )
         line += b"\n"
         with self._cond:
+            if self._closed:
+                raise RuntimeError(f"outbox {self.spool} is closed")
             if record.key in self._pending:
                 return record.key  # already waiting: the one row it will become is enough
             if self._pending_bytes + len(line) > self.max_bytes:
@@ -262,6 +269,9 @@ class Outbox:
         if self._thread is not None:
             self._thread.join(timeout_s)
         with self._cond:
+            # A thread still in a transaction after the timeout writes nothing more here: its
+            # record stays spooled and is applied again (harmlessly) by the next process.
+            self._closed = True
             os.close(self._fd)
             left = len(self._pending)
         os.close(self._lock_fd)  # releases the flock
@@ -313,6 +323,8 @@ class Outbox:
 
     def _done(self, key: str) -> None:
         with self._cond:
+            if self._closed:
+                return
             self._forget(key)
             if not self._pending:
                 # Nothing waits: start the file afresh.  Not fsync'd: were the truncation
@@ -364,11 +376,14 @@ class Outbox:
         self._fd = os.open(self.spool, os.O_WRONLY | os.O_APPEND)
         self._file_bytes = os.fstat(self._fd).st_size
 
-    def _load(self) -> None:
-        """What the spool holds from a process that died: every record put and not done."""
+    def _load(self) -> bool:
+        """What the spool holds from a process that died: every record put and not done.
+        Whether anything in it was torn or unreadable."""
         if not self.spool.exists():
-            return
-        lines = self.spool.read_bytes().split(b"\n")
+            return False
+        content = self.spool.read_bytes()
+        irregular = bool(content) and not content.endswith(b"\n")
+        lines = content.split(b"\n")
         for number, raw in enumerate(lines, 1):
             if not raw.strip():
                 continue
@@ -378,6 +393,7 @@ class Outbox:
                 # Only a write cut short by the crash can be torn, and its submit never
                 # returned: its caller was not told it was kept.
                 log.warning("outbox %s: line %d is incomplete, skipped", self.spool, number)
+                irregular = True
                 continue
             if line.op == "done":
                 self._forget(line.key)
@@ -385,15 +401,18 @@ class Outbox:
             decoder = self._decoders.get(line.kind)
             if decoder is None:
                 self._keep_unreadable(line, f"no record kind {line.kind!r} in this release")
+                irregular = True
                 continue
             try:
                 record = decoder.decode(line.record)
             except msgspec.DecodeError as exc:
                 self._keep_unreadable(line, str(exc))
+                irregular = True
                 continue
             size = len(raw) + 1
             self._pending[line.key] = _Pending(record, line.at, size)
             self._pending_bytes += size
+        return irregular
 
     def _keep_unreadable(self, line: _Line, why: str) -> None:
         log.error(

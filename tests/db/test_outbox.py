@@ -186,10 +186,15 @@ def test_a_torn_last_line_is_skipped_and_the_rest_replayed(
     dying.close()
     whole = dying.spool.read_bytes()
     dying.spool.write_bytes(whole[: len(whole) - 20])  # the second write cut short by a crash
+    after = _outbox(database_url, tmp_path)  # replays, then dies before applying
+    after.submit(_audit("/c"))  # appended after the torn line: must not run into it
+    after.close()
     with _outbox(database_url, tmp_path) as outbox:
+        assert outbox.state().pending == 2
         assert outbox.flush(10)
     with psycopg.connect(database_url) as conn:
-        assert conn.execute("select path from audit_log").fetchall() == [("/a",)]
+        paths = conn.execute("select path from audit_log order by id").fetchall()
+    assert paths == [("/a",), ("/c",)]
 
 
 def test_a_record_that_cannot_apply_is_kept_aside_and_the_rest_go_on(
