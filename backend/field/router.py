@@ -3,7 +3,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from backend.context import ContextDep
-from backend.deps import CallerDep, InstructorDep
+from backend.deps import CallerDep, EstopCallerDep, InstructorDep
 from backend.field import service
 from backend.field.schemas import EstopOut, FieldStatus
 
@@ -16,10 +16,11 @@ def get_field(ctx: ContextDep, caller: CallerDep) -> FieldStatus:
 
 
 @router.post("/estop")
-async def estop(ctx: ContextDep, caller: CallerDep) -> EstopOut:
+async def estop(ctx: ContextDep, caller: EstopCallerDep) -> EstopOut:
     """Emergency stop, for every logged-in role: every participant is told on the event loop
     before anything else, re-told until it acknowledges; the reply does not wait for the
-    database (the latch, the run's abort and the record are written after it)."""
+    database, not even to check the caller's token version (the latch, the run's abort and
+    the record are written after it)."""
     return service.emergency_stop(ctx, actor=caller.username, role=caller.role)
 
 
