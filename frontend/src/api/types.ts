@@ -88,6 +88,22 @@ export interface RunResult {
   pet_error_s?: number | null;
   /** Method troublemaker: how the game's planner did (solver/closedloop.py). */
   planner?: PlannerSummary | null;
+  /** Per target, the standoff at the conflict area the target resolved (solver/standoff.py). */
+  standoff?: Record<string, StandoffSummary> | null;
+  /** When the first standoff was resolved, s since the run's start; null if none was. */
+  standoff_resolved_at_s?: number | null;
+}
+
+/** A standoff: what the target did, and when (s since the run's start; null: did not happen). */
+export interface StandoffSummary {
+  /** "yield" (held, the VUT got the way), "clear" (drove out of the area) or "hold". */
+  action: string;
+  began_at_s: number;
+  decided_at_s: number;
+  resolved_at_s: number | null;
+  /** The target could not resolve it safely: the run was stopped. */
+  unresolved_at_s: number | null;
+  released_at_s: number | null;
 }
 
 /** Median, 99th percentile and maximum of a duration, ms. */

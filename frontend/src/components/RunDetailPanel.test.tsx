@@ -148,4 +148,45 @@ describe("RunDetailPanel", () => {
     expect(screen.getByText("No result (yet).")).toBeTruthy();
     expect(screen.getByText("No metrics recorded.")).toBeTruthy();
   });
+
+  it("says loudly that a standoff at the conflict area happened, and how it ended", () => {
+    const result = {
+      min_pet_s: null,
+      signed_pet_s: null,
+      first: null,
+      min_predicted_pet_s: null,
+      valid: false,
+      invalid_reason: "standoff at the conflict area (t1 yield, unresolved)",
+      standoff: {
+        t1: {
+          action: "yield",
+          began_at_s: 15.6,
+          decided_at_s: 17.2,
+          resolved_at_s: null,
+          unresolved_at_s: 22.3,
+          released_at_s: null,
+        },
+      },
+      standoff_resolved_at_s: null,
+    };
+    const { unmount } = render(<RunDetailPanel run={makeRunDetail({ result })} />);
+    expect(screen.getByRole("alert").textContent).toBe(
+      "standoff at the conflict area: both at rest from 15.6 s, target t1 chose to yield at" +
+        " 17.2 s; unresolved at 22.3 s, run stopped",
+    );
+    unmount();
+    const resolved = {
+      ...result,
+      standoff: { t1: { ...result.standoff.t1, resolved_at_s: 20.5, unresolved_at_s: null } },
+    };
+    const second = render(<RunDetailPanel run={makeRunDetail({ result: resolved })} />);
+    expect(screen.getByTestId("result-standoff").textContent).toContain("resolved at 20.5 s");
+    second.unmount();
+    render(
+      <RunDetailPanel
+        run={makeRunDetail({ result: { ...result, standoff: null, valid: true } })}
+      />,
+    );
+    expect(screen.queryByRole("alert")).toBeNull();
+  });
 });

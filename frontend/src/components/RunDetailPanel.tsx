@@ -1,4 +1,4 @@
-import type { PlannerSummary, RunDetail, RunResult, Spread } from "../api/types";
+import type { PlannerSummary, RunDetail, RunResult, Spread, StandoffSummary } from "../api/types";
 import { DASH, formatParams, formatSeconds, formatTimestamp, formatValue } from "../lib/format";
 
 interface Props {
@@ -50,6 +50,28 @@ function troublemakerRows(result: RunResult): Array<[string, string, string?]> {
   return rows;
 }
 
+function standoffText(target: string, s: StandoffSummary): string {
+  const at = (t: number) => `${t.toFixed(1)} s`;
+  const head = `standoff at the conflict area: both at rest from ${at(s.began_at_s)}, target ${target} chose to ${s.action} at ${at(s.decided_at_s)}`;
+  if (s.unresolved_at_s !== null)
+    return `${head}; unresolved at ${at(s.unresolved_at_s)}, run stopped`;
+  if (s.resolved_at_s !== null) return `${head}; resolved at ${at(s.resolved_at_s)}`;
+  return head;
+}
+
+/** A standoff the target had to resolve (docs/method.md §10): the run page says so loudly. */
+function StandoffNotice({ result }: { result: RunResult }) {
+  const standoffs = Object.entries(result.standoff ?? {});
+  if (standoffs.length === 0) return null;
+  return (
+    <div className="planner-alarm" role="alert" data-testid="result-standoff">
+      {standoffs.map(([target, s]) => (
+        <strong key={target}>{standoffText(target, s)}</strong>
+      ))}
+    </div>
+  );
+}
+
 function ResultTable({ result, startedAt }: { result: RunResult; startedAt: number | null }) {
   const samples = result.samples
     ? Object.entries(result.samples)
@@ -76,16 +98,19 @@ function ResultTable({ result, startedAt }: { result: RunResult; startedAt: numb
     ...troublemakerRows(result),
   ];
   return (
-    <table className="dense kv">
-      <tbody>
-        {rows.map(([k, v, id]) => (
-          <tr key={k}>
-            <th>{k}</th>
-            <td data-testid={id ? `result-${id}` : undefined}>{v}</td>
-          </tr>
-        ))}
-      </tbody>
-    </table>
+    <>
+      <StandoffNotice result={result} />
+      <table className="dense kv">
+        <tbody>
+          {rows.map(([k, v, id]) => (
+            <tr key={k}>
+              <th>{k}</th>
+              <td data-testid={id ? `result-${id}` : undefined}>{v}</td>
+            </tr>
+          ))}
+        </tbody>
+      </table>
+    </>
   );
 }
 
