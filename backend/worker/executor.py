@@ -95,7 +95,7 @@ def execute(run_id: int, settings: Settings, *, outbox: Outbox) -> None:
         raise
     finally:
         cloud.finish(outcome)
-        _finish(outbox, run_id, outcome, loop)
+        _finish(outbox, run_id, outcome, loop, alarms=cloud.alarms)
         link.close()
 
 
@@ -117,10 +117,19 @@ def drive_realtime(cloud: CloudLoop, timing: dict[str, float], run_id: int) -> O
             next_tick = time.monotonic()
 
 
-def _finish(outbox: Outbox, run_id: int, outcome: Outcome, loop: RunLoop) -> None:
-    """The outcome, the result, the metrics and the final transition: one outbox record."""
+def _finish(
+    outbox: Outbox,
+    run_id: int,
+    outcome: Outcome,
+    loop: RunLoop,
+    *,
+    alarms: list[tuple[float, str]] | None = None,
+) -> None:
+    """The outcome, the result, the metrics and the final transition: one outbox record.
+    ``alarms``: each distinct alarm the run raised, with when (unix s), into the result."""
     result = loop.result()
     result["end_reason"] = outcome.reason
+    result["alarms"] = [{"at": at, "alarm": text} for at, text in alarms or []]
     record = RunOutcome(
         run_id=run_id,
         state=cast(Literal["completed", "aborted"], outcome.state),

@@ -63,7 +63,13 @@ def test_a_result_that_waited_through_an_outage_and_a_killed_worker_is_written_o
     proxy.take_down()
     dying = _outbox(proxy.url, tmp_path)
     dying.start()
-    executor._finish(dying, run_id, Outcome("completed", "both crossed"), _Loop())  # type: ignore[arg-type]
+    executor._finish(
+        dying,
+        run_id,
+        Outcome("completed", "both crossed"),
+        _Loop(),  # type: ignore[arg-type]
+        alarms=[(12.5, "standoff at the conflict area: t1 yields")],
+    )
     assert dying.state().pending == 1
     dying.close()  # the worker dies with the result still waiting
     proxy.bring_back()
@@ -76,7 +82,11 @@ def test_a_result_that_waited_through_an_outage_and_a_killed_worker_is_written_o
         run = runs.get_run(session, run_id)
         assert (run.state, run.result) == (
             "completed",
-            {**_Loop().result(), "end_reason": "both crossed"},
+            {
+                **_Loop().result(),
+                "end_reason": "both crossed",
+                "alarms": [{"at": 12.5, "alarm": "standoff at the conflict area: t1 yields"}],
+            },
         )
         assert [m["name"] for m in runs.metrics_of(session, run_id)] == [
             "min_pet_s",
