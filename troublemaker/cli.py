@@ -501,7 +501,8 @@ def mqtt_credentials(
     access.write_credentials(accounts, out / "credentials.json")
     typer.echo(
         f"wrote {out}/mosquitto.conf, passwd, acl and credentials.json (secrets: 0600); "
-        f"run `mosquitto -c {out}/mosquitto.conf` and give each process "
+        f"run `mosquitto -c {out}/mosquitto.conf` (started as root, Mosquitto reads passwd and "
+        "acl as its own user: chown them to it) and give each process "
         f"TM_MQTT_CREDENTIALS={out}/credentials.json"
     )
 

@@ -71,8 +71,11 @@ def _submit(fn, *args):  # type: ignore[no-untyped-def]
 
 async def verify(password_hash: str | None, password: str) -> bool:
     """Whether ``password`` matches; against a dummy hash when ``password_hash`` is None."""
-    future = _submit(_verify, password_hash or DUMMY_HASH, password)
-    return password_hash is not None and bool(await asyncio.wrap_future(future))
+    # Awaited whatever the hash: the time it takes is the point.
+    matches = bool(
+        await asyncio.wrap_future(_submit(_verify, password_hash or DUMMY_HASH, password))
+    )
+    return password_hash is not None and matches
 
 
 async def hash_password(password: str) -> str:

@@ -254,7 +254,8 @@ export interface paths {
          * Estop
          * @description Emergency stop, for every logged-in role: every participant is told on the event loop
          *     before anything else, re-told until it acknowledges; the reply does not wait for the
-         *     database (the latch, the run's abort and the record are written after it).
+         *     database, not even to check the caller's token version (the latch, the run's abort and
+         *     the record are written after it).
          */
         post: operations["estop_api_field_estop_post"];
         delete?: never;
