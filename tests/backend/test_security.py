@@ -14,7 +14,7 @@ from backend.security import UI_POLICY, install
 from troublemaker.settings import Settings
 
 
-def _common(headers: object) -> None:
+def _common(headers: Headers) -> None:
     assert headers.get("x-frame-options") == "DENY"
     assert headers.get("x-content-type-options") == "nosniff"
     assert headers.get("referrer-policy") == "no-referrer"
