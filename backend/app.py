@@ -119,6 +119,9 @@ def create_app(settings: Settings) -> FastAPI:
         estops.attach()
         await asyncio.to_thread(estop_link.connect)
         estops.start()
+        # Both links' liveness (a PUBACK within 1 s) among the field view's services.
+        hub.watch_link("api-link", link)
+        hub.watch_link("estop-link", estop_link)
         supervisor = FieldSupervisor(
             database_url=settings.database_url,  # type: ignore[arg-type]
             field_id=settings.field_id,

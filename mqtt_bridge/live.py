@@ -173,6 +173,12 @@ class LiveHub:
         self.feed: FastSubscriber | None = None
         """The connection feeding the hub, if it is ``livefeed.fast_subscriber`` (whose counts
         ``services`` shows)."""
+        self._watched: dict[str, MqttLink] = {}
+
+    def watch_link(self, service_id: str, link: MqttLink) -> None:
+        """Show ``link``'s liveness (``MqttLink.healthy``, its round trip) among ``services``."""
+        with self._lock:
+            self._watched[service_id] = link
 
     def attach(self, link: MqttLink) -> None:
         """Feed from a paho link (decoded messages).  The API uses the fast subscriber
@@ -224,6 +230,27 @@ class LiveHub:
             for consumer in consumers:
                 consumer.offer(text)
 
+    def _link_services(self) -> list[dict[str, Any]]:
+        with self._lock:
+            watched = dict(self._watched)
+        out = []
+        for sid, link in watched.items():
+            rtt = link.round_trip_s
+            measured = "no round trip measured" if rtt is None else f"round trip {rtt * 1e3:.1f} ms"
+            out.append(
+                {
+                    "id": sid,
+                    "online": link.connected,
+                    "healthy": link.healthy,
+                    "detail": (
+                        f"{measured}; {link.liveness_failures} liveness failures, rejected"
+                        f" {link.rejected}, handler failures {link.handler_errors}"
+                    ),
+                    "t": time.time(),
+                }
+            )
+        return out
+
     def _feed_service(self) -> dict[str, Any] | None:
         """The live feed as a service: connected, and what it received and refused."""
         feed = self.feed
@@ -264,8 +291,9 @@ class LiveHub:
             return self._links.get(participant)
 
     def services(self) -> list[dict[str, Any]]:
-        """Health of the cloud services that report on the wire (the bridge), and of the live
-        feed (``live``: its counts of received and rejected messages)."""
+        """Health of the cloud services that report on the wire (the bridge), of the live feed
+        (``live``: its counts of received and rejected messages), and of the links given to
+        ``watch_link`` (their liveness)."""
         out = []
         for sid, link in self.links().items():
             if sid in SERVICE_IDS and link.status is not None:
@@ -281,7 +309,7 @@ class LiveHub:
         feed = self._feed_service()
         if feed is not None:
             out.append(feed)
-        return out
+        return out + self._link_services()
 
     def snapshot(self, participants: list[str]) -> list[dict[str, Any]]:
         """Link health of the given participants (and any other seen), for the field view."""

@@ -133,7 +133,12 @@ def test_hostile_payloads_from_a_participant_stop_nothing(
             time.sleep(1.0)
             assert _participants(stack)["t1"]["age_s"] < 0.5, "t1's states still stream"
 
-            # (a) e-stop after e-stop reaches every participant.
+            # (a) the API's links are alive (a PUBACK within 1 s, paho's thread running) ...
+            services = {s["id"]: s for s in stack.get("/api/field")["services"]}
+            for name in ("api-link", "estop-link"):
+                assert services[name]["online"] and services[name]["healthy"], services[name]
+                assert " 0 liveness failures" in services[name]["detail"], services[name]
+            # ... and e-stop after e-stop reaches every participant.
             for k in range(ESTOPS):
                 reply = stack.post("/api/field/estop")
                 assert reply["participants"], reply

@@ -3,6 +3,7 @@
 import asyncio
 import json
 import logging
+import re
 import threading
 import time
 
@@ -198,3 +199,21 @@ def test_the_live_feed_survives_hostile_payloads_and_a_failing_hub(
     assert len([m for m in logged if "live hub failed" in m]) == 1, logged
     (service,) = [s for s in hub.services() if s["id"] == "live"]
     assert "rejected 60" in service["detail"] and "hub failures 1" in service["detail"]
+
+
+@pytest.mark.broker
+def test_a_watched_links_liveness_is_a_service(mqtt_url: str, field_id: str) -> None:
+    hub = LiveHub(field_id)
+    link = MqttLink(mqtt_url, client_id="test-watched").connect()
+    hub.watch_link("api-link", link)
+    try:
+        deadline = time.monotonic() + 5
+        while not link.healthy and time.monotonic() < deadline:
+            time.sleep(0.02)
+        (service,) = [s for s in hub.services() if s["id"] == "api-link"]
+        assert service["online"] and service["healthy"], service
+        assert re.match(r"round trip \d+\.\d ms; 0 liveness failures", service["detail"])
+    finally:
+        link.close()
+    (service,) = [s for s in hub.services() if s["id"] == "api-link"]
+    assert not service["online"] and not service["healthy"]
