@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 from fastapi import FastAPI
 from fastapi.responses import Response
 from fastapi.testclient import TestClient
-from httpx import Headers
 
 from backend.app import create_app
 from backend.security import UI_POLICY, install
 from troublemaker.settings import Settings
 
 
-def _common(headers: Headers) -> None:
+def _common(headers: Mapping[str, str]) -> None:
     assert headers.get("x-frame-options") == "DENY"
     assert headers.get("x-content-type-options") == "nosniff"
     assert headers.get("referrer-policy") == "no-referrer"
