@@ -168,6 +168,10 @@ def test_hostile_payloads_from_a_participant_stop_nothing(
         log = stack.log.read_text()
         assert not re.search(r"Exception in thread|RecursionError", log), stack.tail(200)
         assert re.search(rf"\[bridge\].*rejected message on {re.escape(state_topic)} ", log)
+        # The run's worker subscribed after the bomb was retained: it got it first, and drove on.
+        assert re.search(
+            rf"\[worker\].*rejected message on {re.escape(state_topic)} .*nests deeper", log
+        ), stack.tail(100)
         bridge_rejected = re.findall(r"\[bridge\] .*received \d+, .* rejected (\d+),", log)
         assert bridge_rejected and int(bridge_rejected[-1]) >= len(LAX) + 1, stack.tail(100)
 
