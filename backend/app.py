@@ -36,7 +36,7 @@ from backend.field.router import router as field_router
 from backend.field.safety import SafetyState
 from backend.field.service import roles_of_all_scenarios
 from backend.field.supervisor import FieldSupervisor
-from backend.field.writer import OrderedWriter
+from backend.field.writer import RecordFeeder
 from backend.live.router import router as live_router
 from backend.outbox import open_outbox
 from backend.queue import make_queue
@@ -110,11 +110,16 @@ def create_app(settings: Settings) -> FastAPI:
             username=mqtt_user,
             password=mqtt_password,
         )
-        writer = OrderedWriter(database_url).start()
+        # Opened first: what a crashed API left in its spool (an e-stop's latch) is written
+        # before the field's safety state is read back.
+        outbox = open_outbox(settings, "api")
+        outbox.start()
+        await asyncio.to_thread(outbox.flush, 5.0)
+        records = RecordFeeder(outbox).start()
         estops = EstopDispatcher(
             estop_link,
             settings.field_id,
-            on_record=field_service.record_estop(writer, settings.field_id),
+            on_record=field_service.record_estop(records, settings.field_id),
         )
         estops.attach()
         await asyncio.to_thread(estop_link.connect)
@@ -146,11 +151,12 @@ def create_app(settings: Settings) -> FastAPI:
             commander=commander,
             supervisor=supervisor,
             estops=estops,
-            writer=writer,
+            records=records,
+            outbox=outbox,
             queue=queue,
         )
+        app.state.outbox = outbox
         viewers = contextlib.AsyncExitStack()
-        app.state.outbox = viewers.enter_context(open_outbox(settings, "api"))
         app.state.ctx.viewers = await viewers.enter_async_context(
             dashboards.serve(settings, hub=hub, view=supervisor.view)
         )
@@ -163,7 +169,9 @@ def create_app(settings: Settings) -> FastAPI:
                 await task
                 await viewers.aclose()
                 estops.stop()
-                await asyncio.to_thread(writer.stop)
+                await asyncio.to_thread(records.stop)
+                await asyncio.to_thread(outbox.flush, 5.0)
+                await asyncio.to_thread(outbox.close)
                 with contextlib.suppress(OperationalError):
                     await asyncio.to_thread(
                         _release_field, database_url, settings.field_id, instance

@@ -13,7 +13,8 @@ from fastapi import Depends, Request
 from backend.dashboards.service import Viewers
 from backend.field.estop import EstopDispatcher
 from backend.field.supervisor import FieldSupervisor
-from backend.field.writer import OrderedWriter
+from backend.field.writer import RecordFeeder
+from db.outbox import Outbox
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.commands import Commander
 from mqtt_bridge.live import LiveHub
@@ -26,8 +27,9 @@ class AppContext:
     commander: Commander
     supervisor: FieldSupervisor
     estops: EstopDispatcher
-    writer: OrderedWriter
-    """Writes that follow an e-stop, in order, retried while the database is away."""
+    records: RecordFeeder
+    """Hands the records that follow an e-stop to the outbox, in order, off the caller's thread."""
+    outbox: Outbox
     queue: procrastinate.App
     viewers: Viewers = field(default_factory=Viewers)
 

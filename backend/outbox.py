@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
+from backend.field.records import EstopAbort, FieldLatch
 from backend.runs.records import RunOutcome, RunTransition
 from db.outbox import Outbox, Record
 from db.records import AuditRow, EstopRow
 from troublemaker.settings import Settings
 
-KINDS: tuple[type[Record], ...] = (AuditRow, EstopRow, RunTransition, RunOutcome)
+KINDS: tuple[type[Record], ...] = (
+    AuditRow,
+    EstopRow,
+    RunTransition,
+    RunOutcome,
+    FieldLatch,
+    EstopAbort,
+)
 
 
 def open_outbox(settings: Settings, name: str) -> Outbox:

@@ -48,14 +48,18 @@ class AuditRow(Record, frozen=True, kw_only=True):
 
 
 class EstopRow(Record, frozen=True, kw_only=True):
-    """One ``estops`` row (db.models.EstopRecord), keyed by the e-stop's id (``key``, 32 hex).
+    """One state of an ``estops`` row (db.models.EstopRecord), keyed by the e-stop's id
+    (``estop``, 32 hex).
 
-    Written again with the same key, it updates the row with what is known by then (the
-    acknowledgements, the sends, the confirmation or the alarm): submit it when the e-stop goes
-    out and again when it is confirmed or alarmed.
+    Submitted again for the same e-stop (a record of its own, with a key of its own: the outbox
+    keeps one record per key), it updates the row with what is known by then (the
+    acknowledgements, the sends, the confirmation or the alarm): submit one when the e-stop goes
+    out and another when it is confirmed or alarmed.  Applied in order, the last one wins.
     """
 
     kind: ClassVar[str] = "estop"
+    estop: str
+    """The e-stop's id (``estops.key``)."""
     field_id: str
     actor: str
     role: str
@@ -70,7 +74,7 @@ class EstopRow(Record, frozen=True, kw_only=True):
 
     def apply(self, session: Session) -> None:
         values: dict[str, Any] = {
-            "key": self.key,
+            "key": self.estop,
             "field_id": self.field_id,
             "actor": self.actor,
             "role": self.role,

@@ -71,5 +71,10 @@ class FieldStatus(BaseModel):
     )
     estop: EstopOut | None
     database_ok: bool
+    records_waiting: str | None = Field(
+        default=None,
+        description="records (audit rows, an e-stop's latch and record, run transitions) kept "
+        "on the API's disk until the database takes them, or None when none wait",
+    )
     participants: list[ParticipantOut]
     services: list[ServiceOut]

@@ -5,13 +5,11 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 
-from sqlalchemy.dialects.postgresql import insert
-from sqlalchemy.orm import Session
-
 from backend.context import AppContext
 from backend.errors import Conflict
 from backend.field import safety
 from backend.field.estop import Estop
+from backend.field.records import EstopAbort, FieldLatch
 from backend.field.schemas import (
     EstopOut,
     EstopParticipantOut,
@@ -20,10 +18,9 @@ from backend.field.schemas import (
     ServiceOut,
 )
 from backend.field.supervisor import known_participants
-from backend.field.writer import OrderedWriter
-from backend.runs import service as runs
+from backend.field.writer import RecordFeeder
 from backend.scenarios.service import get_scenario
-from db.models import EstopRecord
+from db.records import EstopRow
 from db.session import session_scope
 
 log = logging.getLogger(__name__)
@@ -42,6 +39,7 @@ def status(ctx: AppContext) -> FieldStatus:
         hold_allows_reset=state.hold_allows_reset,
         estop=estop_out(ctx.estops.snapshot()),
         database_ok=ctx.supervisor.database_ok,
+        records_waiting=ctx.outbox.state().describe(),
         participants=[
             _with_clock(ctx, ParticipantOut(**p)) for p in ctx.hub.snapshot(view.participants)
         ],
@@ -91,8 +89,8 @@ def emergency_stop(ctx: AppContext, *, actor: str, role: str) -> EstopOut:
 
     Nothing here waits on the database or on a thread: the participants are told, the worker
     is told to abort the running run, the latch is set in memory, and the reply goes out.  The
-    latch, the run's abort and the e-stop's record are written afterwards, retried until the
-    database takes them (``ctx.writer``, in order).
+    latch, the run's abort and the e-stop's record go to the outbox afterwards, which writes
+    them in order once the database takes them (``backend/field/records.py``).
     """
     supervisor = ctx.supervisor
     estop = ctx.estops.trigger(known_participants(supervisor.view, ctx.hub), actor=actor, role=role)
@@ -102,55 +100,36 @@ def emergency_stop(ctx: AppContext, *, actor: str, role: str) -> EstopOut:
     if running is not None:
         ctx.commander.run_control(running, "estop", reason=reason)
     supervisor.view.state, supervisor.view.reason = "estopped", reason
-    field_id = supervisor.field_id
-
-    def write(session: Session) -> None:
-        safety.save_latch(session, field_id, actor=actor, at=estop.at)
-        _abort_running(ctx, session, field_id=field_id, actor=actor, reason=reason, told=running)
-
-    ctx.writer.submit(write, what=f"the e-stop latch by {actor}")
+    ctx.records.submit(FieldLatch(field_id=supervisor.field_id, actor=actor, at=estop.at))
+    ctx.records.submit(
+        EstopAbort(field_id=supervisor.field_id, actor=actor, reason=reason, at=estop.at)
+    )
     return estop_out(ctx.estops.snapshot()) or estop_out(estop)  # type: ignore[return-value]
 
 
-def _abort_running(
-    ctx: AppContext, session: Session, *, field_id: str, actor: str, reason: str, told: int | None
-) -> None:
-    running = runs.active_run(session, field_id=field_id, states=("running",))
-    if running is None:
-        return
-    if running.id != told:
-        # Started after the supervisor's last look: the worker has not been told yet.
-        ctx.commander.run_control(running.id, "estop", reason=reason)
-    runs.transition(session, running.id, "aborted", actor=actor, reason=reason)
-
-
-def record_estop(writer: OrderedWriter, field_id: str) -> Callable[[Estop], None]:
-    """The e-stop dispatcher's ``on_record``: every change of an e-stop, upserted by its key."""
+def record_estop(records: RecordFeeder, field_id: str) -> Callable[[Estop], None]:
+    """The e-stop dispatcher's ``on_record``: every change of an e-stop, one ``estops`` row
+    upserted by its key."""
 
     def on_record(estop: Estop) -> None:
-        row = {
-            "key": estop.key,
-            "field_id": field_id,
-            "actor": estop.actor,
-            "role": estop.role,
-            "at": estop.at,
-            "participants": list(estop.participants),
-            "acked_at": {
-                p.participant: p.acked_at
-                for p in estop.participants.values()
-                if p.acked_at is not None
-            },
-            "sends": sum(p.sends for p in estop.participants.values()),
-            "confirmed_at": estop.confirmed_at,
-            "alarm": estop.alarm,
-        }
-
-        def write(session: Session) -> None:
-            statement = insert(EstopRecord).values(**row)
-            update = {k: statement.excluded[k] for k in row if k not in ("key", "at")}
-            session.execute(statement.on_conflict_do_update(index_elements=["key"], set_=update))
-
-        writer.submit(write, what=f"the record of e-stop {estop.key[:8]}")
+        records.submit(
+            EstopRow(
+                estop=estop.key,
+                field_id=field_id,
+                actor=estop.actor,
+                role=estop.role,
+                at=estop.at,
+                participants=list(estop.participants),
+                acked_at={
+                    p.participant: p.acked_at
+                    for p in estop.participants.values()
+                    if p.acked_at is not None
+                },
+                sends=sum(p.sends for p in estop.participants.values()),
+                confirmed_at=estop.confirmed_at,
+                alarm=estop.alarm,
+            )
+        )
 
     return on_record
 

@@ -93,6 +93,7 @@ def _every_kind(url: str) -> list[Record]:
     return [
         _audit(),
         EstopRow(
+            estop="e0",
             field_id="f1",
             actor="o1",
             role="operator",
@@ -148,6 +149,7 @@ def test_applied_then_killed_before_the_trim_adds_no_second_row(
 
 def test_an_estop_written_again_updates_its_one_row(database_url: str, tmp_path: Path) -> None:
     sent = EstopRow(
+        estop="e1",
         field_id="f1",
         actor="o1",
         role="operator",
@@ -157,7 +159,7 @@ def test_an_estop_written_again_updates_its_one_row(database_url: str, tmp_path:
         sends=1,
     )
     confirmed = EstopRow(
-        key=sent.key,
+        estop="e1",
         field_id="f1",
         actor="o1",
         role="operator",
@@ -167,14 +169,16 @@ def test_an_estop_written_again_updates_its_one_row(database_url: str, tmp_path:
         sends=1,
         confirmed_at=1.01,
     )
-    with _outbox(database_url, tmp_path) as outbox:
-        outbox.submit(sent)
-        assert outbox.flush(10)
-        outbox.submit(confirmed)
+    outbox = _outbox(database_url, tmp_path)
+    # Both wait in the spool before either is applied (as in an outage): both are kept.
+    outbox.submit(sent)
+    outbox.submit(confirmed)
+    assert outbox.state().pending == 2
+    with outbox:
         assert outbox.flush(10)
     with psycopg.connect(database_url) as conn:
-        rows = conn.execute("select acked_at, confirmed_at from estops").fetchall()
-    assert rows == [({"t1": 1.01}, 1.01)]
+        rows = conn.execute("select key, acked_at, confirmed_at from estops").fetchall()
+    assert rows == [("e1", {"t1": 1.01}, 1.01)]
 
 
 def test_a_torn_last_line_is_skipped_and_the_rest_replayed(

@@ -1039,6 +1039,11 @@ export interface components {
             participants: components["schemas"]["ParticipantOut"][];
             /** Reason */
             reason: string | null;
+            /**
+             * Records Waiting
+             * @description records (audit rows, an e-stop's latch and record, run transitions) kept on the API's disk until the database takes them, or None when none wait
+             */
+            records_waiting?: string | null;
             /** Services */
             services: components["schemas"]["ServiceOut"][];
             /** State */
