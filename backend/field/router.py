@@ -3,7 +3,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from backend.context import ContextDep
-from backend.deps import CallerDep, EstopCallerDep, InstructorDep
+from backend.deps import EstopCallerDep, InstructorDep
 from backend.field import service
 from backend.field.schemas import EstopOut, FieldStatus
 
@@ -11,7 +11,9 @@ router = APIRouter(prefix="/api/field", tags=["field"])
 
 
 @router.get("")
-def get_field(ctx: ContextDep, caller: CallerDep) -> FieldStatus:
+def get_field(ctx: ContextDep, caller: EstopCallerDep) -> FieldStatus:
+    """The field as the supervisor sees it.  Checked like the e-stop, without the database: in
+    an outage the operator must still see the field (and that records wait for the database)."""
     return service.status(ctx)
 
 
