@@ -123,7 +123,7 @@ def test_every_link_measures_its_round_trip_even_if_it_only_publishes(mqtt_url: 
     try:
         wait_until(lambda: link.healthy, timeout_s=3)
         assert link.healthy and link.round_trip_s is not None
-        assert 0.0 < link.round_trip_s < 0.1  # loopback
+        assert 0.0 < link.round_trip_s <= link.round_trip_limit_s
     finally:
         link.close()
     assert not link.connected and not link.healthy
