@@ -30,6 +30,8 @@ import type {
   RunTelemetry,
   Scenario,
   ScenarioMap,
+  User,
+  UserRole,
 } from "./types";
 
 export class ApiError extends Error {
@@ -290,6 +292,49 @@ export class ApiClient {
 
   audit(query: { limit?: number; actor?: string } = {}): Promise<AuditEntry[]> {
     return this.call(this.http.GET("/api/audit", { params: { query } }));
+  }
+
+  /** Every account (admin). */
+  users(): Promise<User[]> {
+    return this.call(this.http.GET("/api/users"));
+  }
+
+  /** Creates an account (admin); 409 when the name is taken, 422 for a short password. */
+  createUser(username: string, password: string, role: UserRole): Promise<User> {
+    return this.call(
+      this.http.POST("/api/users/{username}", {
+        params: { path: { username } },
+        body: { password, role },
+      }),
+    );
+  }
+
+  /** Changes an account's role (admin); its sessions end. */
+  setUserRole(username: string, role: UserRole): Promise<User> {
+    return this.call(
+      this.http.PUT("/api/users/{username}/role", {
+        params: { path: { username } },
+        body: { role },
+      }),
+    );
+  }
+
+  /** Sets an account's password (admin); its sessions end. */
+  setUserPassword(username: string, password: string): Promise<User> {
+    return this.call(
+      this.http.PUT("/api/users/{username}/password", {
+        params: { path: { username } },
+        body: { password },
+      }),
+    );
+  }
+
+  /** Disables or enables an account (admin); disabling ends its sessions. */
+  setUserActive(username: string, active: boolean): Promise<User> {
+    const opts = { params: { path: { username } } };
+    return active
+      ? this.call(this.http.POST("/api/users/{username}/enable", opts))
+      : this.call(this.http.POST("/api/users/{username}/disable", opts));
   }
 }
 

@@ -211,7 +211,11 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** Get Field */
+        /**
+         * Get Field
+         * @description The field as the supervisor sees it.  Checked like the e-stop, without the database: in
+         *     an outage the operator must still see the field (and that records wait for the database).
+         */
         get: operations["get_field_api_field_get"];
         put?: never;
         post?: never;

@@ -40,6 +40,8 @@ export type Point = [number, number];
 
 export type LoginRequest = Schemas["LoginRequest"];
 export type LoginResponse = Schemas["TokenResponse"];
+/** An account as an admin sees it (backend/auth/schemas.py). */
+export type User = Schemas["UserOut"];
 
 export type ScenarioParameter = Schemas["ParameterOut"];
 export type Scenario = Schemas["ScenarioOut"];

@@ -1,5 +1,6 @@
 import type { Session } from "../api/session";
-import type { Dashboards, FieldStatus } from "../api/types";
+import type { Dashboards, FieldStatus, UserRole } from "../api/types";
+import { hasRole } from "../lib/roles";
 import { hrefOf, type Route } from "../lib/route";
 import type { LinkStatus } from "../lib/staleness";
 import type { Received } from "../live/store";
@@ -19,11 +20,12 @@ interface Props {
   onEstop: (() => Promise<unknown>) | null;
 }
 
-const VIEWS: Array<{ route: Route; label: string }> = [
+const VIEWS: Array<{ route: Route; label: string; needs?: UserRole }> = [
   { route: { view: "live" }, label: "Live" },
   { route: { view: "history" }, label: "History" },
   { route: { view: "campaigns" }, label: "Campaigns" },
   { route: { view: "audit" }, label: "Audit" },
+  { route: { view: "users" }, label: "Users", needs: "admin" },
 ];
 
 function ViewerLinks({ dashboards }: Pick<Props, "dashboards">) {
@@ -73,7 +75,7 @@ export function Header({ session, field, link, now, route, dashboards, onLogout,
       )}
       {session && (
         <nav className="views" aria-label="Views">
-          {VIEWS.map((v) => (
+          {VIEWS.filter((v) => !v.needs || hasRole(session.role, v.needs)).map((v) => (
             <a
               key={v.route.view}
               href={hrefOf(v.route)}

@@ -11,6 +11,7 @@ import { CampaignView } from "../views/CampaignView";
 import { HistoryView } from "../views/HistoryView";
 import { LiveView } from "../views/LiveView";
 import { RunView } from "../views/RunView";
+import { UsersView } from "../views/UsersView";
 
 interface Props {
   api: ApiClient;
@@ -65,6 +66,8 @@ export function Shell({ api, store, probe, session, route, now, onAuthFailure }:
       return <RunView api={api} runId={route.runId} />;
     case "audit":
       return <AuditView api={api} />;
+    case "users":
+      return <UsersView api={api} session={session} />;
     case "campaigns":
       return <CampaignsView api={api} userRole={session.role} />;
     case "campaign":

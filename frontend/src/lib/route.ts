@@ -9,6 +9,7 @@ export type Route =
   | { view: "history" }
   | { view: "run"; runId: number }
   | { view: "audit" }
+  | { view: "users" }
   | { view: "campaigns" }
   | { view: "campaign"; campaignId: number };
 
@@ -23,6 +24,8 @@ export function parseRoute(hash: string): Route {
       return { view: "history" };
     case "/audit":
       return { view: "audit" };
+    case "/users":
+      return { view: "users" };
     case "/campaigns":
       return { view: "campaigns" };
     default:
