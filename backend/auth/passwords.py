@@ -12,13 +12,16 @@ from __future__ import annotations
 import asyncio
 import secrets
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import TypeVar
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError, VerifyMismatchError
 
 from backend.errors import DomainError
 
+T = TypeVar("T")
 MIN_LENGTH = 8
 MAX_LENGTH = 256
 # One thread: argon2 itself runs 4 lanes, and the machine the API shares with the worker and
@@ -61,7 +64,7 @@ def _verify(password_hash: str, password: str) -> bool:
 DUMMY_HASH = _hasher.hash(secrets.token_urlsafe(16))
 
 
-def _submit(fn, *args):  # type: ignore[no-untyped-def]
+def _submit(fn: Callable[..., T], *args: str) -> Future[T]:
     if not _pending.acquire(blocking=False):
         raise HashingBusy()
     future = _executor.submit(fn, *args)

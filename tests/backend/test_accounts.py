@@ -170,9 +170,14 @@ def test_the_users_api_is_for_admins_and_audited_by_name(client: TestClient) -> 
     unknown_role = client.put("/api/users/otto/role", json={"role": "root"}, headers=admin)
     assert unknown_role.status_code == 422
     assert client.post("/api/users/nobody/disable", headers=admin).status_code == 404
-    paths = [(e["path"], e["actor"]) for e in client.get("/api/audit", headers=admin).json()]
-    assert ("/api/users/otto", "admin") in paths
-    assert ("/api/users/nobody/disable", "admin") in paths
+    wanted = {("/api/users/otto", "admin"), ("/api/users/nobody/disable", "admin")}
+    deadline = time.monotonic() + 10
+    while True:  # audit rows are written after the reply (backend/audit), so wait for them
+        rows = client.get("/api/audit", headers=admin).json()
+        if wanted <= {(e["path"], e["actor"]) for e in rows} or time.monotonic() > deadline:
+            break
+        time.sleep(0.1)
+    assert wanted <= {(e["path"], e["actor"]) for e in rows}
 
 
 def test_the_last_active_admin_cannot_be_demoted_or_disabled(client: TestClient) -> None:
