@@ -7,7 +7,9 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test setup frontend lint bench clean system-deps
 
+# Debian's Mosquitto is the broker `up` starts: installed here when missing (root or sudo).
 run: setup frontend
+	scripts/ensure-system-deps.sh mosquitto
 	$(BIN)/troublemaker up
 
 test: setup frontend system-deps
@@ -41,7 +43,8 @@ frontend/node_modules/.package-lock.json: frontend/package-lock.json
 frontend/dist/index.html: frontend/node_modules/.package-lock.json $(shell find frontend/src frontend/index.html -type f 2>/dev/null)
 	cd frontend && npm run build
 
-# Debian packages the tests need: chromium (browser tests) and docker-compose (compose config check).
+# Debian packages the tests need: chromium (browser tests), mosquitto (the broker) and
+# docker-compose (compose config check).
 system-deps:
 	scripts/ensure-system-deps.sh
 

@@ -1,10 +1,15 @@
 # The same processes `troublemaker up` starts, one container each, on a real Postgres and a
-# real Mosquitto.  Checked by tests/test_compose.py (`docker-compose config -q`).
+# real Mosquitto with the accounts and ACL `up` gives its own (mqtt_bridge/access.py): no
+# anonymous client, a participant may publish only its own state and read only its own commands.
+# Checked by tests/test_compose.py (`docker-compose config -q`).
 version: "3.8"
 
 x-env: &env
   DATABASE_URL: postgresql://troublemaker:${POSTGRES_PASSWORD:-troublemaker}@postgres:5432/troublemaker
   MQTT_URL: mqtt://mosquitto:1883
+  # Each process takes its own account from here (written by the mqtt-credentials service).
+  TM_MQTT_CREDENTIALS: /mqtt/credentials.json
+  TM_FIELD_ID: ${TM_FIELD_ID:-field1}
   TM_ENV: ${TM_ENV:-development}
   TM_SECRET_KEY: ${TM_SECRET_KEY:-development-only-secret-change-me}
   TM_ADMIN_PASSWORD: ${TM_ADMIN_PASSWORD:-admin}
@@ -13,6 +18,8 @@ x-app: &app
   build: .
   image: troublemaker:latest
   environment: *env
+  volumes:
+    - mqtt:/mqtt:ro
   depends_on:
     postgres:
       condition: service_healthy
@@ -34,10 +41,30 @@ services:
       interval: 2s
       retries: 30
 
+  # One shot, before the broker: accounts, password file and ACL into the shared volume.
+  mqtt-credentials:
+    build: .
+    image: troublemaker:latest
+    entrypoint: ["/deploy/mqtt-credentials.sh"]
+    environment:
+      TM_PARTICIPANTS: ${TM_PARTICIPANTS:-vut,t1,t2}
+      TM_FIELD_ID: ${TM_FIELD_ID:-field1}
+    volumes:
+      - mqtt:/mqtt
+      - ./deploy/mqtt-credentials.sh:/deploy/mqtt-credentials.sh:ro
+    restart: "no"
+
+  # Reached by the app containers on the compose network only (no port on the host); field
+  # devices get their entry of credentials.json and a route to it.
   mosquitto:
     image: eclipse-mosquitto:2
+    command: ["mosquitto", "-c", "/mqtt/mosquitto.conf"]
     volumes:
-      - ./deploy/mosquitto.conf:/mosquitto/config/mosquitto.conf:ro
+      - mqtt:/mqtt:ro
+    depends_on:
+      mqtt-credentials:
+        condition: service_completed_successfully
+    restart: unless-stopped
 
   api:
     <<: *app
@@ -62,3 +89,4 @@ services:
 
 volumes:
   pgdata:
+  mqtt:

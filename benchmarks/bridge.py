@@ -4,10 +4,11 @@ bridge into Postgres, with the API's live stream and a WebSocket client of it be
     python -m benchmarks.bridge --participants 1000 --seconds 60 --json bench/bridge.json
 
 Processes, as in production: publishers (``--publishers`` processes, each participant a stream
-of ``state`` messages at QoS 0; ``PARTICIPANTS_PER_CONNECTION`` of them share one connection to
-keep the load generator cheap), the bridge (``mqtt_bridge.recorder.run_bridge``), the API
-(``backend.app.create_app`` under uvicorn: live hub, field supervisor, job queue) and one
-client of its ``/api/live`` WebSocket, logged in as a browser would be.  Measured:
+of ``state`` messages at QoS 1, as participants publish them; ``PARTICIPANTS_PER_CONNECTION`` of
+them share one connection to keep the load generator cheap), the bridge
+(``mqtt_bridge.recorder.run_bridge``), the API (``backend.app.create_app`` under uvicorn: live
+hub, field supervisor, job queue) and one client of its ``/api/live`` WebSocket, logged in as a
+browser would be.  Measured:
 
 - ``lost``: states sent minus rows in ``telemetry`` for the run's field (counted in SQL);
 - ``db_lag_ms``: commit time minus the sender's ``t``, per row, in the bridge;
@@ -20,9 +21,9 @@ client of its ``/api/live`` WebSocket, logged in as a browser would be.  Measure
   (zero loss, everything in within 2 s of the end), the ceiling the bridge is compared with.
 
 Broker: ``mqtt_url`` if given, else Debian's ``/usr/sbin/mosquitto`` on a free loopback port
-with a generated configuration (broker defaults, as deploy/mosquitto.conf), else the embedded
-amqtt broker — far too slow for 20,000 msg/s, and the JSON says so.  Database: a new database
-on ``database_url``'s server (else the embedded Postgres), migrated, dropped afterwards.
+configured as the one `troublemaker up` starts (``mqtt_bridge.access.BrokerLimits``; anonymous
+clients).  Database: a new database on ``database_url``'s server (else the embedded Postgres),
+migrated, dropped afterwards.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ import multiprocessing as mp
 import os
 import platform
 import queue
+import select
 import socket
 import struct
 import subprocess
@@ -89,49 +91,28 @@ class Broker:
 
 
 @contextlib.contextmanager
-def broker(mqtt_url: str | None, max_queued_messages: int = 1000) -> Iterator[Broker]:
-    """The broker to use.  ``max_queued_messages`` goes into a generated Mosquitto config:
-    Mosquitto's per-client queue, which also bounds QoS 0 messages to a connected subscriber
-    that fell behind (default 1000, as deploy/mosquitto.conf leaves it)."""
+def broker(mqtt_url: str | None, max_queued_messages: int | None = None) -> Iterator[Broker]:
+    """The broker to use: ``mqtt_url``, else a Mosquitto configured as `up`'s (its limits;
+    ``max_queued_messages`` overrides the per-client queue, which also bounds QoS 0 messages to a
+    connected subscriber that fell behind)."""
     if mqtt_url:
         yield Broker(mqtt_url, "given (MQTT_URL)")
         return
-    if Path(MOSQUITTO).exists():
-        port = _free_port()
-        with tempfile.TemporaryDirectory(prefix="tm-bench-mosquitto-") as tmp:
-            conf = Path(tmp) / "mosquitto.conf"
-            conf.write_text(
-                f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\n"
-                f"log_dest none\nmax_queued_messages {max_queued_messages}\n"
-            )
-            proc = subprocess.Popen([MOSQUITTO, "-c", str(conf)], stdout=subprocess.DEVNULL)
-            try:
-                deadline = time.monotonic() + 10
-                while time.monotonic() < deadline:
-                    with socket.socket() as sock:
-                        if sock.connect_ex(("127.0.0.1", port)) == 0:
-                            break
-                    time.sleep(0.05)
-                else:
-                    raise RuntimeError(f"mosquitto did not listen on 127.0.0.1:{port}")
-                yield Broker(
-                    f"mqtt://127.0.0.1:{port}",
-                    f"mosquitto (started, max_queued_messages {max_queued_messages})",
-                    proc.pid,
-                )
-            finally:
-                proc.terminate()
-                proc.wait(timeout=10)
-        return
+    from dataclasses import replace
+
+    from mqtt_bridge.access import DEFAULT_LIMITS
     from troublemaker.services import EmbeddedBroker
 
-    embedded = EmbeddedBroker(_free_port()).start()
+    limits = DEFAULT_LIMITS
+    if max_queued_messages is not None:
+        limits = replace(limits, max_queued_messages=max_queued_messages)
+    embedded = EmbeddedBroker(_free_port(), limits=limits, log=subprocess.DEVNULL).start()
     try:
+        assert embedded.process is not None
         yield Broker(
             embedded.url,
-            "amqtt (embedded)",
-            note=f"{MOSQUITTO} is not installed: fell back to the embedded amqtt broker, which"
-            " is far too slow for 20,000 msg/s; these figures measure amqtt, not the bridge",
+            f"mosquitto (started, as `up` configures it: {limits})",
+            embedded.process.pid,
         )
     finally:
         embedded.stop()
@@ -231,6 +212,16 @@ def _publisher(
     slot = period / phases
     ticks = round(seconds * RATE_HZ)
     sent = 0
+    acked_bytes = 0  # PUBACKs from the broker (4 bytes each), read without blocking as they come
+    packet_ids = [1] * len(conns)
+
+    def read_acks() -> int:
+        got = 0
+        readable, _, _ = select.select(conns, [], [], 0)
+        for conn in readable:  # readable: this recv does not wait
+            got += len(conn.recv(1 << 20))
+        return got
+
     behind_max = 0.0
     cpu0 = time.process_time()
     while time.time() < start_at:
@@ -252,19 +243,32 @@ def _publisher(
                     f'"t":{now:.6f},"x_m":{x:.3f},"y_m":{k * 0.5:.3f},"yaw_rad":0.5,'
                     f'"speed_mps":8.0,"accel_mps2":0.1,"fix":"rtk_fixed"}}'
                 ).encode()
-                body_len = len(topics[k]) + len(payload)
-                batches.setdefault(k // PARTICIPANTS_PER_CONNECTION, []).append(
-                    b"\x30" + remaining_length(body_len) + topics[k] + payload
+                index = k // PARTICIPANTS_PER_CONNECTION
+                packet_id = struct.pack("!H", packet_ids[index])
+                packet_ids[index] = packet_ids[index] % 65535 + 1
+                body_len = len(topics[k]) + 2 + len(payload)
+                batches.setdefault(index, []).append(
+                    b"\x32" + remaining_length(body_len) + topics[k] + packet_id + payload
                 )
                 sent += 1
             for index, packets in batches.items():
                 conns[index].sendall(b"".join(packets))
+            acked_bytes += read_acks()
+    deadline = time.time() + 10
+    while acked_bytes < 4 * sent and time.time() < deadline:
+        time.sleep(0.01)
+        acked_bytes += read_acks()
     for conn in conns:
         with contextlib.suppress(OSError):
             conn.sendall(b"\xe0\x00")
             conn.close()
     result.put(
-        {"sent": sent, "behind_max_ms": behind_max * 1e3, "cpu_s": time.process_time() - cpu0}
+        {
+            "sent": sent,
+            "acked": acked_bytes // 4,
+            "behind_max_ms": behind_max * 1e3,
+            "cpu_s": time.process_time() - cpu0,
+        }
     )
 
 
@@ -630,6 +634,8 @@ def run_once(
         "seconds": seconds,
         "offered_msgs_per_s": participants * RATE_HZ,
         "messages_sent": sent,
+        # States the broker acknowledged (QoS 1): taken responsibility for.
+        "messages_acked_by_broker": sum(p["acked"] for p in pub_stats),
         "publisher_behind_max_ms": max(p["behind_max_ms"] for p in pub_stats),
         "publisher_cpu_s": sum(p["cpu_s"] for p in pub_stats),
         "publish_duration_s": ended_at - start_at,
@@ -804,7 +810,7 @@ def run_bridge_bench(
     search: bool = True,
     step_seconds: float = 10.0,
     telemetry_index: str = "migrations",
-    max_queued_messages: int = 1000,
+    max_queued_messages: int | None = None,
     live_frames: str = "batch",
 ) -> dict[str, Any]:
     """The benchmark (see the module docstring); returns the JSON-ready result."""
@@ -895,8 +901,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--max-queued-messages",
         type=int,
-        default=1000,
-        help="per-client queue of the Mosquitto started here (its default: 1000)",
+        default=None,
+        help="per-client queue of the Mosquitto started here (default: `up`'s, "
+        "mqtt_bridge/access.py)",
     )
     parser.add_argument(
         "--live-frames",

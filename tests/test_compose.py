@@ -24,3 +24,18 @@ def test_compose_runs_the_cli_commands() -> None:
     assert {"postgres", "mosquitto", "api", "worker", "bridge", "sim"} <= set(services)
     for name in ("api", "worker", "bridge", "sim"):
         assert services[name]["command"][:2] == ["troublemaker", name]
+
+
+def test_compose_broker_takes_only_its_accounts() -> None:
+    """The broker is configured from the one-shot mqtt-credentials service's volume (accounts,
+    ACL: no anonymous client), and every process logs in with its own account from there."""
+    compose = yaml.safe_load(COMPOSE.read_text())
+    services = compose["services"]
+    assert "allow_anonymous" not in COMPOSE.read_text()
+    assert services["mosquitto"]["command"] == ["mosquitto", "-c", "/mqtt/mosquitto.conf"]
+    assert "mqtt-credentials" in services["mosquitto"]["depends_on"]
+    assert "troublemaker mqtt-credentials" in (ROOT / "deploy" / "mqtt-credentials.sh").read_text()
+    for name in ("api", "worker", "bridge", "sim"):
+        service = services[name]
+        assert service["environment"]["TM_MQTT_CREDENTIALS"] == "/mqtt/credentials.json"
+        assert "mqtt:/mqtt:ro" in service["volumes"]
