@@ -55,12 +55,14 @@ def test_a_deactivated_users_token_is_refused_at_once(
     with session_scope(database_url) as session:
         ensure_user(session, username="ivy", password="ivy-password", role="instructor")
     ivy = login(client, "ivy", "ivy-password")
-    assert client.get("/api/field", headers=ivy).status_code == 200
+    assert client.get("/api/queue", headers=ivy).status_code == 200
     with session_scope(database_url) as session:
         session.execute(update(User).where(User.username == "ivy").values(active=False))
-    response = client.get("/api/field", headers=ivy)
+    response = client.get("/api/queue", headers=ivy)
     assert response.status_code == 401
     assert "disabled" in response.json()["detail"]
+    # The e-stop's check (no database) learnt it from that request.
+    assert client.post("/api/field/estop", headers=ivy).status_code == 401
 
 
 def test_a_demoted_instructor_can_no_longer_reset_or_start(client: TestClient) -> None:
