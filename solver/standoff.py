@@ -127,7 +127,8 @@ class Standoff:
     decided_at_s: float
     """When it was declared and the target's action decided (``began_at_s`` + ``DWELL_S``)."""
     action: Action
-    """What the target does now (a clearing target that has to stop becomes "hold")."""
+    """What the target was told to do (a clearing target that has to stop keeps "clear", with
+    ``unresolved_at_s``: it then stands)."""
     resolved_at_s: float | None = None
     """When the deadlock was broken: the VUT entered the area (yield) or the target left it
     (clear); None while it lasts or when it was not."""
@@ -218,7 +219,7 @@ class StandoffMonitor:
             if target.passed:
                 s = replace(s, resolved_at_s=t_s, released_at_s=t_s)
             elif not _outside_path(vut):
-                s = replace(s, action="hold", unresolved_at_s=t_s)
+                s = replace(s, unresolved_at_s=t_s)
         self.standoff = s
         return s
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import pytest
 
 from mqtt_bridge.commands import Commander
@@ -175,3 +176,45 @@ def test_a_troublemaker_loop_without_states_sends_nothing() -> None:
     out = loop.step(0.5)
     assert out.trajectories == {} and out.strategy is None and not out.done
     assert loop.result()["planner"]["cycles"] == 0  # type: ignore[index]
+
+
+def _observe_at(loop: RunLoop, t_s: float, arcs: dict[str, tuple[float, float]]) -> None:
+    """Both participants at arc length s with speed v on their own paths, at t_s."""
+    for pid, (s, v) in arcs.items():
+        x, y = loop.scenario.path(pid).point_at(s)
+        loop.observe(pid, t_s=t_s, x_m=float(x), y_m=float(y), speed_mps=v)
+
+
+@pytest.mark.parametrize("method", ["troublemaker", "baseline"])
+def test_a_target_standing_in_the_area_creeps_out_and_stops_if_the_vut_comes(
+    method: str,
+) -> None:
+    scenario = catalog.get("left-turn")
+    loop = RunLoop(scenario.concrete({"target_pet_s": 2.0}), method=method, t_start_s=0.0)
+    target_in = scenario.occupancy("t1").s_in_m
+    vut_in = scenario.occupancy("vut", "t1").s_in_m
+    waiting = {"t1": (target_in + 1.0, 0.0), "vut": (vut_in - 3.0, 0.0)}
+    outs = []
+    for k in range(30):  # both stand, the target in the area, the VUT 3 m before it
+        t = 5.0 + 0.1 * k
+        _observe_at(loop, t - 0.02, waiting)
+        outs.append(loop.step(t))
+    decided = loop.standoffs["t1"]
+    assert decided.action == "clear" and decided.decided_at_s - 5.0 <= 1.6 + 1e-9
+    out = outs[-1]
+    assert out.alarm == "standoff at the conflict area: target t1 clears the area"
+    assert method == "baseline" or out.strategy == "standoff: clear"
+    creep = out.trajectories["t1"]
+    assert creep.speed_mps[0] < 0.3 and 0.9 < creep.speed_mps[-1] <= 1.0 + 1e-9
+    assert creep.s_m[-1] > creep.s_m[0] + 1.0  # it drives on, out of the area
+    assert not out.done
+    # The VUT moves off towards the area: the target brakes to a standstill, the run ends.
+    _observe_at(loop, 8.08, {"t1": (target_in + 1.5, 0.8), "vut": (vut_in - 0.3, 1.0)})
+    out = loop.step(8.1)
+    stop = out.trajectories["t1"]
+    assert stop.speed_mps[-1] == 0.0 and np.all(np.diff(stop.speed_mps) <= 1e-12)
+    assert out.done and out.done_reason == (
+        "standoff at the conflict area: target t1 stopped clearing, the VUT moved towards its"
+        " path; run stopped"
+    )
+    assert loop.result()["invalid_reason"] == "standoff at the conflict area (t1 clear, unresolved)"

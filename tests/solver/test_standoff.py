@@ -141,7 +141,11 @@ def test_a_clearing_target_stops_when_the_vut_moves_towards_its_path() -> None:
     m = StandoffMonitor("t1")
     run(m, 0.0, DWELL_S, target(T_IN + 1.0), vut(V_IN - 2.0))
     s = m.update(DWELL_S + 1.0, target(T_IN + 2.0, 1.0), vut(V_IN - CLEAR_MARGIN_M + 0.1, 1.0))
-    assert s is not None and s.action == "hold" and s.ends_run and s.controls_target
+    assert s is not None and s.action == "clear" and s.ends_run and s.controls_target
+    assert s.alarm(DWELL_S + 1.0) == (
+        "standoff at the conflict area: target t1 stopped clearing, the VUT moved towards its"
+        " path; run stopped"
+    )
 
 
 def test_a_target_in_the_area_never_drives_at_a_vut_in_its_path() -> None:
