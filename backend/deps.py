@@ -89,7 +89,7 @@ async def get_caller(
     settings: SettingsDep, credentials: BearerDep, known: KnownAccountsDep
 ) -> Caller:
     """The caller of a valid token whose account is, now, active with the token's role and
-    version (one indexed database read per request: a demoted or disabled user's tokens end at
+    version (one read of the accounts per request: a demoted or disabled user's tokens end at
     once, also when the change was made from the CLI)."""
     assert settings.database_url is not None
     claims = await check_token(
@@ -106,7 +106,7 @@ async def get_estop_caller(
 ) -> Caller:
     """The caller for the emergency stop: signature and expiry, and the account as this process
     last saw it; no database, so an e-stop works while Postgres is away.  (A change made from
-    the CLI reaches this check at the account's next ordinary request.)"""
+    the CLI reaches this check at anyone's next request through :func:`get_caller`.)"""
     token = _token(credentials)
     return Caller.of(check_token_cached(token, secret=settings.secret_key, known=known))
 

@@ -65,7 +65,7 @@ class KnownAccounts:
     """The newest state of each account this process has seen, from the database or from its
     own committed changes.  The e-stop checks a token against it without the database
     (backend/deps.py, ``EstopCallerDep``): a change made elsewhere (the CLI) reaches it at the
-    account's next ordinary request."""
+    next request that reads the database's accounts (anyone's, :func:`check_token`)."""
 
     def __init__(self) -> None:
         self._states: dict[str, AccountState] = {}
@@ -99,22 +99,33 @@ def check_claims(claims: TokenClaims, state: AccountState | None) -> None:
 
 def account_state(database_url: str, username: str) -> AccountState | None:
     """The account as the database has it now (one indexed read)."""
+    return account_states(database_url, username).get(username)
+
+
+def account_states(database_url: str, username: str | None = None) -> dict[str, AccountState]:
+    """Every account's state (a few rows on a test track), or only ``username``'s."""
+    query = select(User.username, User.role, User.active, User.token_version)
+    if username is not None:
+        query = query.where(User.username == username)
     with session_scope(database_url) as session:
-        row = session.execute(
-            select(User.role, User.active, User.token_version).where(User.username == username)
-        ).one_or_none()
-    return None if row is None else AccountState(username, row.role, row.active, row.token_version)
+        rows = session.execute(query).all()
+    return {r.username: AccountState(r.username, r.role, r.active, r.token_version) for r in rows}
 
 
 async def check_token(
     token: str, *, secret: str, database_url: str, known: KnownAccounts
 ) -> TokenClaims:
-    """The claims of a token that is valid now: signature, expiry, and the account (database)."""
+    """The claims of a token that is valid now: signature, expiry, and the account (database).
+
+    Every account's state is read, not only the caller's: so a change made from another
+    process (the CLI) reaches the e-stop's check (:func:`check_token_cached`) at anyone's next
+    request, not only at that account's.
+    """
     claims = decode_token(token, secret=secret)
-    state = await run_in_threadpool(account_state, database_url, claims.username)
-    if state is not None:
+    states = await run_in_threadpool(account_states, database_url)
+    for state in states.values():
         known.saw(state)
-    check_claims(claims, state)
+    check_claims(claims, states.get(claims.username))
     return claims
 
 

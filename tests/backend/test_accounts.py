@@ -92,6 +92,9 @@ def test_a_change_made_from_another_process_ends_tokens_at_once(
     otto = login(client, "otto", "otto-password")
     assert settings.database_url is not None
     service.set_role(settings.database_url, username="otto", role="viewer")  # as the CLI does
+    # Anyone's next request brings the change to the e-stop's check (no database of its own).
+    assert client.get("/api/queue", headers=admin).status_code == 200
+    assert client.post("/api/field/estop", headers=otto).status_code == 401
     assert client.get("/api/queue", headers=otto).status_code == 401
 
 
