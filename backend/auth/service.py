@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass
 
 from sqlalchemy import func, select
+from sqlalchemy.exc import SQLAlchemyError
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
@@ -113,16 +114,29 @@ def account_states(database_url: str, username: str | None = None) -> dict[str, 
 
 
 async def check_token(
-    token: str, *, secret: str, database_url: str, known: KnownAccounts
+    token: str,
+    *,
+    secret: str,
+    database_url: str,
+    known: KnownAccounts,
+    fall_back: bool = False,
 ) -> TokenClaims:
     """The claims of a token that is valid now: signature, expiry, and the account (database).
+    With ``fall_back``, a database that cannot be read gives :func:`check_token_cached`'s
+    answer instead of the error (the live stream must outlast a database outage).
 
     Every account's state is read, not only the caller's: so a change made from another
     process (the CLI) reaches the e-stop's check (:func:`check_token_cached`) at anyone's next
     request, not only at that account's.
     """
     claims = decode_token(token, secret=secret)
-    states = await run_in_threadpool(account_states, database_url)
+    try:
+        states = await run_in_threadpool(account_states, database_url)
+    except SQLAlchemyError:
+        if not fall_back:
+            raise
+        log.warning("accounts unreadable: %s checked against the last known state", claims.username)
+        return check_token_cached(token, secret=secret, known=known)
     for state in states.values():
         known.saw(state)
     check_claims(claims, states.get(claims.username))

@@ -26,6 +26,7 @@ async def live(websocket: WebSocket, token: str = "") -> None:
             secret=settings.secret_key,
             database_url=settings.database_url,
             known=known_accounts(websocket.app),
+            fall_back=True,  # the live view must outlast a database outage
         )
     except Unauthorized as exc:
         await websocket.close(code=4401, reason=exc.detail[:120])

@@ -3,6 +3,7 @@ argon2 off the event loop, the production bootstrap.  Real Postgres; the broker 
 
 from __future__ import annotations
 
+import asyncio
 import statistics
 import threading
 import time
@@ -367,3 +368,26 @@ def test_the_api_does_not_start_in_production_with_the_development_password(
     )
     with pytest.raises(BootstrapRefused), TestClient(create_app(production)):
         pass
+
+
+def test_the_live_streams_check_outlasts_a_database_outage() -> None:
+    """The WebSocket checks the database like any request, but falls back to the last known
+    account states when it cannot (backend/live/router.py passes fall_back=True)."""
+    nowhere = "postgresql://nobody@127.0.0.1:1/nothing"
+    known = service.KnownAccounts()
+    token = issue_token(username="vera", role="viewer", version=2, secret=SECRET, ttl_s=60)
+
+    def check(fall_back: bool) -> str:
+        claims = asyncio.run(
+            service.check_token(
+                token, secret=SECRET, database_url=nowhere, known=known, fall_back=fall_back
+            )
+        )
+        return claims.username
+
+    with pytest.raises(OperationalError):
+        check(False)
+    assert check(True) == "vera"
+    known.saw(AccountState("vera", "viewer", active=False, version=3))
+    with pytest.raises(Unauthorized, match="disabled"):
+        check(True)
