@@ -70,6 +70,8 @@ PING_EVERY_S = 0.5
 """A PINGREQ at least this often."""
 PONG_TIMEOUT_S = 1.0
 """No packet for this long after a PINGREQ: the link is dead, reconnect."""
+SEND_TIMEOUT_S = 5.0
+"""A send the broker does not take within this long: the link is dead, reconnect."""
 
 
 def connect_packet(
@@ -388,8 +390,11 @@ class FastSubscriber:
 
     @staticmethod
     def _send(sock: socket.socket, data: bytes) -> None:
-        # Blocking, but bounded: a broker that stops reading must not hang the reader.
-        sock.settimeout(PONG_TIMEOUT_S)
+        # Blocking, but bounded: a broker that stops reading must not hang the reader.  Longer
+        # than the ping rule, because a busy Mosquitto reads one packet per client per loop and
+        # a burst of PUBACKs may wait in its socket buffer for a while; a dead one is found by
+        # the ping rule as soon as this returns.
+        sock.settimeout(SEND_TIMEOUT_S)
         try:
             sock.sendall(data)
         finally:
