@@ -1,6 +1,7 @@
-"""A bridge killed mid-run loses no telemetry (issue 13, item 5): its session with the broker is
-persistent and acknowledged only after commit, so the restarted bridge gets from the broker what
-the dead one had not stored, and stores what it had stored already only once."""
+"""Restarts under `up`.  A bridge killed mid-run loses no telemetry (issue 13, item 5): its
+session with the broker is persistent and acknowledged only after commit, so the restarted bridge
+gets from the broker what the dead one had not stored, and stores what it had stored already only
+once.  A killed embedded broker is restarted like any other child, and everyone comes back."""
 
 from __future__ import annotations
 
@@ -89,3 +90,24 @@ def test_bridge_killed_mid_run_loses_no_state(
         assert not missing, f"{participant}: {len(missing)} states reached the broker, not the db"
         # The observer listened for 2 s before the kill and 2 s after the restart.
         assert len(seen[participant]) > 20 * 4
+
+
+def test_up_restarts_its_broker(database_url: str, field_id: str, tmp_path: Path) -> None:
+    with running_stack(
+        database_url=database_url, mqtt_url=None, field_id=field_id, workdir=tmp_path
+    ) as stack:
+        stack.wait_for("the bridge to report", lambda: _bridge_healthy(stack))
+        (broker,) = (
+            child
+            for child in psutil.Process(stack.process.pid).children(recursive=True)
+            if "mosquitto" in child.name()
+        )
+        os.kill(broker.pid, signal.SIGKILL)
+        stack.wait_for(
+            "up to restart the broker",
+            lambda: "broker exited with code -9; restarting it" in stack.log.read_text(),
+            timeout_s=15,
+        )
+        # Every process reconnects on its own: the field arms a run again.
+        stack.wait_armed(stack.schedule())
+        assert stack.process.poll() is None
