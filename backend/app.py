@@ -22,6 +22,7 @@ from backend.campaigns.router import router as campaigns_router
 from backend.context import AppContext
 from backend.dashboards import service as dashboards
 from backend.dashboards.router import router as dashboards_router
+from backend.deps import known_accounts
 from backend.errors import (
     DomainError,
     NotFound,
@@ -83,6 +84,11 @@ def create_app(settings: Settings) -> FastAPI:
         database_url = settings.database_url
         assert database_url is not None
         await asyncio.to_thread(_bootstrap_database, settings)
+        # The e-stop's and the field view's database-free token check knows every account
+        # from the start, not from the first ordinary request after a restart.
+        known = known_accounts(app)
+        for state in (await asyncio.to_thread(auth_service.account_states, database_url)).values():
+            known.saw(state)
         hub = LiveHub(settings.field_id, roles=roles_of_all_scenarios(list(catalog.scenarios())))
         mqtt_user, mqtt_password = settings.mqtt_account("cloud-api")
         link = MqttLink(

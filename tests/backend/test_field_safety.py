@@ -112,3 +112,19 @@ def test_an_api_that_died_leaves_the_field_on_hold(settings: Settings) -> None:
         client.post("/api/field/confirm", headers=headers)
     with TestClient(create_app(settings)) as client:  # a clean shutdown leaves no hold
         assert _field(client, login(client))["hold_reason"] is None
+
+
+def test_after_a_restart_the_estop_check_already_knows_a_disabled_account(
+    settings: Settings,
+) -> None:
+    """The e-stop's token check needs no database, so it learns accounts at start-up: a token
+    of an account disabled while the API was down is refused by the very first request."""
+    assert settings.database_url is not None
+    _user(settings, "gone", "viewer")
+    with TestClient(create_app(settings)) as client:
+        headers = login(client, "gone", "gone-password")
+    auth.set_active(settings.database_url, username="gone", active=False)
+    with TestClient(create_app(settings)) as client:
+        assert client.post("/api/field/estop", headers=headers).status_code == 401
+        assert client.get("/api/field", headers=headers).status_code == 401
+        assert client.get("/api/field", headers=login(client)).json()["estop_latched"] is False
