@@ -138,7 +138,20 @@ class _Pending:
     size: int
 
 
-_encoder = msgspec.json.Encoder()
+def _enc_hook(value: object) -> object:
+    """What msgspec does not encode itself: numpy's scalars and arrays (a run's result is
+    computed with numpy; ``numpy.float64`` is a ``float`` to ``json`` but not to msgspec)."""
+    if isinstance(value, float):
+        return float(value)
+    if isinstance(value, int):
+        return int(value)
+    tolist = getattr(value, "tolist", None)
+    if callable(tolist):
+        return tolist()
+    raise NotImplementedError(f"cannot keep a {type(value).__name__} in an outbox record")
+
+
+_encoder = msgspec.json.Encoder(enc_hook=_enc_hook)
 _line_decoder = msgspec.json.Decoder(_Line)
 
 
@@ -204,9 +217,11 @@ class Outbox:
         if record.kind not in self._decoders:
             raise ValueError(f"outbox {self.spool}: no record kind {record.kind!r}")
         at = self._clock()
-        line = _encoder.encode(
-            _Line("put", record.key, record.kind, at, msgspec.Raw(_encoder.encode(record)))
-        )
+        raw = _encoder.encode(record)
+        # What is applied is what a replay would apply: the record as the spool keeps it (plain
+        # numbers for numpy's, say), not the caller's object.
+        record = self._decoders[record.kind].decode(raw)
+        line = _encoder.encode(_Line("put", record.key, record.kind, at, msgspec.Raw(raw)))
         line += b"\n"
         with self._cond:
             if self._closed:

@@ -75,6 +75,27 @@ def test_a_submitted_record_reaches_postgres_and_leaves_the_spool(
     assert outbox.spool.read_bytes() == b""
 
 
+def test_a_result_computed_with_numpy_is_kept_as_numbers(database_url: str, tmp_path: Path) -> None:
+    """A run's result holds numpy scalars and arrays (a calibration's command, a PET series):
+    the spool keeps them as plain numbers (the worker's outcome once raised on them)."""
+    import numpy as np
+
+    run_id = _running_run(database_url)
+    outcome = RunOutcome(
+        run_id=run_id,
+        state="completed",
+        reason="finished",
+        result={"psi_command_s": np.float64(-1.25), "pets": np.array([1.0, 2.5]), "n": np.int64(3)},
+        metrics=[MetricValue(name="min_pet_s", value=np.float64(1.2), expected=None, units="s")],
+    )
+    with _outbox(database_url, tmp_path) as outbox:
+        outbox.submit(outcome)
+        assert outbox.flush(10)
+    with session_scope(database_url) as session:
+        result = runs.get_run(session, run_id).result
+    assert result == {"psi_command_s": -1.25, "pets": [1.0, 2.5], "n": 3}
+
+
 def test_the_spool_outlives_the_process(database_url: str, tmp_path: Path) -> None:
     """Submitted, then the process goes before applying: the next one of its name applies it."""
     dying = _outbox(database_url, tmp_path)  # never started: nothing is applied
