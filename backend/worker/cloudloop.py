@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from mqtt_bridge.clocksync import ClockBook
 from mqtt_bridge.commands import Commander
 from mqtt_bridge.link import Link
-from mqtt_bridge.protocol import Message, RunControlMsg, StateMsg, TrajectoryPoint
+from mqtt_bridge.protocol import Message, RunControlMsg, StateMsg, StatusMsg, TrajectoryPoint
 from mqtt_bridge.topics import Topic, all_participants, field_topic
 from solver.closedloop import RunLoop
 from solver.geometry import ReferencePath
@@ -89,6 +89,7 @@ class CloudLoop:
     # -- wiring ----------------------------------------------------------------------------
     def attach(self) -> None:
         self.link.subscribe(all_participants(self.field_id, "state"), self._on_state)
+        self.link.subscribe(all_participants(self.field_id, "status"), self._on_status, qos=1)
         self.link.subscribe(field_topic(self.field_id, "run_control"), self._on_run_control, qos=1)
 
     def _on_state(self, topic: Topic, message: Message, received: float) -> None:
@@ -103,6 +104,18 @@ class CloudLoop:
             # The send time, not the receive time: a state held up in a queue or a burst after
             # an outage is as old as it is, not as fresh as its arrival.
             self._last_seen[pid] = max(t_s, self._last_seen.get(pid, t_s))
+
+    def _on_status(self, topic: Topic, message: Message, received: float) -> None:
+        """A participant of this run that reports an e-stop ends the run, whoever stopped it
+        (the API's e-stop, a hand-held remote at the track, the chassis itself): the loop does
+        not plan on for a field that has stopped, even if the backend's word never came."""
+        assert isinstance(message, StatusMsg)
+        if message.participant in self.participants and message.mode == "estopped":
+            with self._lock:
+                if self._stop is None:
+                    self._stop = Outcome(
+                        "aborted", f"{message.participant} reports an emergency stop", True
+                    )
 
     def _on_run_control(self, topic: Topic, message: Message, received: float) -> None:
         assert isinstance(message, RunControlMsg)
