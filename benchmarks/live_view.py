@@ -325,7 +325,7 @@ def run_live_view_bench(
         "participants": participants,
         "rate_hz": RATE_HZ,
         "duration_s": duration_s,
-        "broker": os.environ.get("MQTT_URL") or "embedded amqtt",
+        "broker": os.environ.get("MQTT_URL") or "embedded Mosquitto",
         "browser": "headless Debian chromium, software rendering",
         "cores": os.cpu_count(),
         "arrival_to_paint_ms": _stats(lag),
