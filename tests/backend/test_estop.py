@@ -14,6 +14,7 @@ from backend.field.estop import ALARM_AFTER_S, Estop, EstopDispatcher
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.protocol import AckMsg, ControlMsg, Message
 from mqtt_bridge.topics import Topic, participant_topic
+from tests.helpers import wait_for
 
 pytestmark = pytest.mark.broker
 
@@ -78,15 +79,6 @@ def _dispatcher(
     return dispatcher
 
 
-def _wait(what: str, check, timeout_s: float = 5.0):  # type: ignore[no-untyped-def]
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if value := check():
-            return value
-        time.sleep(0.01)
-    raise AssertionError(f"timed out waiting for {what}")
-
-
 def test_every_participant_acknowledges_and_the_estop_is_confirmed(
     mqtt_url: str, field_id: str, links: list[MqttLink]
 ) -> None:
@@ -95,7 +87,7 @@ def test_every_participant_acknowledges_and_the_estop_is_confirmed(
     dispatcher = _dispatcher(mqtt_url, field_id, links, records).start()
     try:
         estop = dispatcher.trigger(["vut", "t1", "t2"], actor="o1", role="viewer")
-        confirmed = _wait(
+        confirmed = wait_for(
             "the confirmation", lambda: (s := dispatcher.snapshot()) and s.confirmed and s
         )
         assert set(confirmed.participants) == {"vut", "t1", "t2"}
@@ -105,7 +97,7 @@ def test_every_participant_acknowledges_and_the_estop_is_confirmed(
         for p in ps:
             assert [m.action for m in p.received] == ["estop"]
         # The record was handed on at the start and again at the confirmation.
-        _wait("the confirmed record", lambda: any(r.confirmed for r in records))
+        wait_for("the confirmed record", lambda: any(r.confirmed for r in records))
         assert records[0].key == estop.key and not records[0].confirmed
         time.sleep(3 * ALARM_AFTER_S)
         assert dispatcher.snapshot().alarm is None  # type: ignore[union-attr]
@@ -122,22 +114,24 @@ def test_a_silent_participant_is_re_sent_to_and_raises_an_alarm_after_200_ms(
     dispatcher = _dispatcher(mqtt_url, field_id, links, records).start()
     try:
         estop = dispatcher.trigger(["t1", "t2"], actor="o1", role="operator")
-        alarmed = _wait("the alarm", lambda: (s := dispatcher.snapshot()) and s.alarm and s)
+        alarmed = wait_for("the alarm", lambda: (s := dispatcher.snapshot()) and s.alarm and s)
         assert time.time() - estop.at >= ALARM_AFTER_S
         assert "t2" in alarmed.alarm and "t1" not in alarmed.alarm
         assert alarmed.participants["t1"].confirmed and not alarmed.confirmed
         assert any(r.alarm for r in records)  # the alarm is recorded too
         # Re-sent with the same cmd_id until it answers.
-        _wait("re-sends", lambda: len(silent.received) >= 3)
+        wait_for("re-sends", lambda: len(silent.received) >= 3)
         assert len({m.cmd_id for m in silent.received}) == 1
         silent.answering = True
-        confirmed = _wait(
+        confirmed = wait_for(
             "the late confirmation", lambda: (s := dispatcher.snapshot()) and s.confirmed and s
         )
         assert confirmed.alarm is None
-        count = len(silent.received)
+        # Acknowledged: the dispatcher sends no more (some already sent may still arrive).
+        sends = confirmed.participants["t2"].sends
         time.sleep(0.5)
-        assert len(silent.received) <= count + 1  # at most one re-send was already in flight
+        assert dispatcher.snapshot().participants["t2"].sends == sends  # type: ignore[union-attr]
+        assert len(silent.received) <= sends
     finally:
         dispatcher.stop()
 
@@ -149,7 +143,7 @@ def test_a_refusal_is_an_alarm_with_the_participants_reason(
     dispatcher = _dispatcher(mqtt_url, field_id, links, []).start()
     try:
         dispatcher.trigger(["t1"], actor="o1", role="operator")
-        alarmed = _wait("the alarm", lambda: (s := dispatcher.snapshot()) and s.alarm and s)
+        alarmed = wait_for("the alarm", lambda: (s := dispatcher.snapshot()) and s.alarm and s)
         assert "t1 refused it (brakes unavailable)" in alarmed.alarm
         assert not alarmed.confirmed
     finally:
@@ -163,11 +157,11 @@ def test_a_participant_that_appears_while_latched_is_e_stopped_and_release_ends_
     dispatcher = _dispatcher(mqtt_url, field_id, links, []).start()
     try:
         dispatcher.trigger(["t1"], actor="o1", role="operator")
-        _wait("the confirmation", lambda: (s := dispatcher.snapshot()) and s.confirmed)
+        wait_for("the confirmation", lambda: (s := dispatcher.snapshot()) and s.confirmed)
         late = _participant(mqtt_url, field_id, "t2", links, answering=False)
         assert dispatcher.extend(["t1", "t2"]) == ["t2"]
         assert dispatcher.extend(["t1", "t2"]) == []
-        _wait("the late participant's e-stop", lambda: len(late.received) >= 2)
+        wait_for("the late participant's e-stop", lambda: len(late.received) >= 2)
         assert not dispatcher.snapshot().confirmed  # type: ignore[union-attr]
         dispatcher.release()
         time.sleep(0.3)
@@ -195,7 +189,7 @@ def test_trigger_is_safe_from_many_threads(
             t.start()
         for t in threads:
             t.join()
-        _wait("the last e-stop confirmed", lambda: (s := dispatcher.snapshot()) and s.confirmed)
-        _wait("all eight sent", lambda: len(p.received) >= 8)
+        wait_for("the last e-stop confirmed", lambda: (s := dispatcher.snapshot()) and s.confirmed)
+        wait_for("all eight sent", lambda: len(p.received) >= 8)
     finally:
         dispatcher.stop()

@@ -11,11 +11,11 @@ import pytest
 
 from backend.outbox import KINDS
 from backend.runs import service as runs
-from backend.scenarios.service import sync_catalog
 from backend.worker import executor
 from backend.worker.cloudloop import Outcome
 from db.outbox import Outbox
 from db.session import session_scope
+from tests.helpers import running_run
 from tests.pgproxy import PgProxy
 
 pytestmark = pytest.mark.database
@@ -35,22 +35,6 @@ def proxy(database_url: str) -> Iterator[PgProxy]:
     p.close()
 
 
-def _running_run(url: str) -> int:
-    with session_scope(url) as session:
-        sync_catalog(session)
-        run = runs.create_run(
-            session,
-            field_id="f1",
-            scenario_key="left-turn",
-            method="baseline",
-            params={},
-            actor="o1",
-        )
-        runs.transition(session, run.id, "armed", actor="supervisor")
-        runs.transition(session, run.id, "running", actor="i1")
-        return run.id
-
-
 def _outbox(url: str, directory: Path) -> Outbox:
     return Outbox(database_url=url, directory=directory, name="worker", kinds=KINDS)
 
@@ -58,7 +42,7 @@ def _outbox(url: str, directory: Path) -> Outbox:
 def test_a_result_that_waited_through_an_outage_and_a_killed_worker_is_written_once(
     proxy: PgProxy, database_url: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    run_id = _running_run(database_url)
+    run_id = running_run(database_url)
     monkeypatch.setattr(executor, "COMMIT_WAIT_S", 0.3)
     proxy.take_down()
     dying = _outbox(proxy.url, tmp_path)
@@ -103,7 +87,7 @@ def test_a_result_that_waited_through_an_outage_and_a_killed_worker_is_written_o
 def test_a_run_the_backend_aborted_meanwhile_keeps_its_reason_and_gets_the_result(
     database_url: str, tmp_path: Path
 ) -> None:
-    run_id = _running_run(database_url)
+    run_id = running_run(database_url)
     with session_scope(database_url) as session:
         runs.transition(session, run_id, "aborted", actor="o1", reason="emergency stop by o1")
     with _outbox(database_url, tmp_path) as outbox:

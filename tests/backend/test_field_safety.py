@@ -3,8 +3,6 @@ logged-in role may e-stop; re-arming after an e-stop needs an instructor's go.""
 
 from __future__ import annotations
 
-import time
-
 import pytest
 from fastapi.testclient import TestClient
 
@@ -14,6 +12,7 @@ from backend.field import safety
 from db.models import EstopRecord
 from db.session import session_scope
 from tests.backend.conftest import login
+from tests.helpers import wait_for
 from troublemaker.settings import Settings
 
 pytestmark = [pytest.mark.database, pytest.mark.broker]
@@ -29,15 +28,6 @@ def _field(client: TestClient, headers: dict[str, str]) -> dict:  # type: ignore
     response = client.get("/api/field", headers=headers)
     assert response.status_code == 200, response.text
     return response.json()
-
-
-def _wait(what: str, check, timeout_s: float = 10.0):  # type: ignore[no-untyped-def]
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if value := check():
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def test_a_viewer_may_e_stop_and_it_is_recorded(client: TestClient, settings: Settings) -> None:
@@ -57,7 +47,7 @@ def test_a_viewer_may_e_stop_and_it_is_recorded(client: TestClient, settings: Se
             rows = session.query(EstopRecord).filter_by(actor="v1").count()
         return latched and rows == 1
 
-    _wait("the latch and the e-stop's record in the database", recorded)
+    wait_for("the latch and the e-stop's record in the database", recorded)
     # A viewer may not release what they stopped.
     assert client.post("/api/field/reset", headers=headers).status_code == 403
 
@@ -74,12 +64,12 @@ def test_reset_leaves_a_hold_that_only_an_instructor_lifts(
     field = client.post("/api/field/reset", headers=admin).json()
     assert field["estop_latched"] is False
     assert "confirms the re-arm" in field["hold_reason"] and field["hold_allows_reset"] is True
-    assert _wait("the hold", lambda: _field(client, admin)["state"] == "hold")
+    assert wait_for("the hold", lambda: _field(client, admin)["state"] == "hold")
     assert client.post("/api/field/reset", headers=admin).status_code == 409  # not latched
     assert client.post("/api/field/confirm", headers=operator).status_code == 403
     field = client.post("/api/field/confirm", headers=admin).json()
     assert field["hold_reason"] is None
-    assert _wait("idle", lambda: _field(client, admin)["state"] == "idle")
+    assert wait_for("idle", lambda: _field(client, admin)["state"] == "idle")
 
 
 def test_the_latch_survives_a_restart_of_the_api(settings: Settings) -> None:
@@ -91,7 +81,7 @@ def test_the_latch_survives_a_restart_of_the_api(settings: Settings) -> None:
         headers = login(client)
         field = _field(client, headers)
         assert field["estop_latched"] is True
-        assert _wait("estopped", lambda: _field(client, headers)["state"] == "estopped")
+        assert wait_for("estopped", lambda: _field(client, headers)["state"] == "estopped")
         client.post("/api/field/reset", headers=headers)
     with TestClient(create_app(settings)) as client:
         field = _field(client, login(client))
@@ -108,7 +98,7 @@ def test_an_api_that_died_leaves_the_field_on_hold(settings: Settings) -> None:
         field = _field(client, headers)
         assert field["estop_latched"] is False
         assert "restarted" in field["hold_reason"] and field["hold_allows_reset"] is False
-        assert _wait("the hold", lambda: _field(client, headers)["state"] == "hold")
+        assert wait_for("the hold", lambda: _field(client, headers)["state"] == "hold")
         client.post("/api/field/confirm", headers=headers)
     with TestClient(create_app(settings)) as client:  # a clean shutdown leaves no hold
         assert _field(client, login(client))["hold_reason"] is None

@@ -13,10 +13,10 @@ import pytest
 from backend.outbox import KINDS
 from backend.runs import service as runs
 from backend.runs.records import MetricValue, RunOutcome, RunTransition
-from backend.scenarios.service import sync_catalog
 from db.outbox import Outbox, OutboxFull, Record
 from db.records import AuditRow, EstopRow
 from db.session import session_scope
+from tests.helpers import running_run
 from tests.pgproxy import PgProxy
 
 pytestmark = pytest.mark.database
@@ -46,22 +46,6 @@ def _count(url: str, sql: str, *args: object) -> int:
     return int(row[0])
 
 
-def _running_run(url: str) -> int:
-    with session_scope(url) as session:
-        sync_catalog(session)
-        run = runs.create_run(
-            session,
-            field_id="f1",
-            scenario_key="left-turn",
-            method="baseline",
-            params={},
-            actor="o1",
-        )
-        runs.transition(session, run.id, "armed", actor="supervisor")
-        runs.transition(session, run.id, "running", actor="i1")
-        return run.id
-
-
 def test_a_submitted_record_reaches_postgres_and_leaves_the_spool(
     database_url: str, tmp_path: Path
 ) -> None:
@@ -80,7 +64,7 @@ def test_a_result_computed_with_numpy_is_kept_as_numbers(database_url: str, tmp_
     the spool keeps them as plain numbers (the worker's outcome once raised on them)."""
     import numpy as np
 
-    run_id = _running_run(database_url)
+    run_id = running_run(database_url)
     outcome = RunOutcome(
         run_id=run_id,
         state="completed",
@@ -109,8 +93,8 @@ def test_the_spool_outlives_the_process(database_url: str, tmp_path: Path) -> No
 
 
 def _every_kind(url: str) -> list[Record]:
-    run_id = _running_run(url)
-    other = _running_run(url)
+    run_id = running_run(url)
+    other = running_run(url)
     return [
         _audit(),
         EstopRow(
