@@ -34,7 +34,7 @@ import uuid
 from collections import deque
 from collections.abc import Callable
 
-from mqtt_bridge.client import BrokerAddress, LinkError
+from mqtt_bridge.client import BrokerAddress, LinkError, ThrottledLog
 
 log = logging.getLogger(__name__)
 
@@ -150,6 +150,8 @@ class FastSubscriber:
         """PUBLISH packets handed to ``on_publish`` whose call has returned (since start)."""
         self.received = 0
         self.handler_errors = 0
+        # At 20,000 messages/s a handler bug must not also flood the log with tracebacks.
+        self._failures = ThrottledLog(log)
         self.rejected = 0  # for handlers that validate: payloads they refused
         self.reconnects = 0
         self.last_error: str | None = None
@@ -360,7 +362,7 @@ class FastSubscriber:
                         handler(topic, data[body : i + length], received)
                     except Exception:  # a handler bug must not kill the reader
                         self.handler_errors += 1
-                        log.exception("handler failed on %s", topic)
+                        self._failures.warning(topic, "handler failed on %s", topic, exc_info=True)
                     finally:
                         self.handled = number
                 elif kind == 9:  # SUBACK
