@@ -32,6 +32,7 @@ from backend.errors import (
 from backend.field import safety
 from backend.field import service as field_service
 from backend.field.estop import EstopDispatcher
+from backend.field.fastpath import install as install_estop_fast_path
 from backend.field.readiness import Tolerances
 from backend.field.router import router as field_router
 from backend.field.safety import SafetyState
@@ -192,6 +193,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.add_exception_handler(DomainError, domain_error_handler)
     app.add_exception_handler(OperationalError, database_unavailable_handler)
     audit.install(app, secret=settings.secret_key)
+    install_estop_fast_path(app)  # in front of the audit middleware and the routing
     install_security_headers(app)
     routers = (
         auth_router,

@@ -64,6 +64,7 @@ class FakeField:
     def on_cmd(self, topic: Topic, message: Message, t_recv: float) -> None:
         if not isinstance(message, ControlMsg):
             return
+        arrived_at = time.perf_counter()  # before the ack: the latency is the e-stop's alone
         pid = message.participant
         self.link.publish(
             participant_topic(FIELD, pid, "ack"),
@@ -78,7 +79,7 @@ class FakeField:
         )
         if message.action == "estop":
             with self.arrived:
-                self.received.setdefault(pid, time.perf_counter())
+                self.received.setdefault(pid, arrived_at)
                 self.arrived.notify_all()
 
     def run(self) -> None:

@@ -37,7 +37,8 @@ def _caller(request: Request, secret: str) -> tuple[str | None, str | None]:
     return claims.username, claims.role
 
 
-def _spool(outbox: Outbox, row: AuditRow) -> None:
+def spool_audit(outbox: Outbox, row: AuditRow) -> None:
+    """Keep ``row`` in the outbox (blocks on its fsync: call it off the event loop)."""
     try:
         outbox.submit(row)
     except OutboxFull:
@@ -70,7 +71,7 @@ def install(app: FastAPI, *, secret: str) -> None:
         )
         # Run by the response once its body is sent, in a worker thread (the spool's fsync
         # takes milliseconds): the reply waits for neither the disk nor the database.
-        spool = BackgroundTask(_spool, request.app.state.outbox, row)
+        spool = BackgroundTask(spool_audit, request.app.state.outbox, row)
         if response.background is not None:
             tasks = BackgroundTasks()
             tasks.add_task(response.background)

@@ -118,3 +118,30 @@ def test_after_a_restart_the_estop_check_already_knows_a_disabled_account(
         assert client.post("/api/field/estop", headers=headers).status_code == 401
         assert client.get("/api/field", headers=headers).status_code == 401
         assert client.get("/api/field", headers=login(client)).json()["estop_latched"] is False
+
+
+def test_the_estop_answered_at_the_front_is_audited_and_carries_the_security_headers(
+    client: TestClient, settings: Settings
+) -> None:
+    """``backend/field/fastpath.py`` answers the e-stop before the routing and the audit
+    middleware: it audits it itself and its reply still gets the security headers."""
+    headers = login(client)
+    refused = client.post("/api/field/estop", headers={"Authorization": "Bearer not-a-token"})
+    assert refused.status_code == 401 and refused.headers["www-authenticate"] == "Bearer"
+    assert "detail" in refused.json()
+    done = client.post("/api/field/estop", headers=headers)
+    assert done.status_code == 200 and done.json()["actor"] == "admin"
+    assert "content-security-policy" in done.headers
+    assert done.headers["x-frame-options"] == "DENY"
+
+    def audited() -> list[tuple[int, str | None]] | None:
+        rows = [
+            (e["status"], e["actor"])
+            for e in client.get("/api/audit", headers=headers).json()
+            if e["path"] == "/api/field/estop"
+        ]
+        return rows if len(rows) == 2 else None
+
+    assert sorted(wait_for("both e-stops' audit rows", audited), key=str) == sorted(
+        [(401, None), (200, "admin")], key=str
+    )
