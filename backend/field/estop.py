@@ -116,7 +116,8 @@ class EstopDispatcher:
 
     # -- commands --------------------------------------------------------------------------
     def trigger(self, participants: list[str], *, actor: str, role: str) -> Estop:
-        """E-stop every participant now; returns the e-stop, whose acks fill in as they come."""
+        """E-stop every participant now; returns a copy of the e-stop as sent (``snapshot()``
+        shows its acknowledgements as they come)."""
         now = self.clock()
         estop = Estop(key=uuid.uuid4().hex, at=now, actor=actor, role=role)
         with self._lock:
@@ -130,7 +131,8 @@ class EstopDispatcher:
         if previous is not None:
             self._record(previous)
         self._record(estop)
-        return estop
+        with self._lock:
+            return _copy(estop)
 
     def extend(self, participants: list[str]) -> list[str]:
         """While latched: e-stop participants that the current e-stop has not reached yet (one

@@ -37,7 +37,7 @@ def status(ctx: AppContext) -> FieldStatus:
         estop_latched=state.latched,
         hold_reason=state.hold_reason,
         hold_allows_reset=state.hold_allows_reset,
-        estop=estop_out(ctx.estops.snapshot()),
+        estop=None if (estop := ctx.estops.snapshot()) is None else estop_out(estop),
         database_ok=ctx.supervisor.database_ok,
         records_waiting=ctx.outbox.state().describe(),
         participants=[
@@ -47,9 +47,7 @@ def status(ctx: AppContext) -> FieldStatus:
     )
 
 
-def estop_out(estop: Estop | None) -> EstopOut | None:
-    if estop is None:
-        return None
+def estop_out(estop: Estop) -> EstopOut:
     return EstopOut(
         key=estop.key,
         at=estop.at,
@@ -104,7 +102,7 @@ def emergency_stop(ctx: AppContext, *, actor: str, role: str) -> EstopOut:
     ctx.records.submit(
         EstopAbort(field_id=supervisor.field_id, actor=actor, reason=reason, at=estop.at)
     )
-    return estop_out(ctx.estops.snapshot()) or estop_out(estop)  # type: ignore[return-value]
+    return estop_out(estop)
 
 
 def record_estop(records: RecordFeeder, field_id: str) -> Callable[[Estop], None]:
