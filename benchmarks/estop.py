@@ -10,7 +10,8 @@ and status and acknowledge every command (as a chassis does), and times ``POST
 - ``hostile``: after the hostile payloads that once killed the API's MQTT thread (a 40 KB
   bracket bomb retained on a participant's state topic, lax-typed values) are on the wire;
 - ``api_restart``: the API killed with SIGKILL and started again, then e-stopped at once;
-- ``logins``: while 16 clients log in as fast as they can (argon2 on the API).
+- ``logins``: while 16 clients (in a process of their own) log in as fast as they can
+  (argon2 on the API).
 
 ``sent`` counts (e-stop, participant) pairs the API put on the wire, ``delivered`` those that
 reached the participant; ``confirmed`` those whose acknowledgement the API recorded.  Between
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import signal
 import statistics
@@ -221,6 +223,23 @@ def _hammer_logins(url: str, stop: threading.Event) -> None:
             http.post("/api/auth/login", json={"username": "admin", "password": "admin"})
 
 
+def _login_flood(url: str, clients: int, stop: Any) -> None:
+    """``clients`` threads logging in until ``stop`` is set, in a process of their own: the
+    clients of a flood are other machines, and in the bench's process their replies would
+    compete for the GIL with the fake participants that time the e-stop's arrival."""
+    done = threading.Event()
+    hammers = [
+        threading.Thread(target=_hammer_logins, args=(url, done), daemon=True)
+        for _ in range(clients)
+    ]
+    for t in hammers:
+        t.start()
+    stop.wait()
+    done.set()
+    for t in hammers:
+        t.join(timeout=30)
+
+
 def run_estop_bench(*, iterations: int = 200, participants: int = 4) -> dict[str, Any]:
     workdir = Path(tempfile.mkdtemp(prefix="tm-estop-"))
     broker = None
@@ -274,21 +293,17 @@ def run_estop_bench(*, iterations: int = 200, participants: int = 4) -> dict[str
             for _ in range(max(1, iterations // restarts)):
                 _estop_once(api, fake, cases["api_restart"])
 
-        stop_logins = threading.Event()
-        hammers = [
-            threading.Thread(target=_hammer_logins, args=(api.url, stop_logins), daemon=True)
-            for _ in range(LOGIN_CLIENTS)
-        ]
-        for t in hammers:
-            t.start()
-        time.sleep(1.0)
+        spawn = multiprocessing.get_context("spawn")
+        stop_logins = spawn.Event()
+        flood = spawn.Process(target=_login_flood, args=(api.url, LOGIN_CLIENTS, stop_logins))
+        flood.start()
+        time.sleep(2.0)  # the spawned interpreter imports, then its clients start
         try:
             for _ in range(iterations):
                 _estop_once(api, fake, cases["logins"])
         finally:
             stop_logins.set()
-            for t in hammers:
-                t.join(timeout=30)
+            flood.join(timeout=60)
     finally:
         fake.stop.set()
         link.close()

@@ -327,6 +327,29 @@ class MqttLink:
             if qos > 0:
                 self._unacked.append(_Unacked(time.monotonic(), info, topic, payload, qos, retain))
 
+    def flush(self, timeout_s: float) -> bool:
+        """Wait, at most ``timeout_s``, until the broker has acknowledged every QoS 1 message
+        published so far; whether it has.
+
+        The caller's thread waits with the GIL released, so paho's network thread writes the
+        messages now; otherwise a caller that goes on computing (the API building its reply)
+        holds the GIL and the messages wait in paho's queue for up to the interpreter's 5 ms
+        switch interval (measured: p99 publish-to-receipt 10 ms behind a 10 ms busy caller,
+        0.9 ms idle).
+        """
+        deadline = time.monotonic() + timeout_s
+        with self._client_lock:
+            pending = [u.info for u in self._unacked]
+        for info in pending:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return all(i.is_published() for i in pending)
+            if info.rc != mqtt.MQTT_ERR_SUCCESS:
+                continue  # not on the wire (no connection): queued for the reconnect
+            with contextlib.suppress(RuntimeError, ValueError):
+                info.wait_for_publish(left)
+        return all(i.is_published() for i in pending)
+
     def subscribe(self, topic_filter: str, handler: Handler, *, qos: int = 0) -> None:
         with self._lock:
             self._subscriptions[topic_filter] = (qos, handler)

@@ -18,4 +18,9 @@ class Link(Protocol):
 
     def next_seq(self) -> int: ...
 
+    def flush(self, timeout_s: float) -> bool:
+        """Wait (at most ``timeout_s``) until what was published is off this process; whether
+        it is."""
+        ...
+
     def close(self) -> None: ...

@@ -173,6 +173,9 @@ class MemoryLink:
         """A per-client sequence number, as ``MqttLink.next_seq``."""
         return next(self._seq)
 
+    def flush(self, timeout_s: float) -> bool:
+        return True  # a publish on the bus is delivered before it returns
+
     def publish(self, topic: str, message: Message, *, qos: int = 0, retain: bool = False) -> None:
         if not self._closed:
             self.bus._publish(topic, encode(message), retain)
@@ -359,6 +362,9 @@ class ImpairedLink:
 
     def next_seq(self) -> int:
         return self.inner.next_seq()  # type: ignore[attr-defined]
+
+    def flush(self, timeout_s: float) -> bool:
+        return self.inner.flush(timeout_s)
 
     def close(self) -> None:
         self.inner.close()

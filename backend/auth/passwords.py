@@ -10,6 +10,8 @@ and beyond ``MAX_PENDING`` they are told to come back (429) instead of piling up
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import os
 import secrets
 import threading
 from collections.abc import Callable
@@ -28,9 +30,29 @@ MAX_LENGTH = 256
 # the bridge may have 2 cores; more hashing threads would only take CPU from the loop.
 WORKERS = 1
 MAX_PENDING = 32
+# The hashing thread, and the lanes argon2 starts from it (Linux threads inherit their
+# creator's scheduling), run only on CPU time nothing else wants: Linux's SCHED_IDLE policy, where
+# any ordinary thread that wakes preempts them at once.  At equal priority, 16 concurrent logins
+# pushed the e-stop's p99 to 44 ms; at nice 10 to 21 ms (each of the e-stop's five thread
+# wake-ups on its way to a participant queued behind an argon2 lane); see docs/safety.md.
+# Where SCHED_IDLE is not available, the lowest nice value is the next best thing.
+HASHING_NICE = 19
+
+
+def _lower_priority() -> None:
+    # Lowering one's own priority needs no privilege.
+    tid = threading.get_native_id()
+    try:
+        os.sched_setscheduler(tid, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        with contextlib.suppress(AttributeError, OSError):
+            os.setpriority(os.PRIO_PROCESS, tid, HASHING_NICE)
+
 
 _hasher = PasswordHasher()
-_executor = ThreadPoolExecutor(max_workers=WORKERS, thread_name_prefix="argon2")
+_executor = ThreadPoolExecutor(
+    max_workers=WORKERS, thread_name_prefix="argon2", initializer=_lower_priority
+)
 _pending = threading.BoundedSemaphore(MAX_PENDING)
 
 

@@ -34,6 +34,8 @@ RESEND_MAX_S = 1.0
 """…backing off to this for a participant that stays silent (s)."""
 ALARM_AFTER_S = 0.2
 """An e-stop not acknowledged by every participant this long after it was sent is an alarm (s)."""
+FLUSH_S = 0.02
+"""The longest the e-stop's caller waits for the broker to take the e-stops (s)."""
 
 
 @dataclass
@@ -127,6 +129,10 @@ class EstopDispatcher:
             self._by_cmd.clear()
             for pid in dict.fromkeys(participants):
                 self._send_new(estop, pid, now)
+        # Before anything else runs on this thread: the e-stops leave now, not when the reply
+        # and the record have been built (which took ~5 ms of the latency).  Bounded: a broker
+        # that does not answer is the re-sends' and the alarm's business, not the reply's.
+        self.link.flush(FLUSH_S)
         log.warning("EMERGENCY STOP by %s (%s): sent to %s", actor, role, ", ".join(participants))
         if previous is not None:
             self._record(previous)

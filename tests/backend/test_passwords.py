@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import os
 import threading
 
 import pytest
@@ -21,6 +22,13 @@ def test_hashing_runs_on_its_own_thread_off_the_loop() -> None:
         return await passwords.verify(passwords.hash_blocking("a-password"), "a-password")
 
     assert asyncio.run(main()) is True
+
+
+def test_hashing_runs_below_the_loops_priority() -> None:
+    """A login flood must take only the CPU the loop (and the e-stop on it) leaves."""
+    tid = threading.get_native_id
+    assert os.sched_getscheduler(tid()) != os.SCHED_IDLE
+    assert passwords._submit(lambda: os.sched_getscheduler(tid())).result() == os.SCHED_IDLE
 
 
 def test_a_full_queue_is_refused_with_429_not_queued_without_bound() -> None:

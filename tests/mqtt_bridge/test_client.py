@@ -209,6 +209,38 @@ def test_a_connection_that_carries_nothing_is_not_connected(mqtt_url: str, field
 
 
 @pytest.mark.broker
+def test_flush_waits_for_the_broker_and_is_bounded_when_it_does_not_answer(
+    mqtt_url: str, field_id: str
+) -> None:
+    """What the e-stop's caller waits on before its reply: true once the broker has every QoS 1
+    message; false, after no more than the timeout, while the link carries nothing."""
+    topic = participant_topic(field_id, "t1", "state")
+    inbox = Inbox()
+    observer = MqttLink(mqtt_url, client_id="test-flush-observer")
+    observer.subscribe(topic, inbox, qos=1)
+    observer.connect()
+    proxy = FreezingProxy(mqtt_url).start()
+    link = MqttLink(proxy.url, client_id="test-flush").connect()
+    try:
+        wait_until(lambda: link.healthy, timeout_s=3)
+        for seq in range(5):
+            link.publish(topic, _state(field_id, seq), qos=1)
+        assert link.flush(2.0)
+        wait_until(lambda: len(inbox.seqs()) == 5, timeout_s=3)
+        proxy.freeze("test-flush", 1.0)
+        link.publish(topic, _state(field_id, 5), qos=1)
+        started = time.monotonic()
+        assert not link.flush(0.2)
+        assert time.monotonic() - started < 0.5
+        wait_until(lambda: link.flush(0.05), timeout_s=5)  # delivered once the link carries
+        wait_until(lambda: inbox.seqs() == list(range(6)), timeout_s=3)
+    finally:
+        link.close()
+        observer.close()
+        proxy.close()
+
+
+@pytest.mark.broker
 def test_a_connection_silent_for_long_is_reconnected(mqtt_url: str, field_id: str) -> None:
     """No PUBACK for ``reconnect_after_s``: the socket is shut down and paho reconnects, and
     sends again what was not acknowledged; nothing is lost."""
