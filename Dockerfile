@@ -8,12 +8,16 @@ RUN npm run build
 FROM python:3.11-slim-bookworm
 WORKDIR /app
 COPY pyproject.toml README.md ./
-COPY troublemaker troublemaker
+COPY config config
 COPY solver solver
 COPY sim sim
 COPY mqtt_bridge mqtt_bridge
+COPY engine engine
+COPY recorder recorder
+COPY viewers viewers
 COPY db db
 COPY backend backend
+COPY troublemaker troublemaker
 COPY benchmarks benchmarks
 RUN pip install --no-cache-dir .
 COPY --from=frontend /src/frontend/dist /app/frontend/dist

@@ -39,6 +39,8 @@ from backend.field.safety import SafetyState
 from backend.field.service import roles_of_all_scenarios
 from backend.field.supervisor import FieldSupervisor
 from backend.field.writer import RecordFeeder
+from backend.live.feed import fast_subscriber
+from backend.live.hub import LiveHub
 from backend.live.router import router as live_router
 from backend.outbox import open_outbox
 from backend.queue import make_queue
@@ -46,14 +48,12 @@ from backend.runs.router import router as runs_router
 from backend.scenarios import service as scenario_service
 from backend.scenarios.router import router as scenarios_router
 from backend.security import install as install_security_headers
+from config.settings import Settings
 from db import migrate
 from db.session import engine_for, session_scope
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.commands import Commander
-from mqtt_bridge.live import LiveHub
-from mqtt_bridge.livefeed import fast_subscriber
 from solver import catalog
-from troublemaker.settings import Settings
 
 log = logging.getLogger(__name__)
 

@@ -14,10 +14,10 @@ from backend.dashboards.service import Viewers
 from backend.field.estop import EstopDispatcher
 from backend.field.supervisor import FieldSupervisor
 from backend.field.writer import RecordFeeder
+from backend.live.hub import LiveHub
 from db.outbox import Outbox
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.commands import Commander
-from mqtt_bridge.live import LiveHub
 
 
 @dataclass

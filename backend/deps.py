@@ -15,8 +15,8 @@ from backend.auth.service import KnownAccounts, check_token, check_token_cached
 from backend.auth.throttle import LoginThrottle
 from backend.auth.tokens import Role, TokenClaims, require_role
 from backend.errors import Unauthorized
+from config.settings import Settings
 from db.session import session_scope
-from troublemaker.settings import Settings
 
 
 # Dependencies that do no I/O are async so FastAPI does not hop to a worker thread for them:

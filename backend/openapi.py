@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from backend.app import create_app
-from troublemaker.settings import Settings
+from config.settings import Settings
 
 
 def schema_json() -> str:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from backend.field.records import EstopAbort, FieldLatch
 from backend.runs.records import RunOutcome, RunTransition
+from config.settings import Settings
 from db.outbox import Outbox, Record
 from db.records import AuditRow, EstopRow
-from troublemaker.settings import Settings
 
 KINDS: tuple[type[Record], ...] = (
     AuditRow,

@@ -6,7 +6,7 @@ bridge into Postgres, with the API's live stream and a WebSocket client of it be
 Processes, as in production: publishers (``--publishers`` processes, each participant a stream
 of ``state`` messages at QoS 1, as participants publish them; ``PARTICIPANTS_PER_CONNECTION`` of
 them share one connection to keep the load generator cheap), the bridge
-(``mqtt_bridge.recorder.run_bridge``), the API (``backend.app.create_app`` under uvicorn: live
+(``recorder.recorder.run_bridge``), the API (``backend.app.create_app`` under uvicorn: live
 hub, field supervisor, job queue) and one client of its ``/api/live`` WebSocket, logged in as a
 browser would be.  Measured:
 
@@ -276,7 +276,7 @@ def _publisher(
 def _bridge_process(
     database_url: str, mqtt_url: str, field_id: str, stop: Any, ready: Any, result: Any
 ) -> None:
-    from mqtt_bridge.recorder import Recorder, run_bridge
+    from recorder.recorder import Recorder, run_bridge
 
     cpu0 = time.process_time()
     recorder = Recorder(database_url, field_id)
@@ -294,7 +294,7 @@ def _api_process(
     import uvicorn
 
     from backend.app import create_app
-    from troublemaker.settings import Settings
+    from config.settings import Settings
 
     settings = Settings(
         database_url=database_url,
@@ -429,7 +429,7 @@ def _ws_process(port: int, batched: bool, stop: Any, ready: Any, result: Any) ->
     state frame here − its sender's ``t`` (one clock: the same machine)."""
     import urllib.request
 
-    from mqtt_bridge.linkstats import LagHistogram
+    from recorder.linkstats import LagHistogram
 
     decode = json.JSONDecoder().decode
     deadline = time.monotonic() + 60
@@ -677,7 +677,7 @@ def run_once(
                 "db_lag_ms": bridge["db_lag_ms"],
                 # The live stream as the browser gets it: state frames over /api/live.  A
                 # consumer that falls 50 ms behind gets each participant's newest state only
-                # (mqtt_bridge/live.py): those superseded states are ``stream_lost``.
+                # (backend/live/hub.py): those superseded states are ``stream_lost``.
                 "stream_frames": stream["state_frames"],
                 "stream_lost": sent - stream["state_frames"],
                 "stream_seq_gaps": stream["gaps"],

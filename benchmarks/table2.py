@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from backend.campaigns.runner import CampaignSpec, run_campaign
+from engine.runner import CampaignSpec, run_campaign
 
 PAPER = {
     "baseline": {

@@ -110,7 +110,7 @@ def running_stack(
             "TM_FIELD_ID": field_id,
             "TM_DATA_DIR": str(workdir / "data"),
             "TM_FRONTEND_DIST": str(ROOT / "frontend" / "dist"),
-            "TM_VISER_PORT": "0",  # tests/mqtt_bridge/test_viser_scene.py covers the scene
+            "TM_VISER_PORT": "0",  # tests/viewers/test_viser_scene.py covers the scene
             "TM_RERUN_WEB_PORT": "0",  # on where a test asks for it (tests/e2e/test_browser.py)
             **({"MQTT_URL": mqtt_url} if mqtt_url else {"TM_EMBEDDED_MQTT_PORT": str(free_port())}),
             **(extra_env or {}),

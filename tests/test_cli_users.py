@@ -8,8 +8,8 @@ import pytest
 from typer.testing import CliRunner
 
 from backend.auth import passwords, service
+from config.settings import get_settings
 from troublemaker.cli import app
-from troublemaker.settings import get_settings
 
 
 @pytest.fixture

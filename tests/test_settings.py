@@ -1,4 +1,4 @@
-"""Settings validators (troublemaker/settings.py): secrets refuse their placeholder and weak
+"""Settings validators (config/settings.py): secrets refuse their placeholder and weak
 values outside development, and development refuses the network with the public secret."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import re
 import pytest
 from pydantic import ValidationError
 
-from troublemaker.settings import DEV_SECRET, Settings, is_loopback
+from config.settings import DEV_SECRET, Settings, is_loopback
 
 STRONG = "k" * 32
 

@@ -18,7 +18,8 @@ from typing import Annotated, Any
 
 import typer
 
-from troublemaker.settings import EMBEDDED_MQTT_PORT, Settings, get_settings
+from config.settings import EMBEDDED_MQTT_PORT, get_settings
+from troublemaker.services import resolved_settings
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, help=__doc__)
 db_app = typer.Typer(no_args_is_help=True, help="Database schema (Alembic migrations).")
@@ -46,19 +47,6 @@ def _logging(name: str) -> None:
         "transitions",
     ):
         logging.getLogger(noisy).setLevel(logging.WARNING)
-
-
-def resolved_settings() -> Settings:
-    """Settings with a database URL: DATABASE_URL, or the embedded Postgres started here."""
-    settings = get_settings()
-    if settings.database_url is None:
-        from troublemaker.services import embedded_database_url
-
-        url = embedded_database_url(settings.data_dir)
-        os.environ["DATABASE_URL"] = url
-        get_settings.cache_clear()
-        settings = get_settings()
-    return settings
 
 
 def _stop_event() -> threading.Event:
@@ -117,7 +105,7 @@ def bridge() -> None:
     """The MQTT bridge: persists every message of the field to Postgres."""
     from mqtt_bridge import health
     from mqtt_bridge.client import MqttLink
-    from mqtt_bridge.recorder import Recorder, run_bridge
+    from recorder.recorder import Recorder, run_bridge
 
     _logging("bridge")
     settings = resolved_settings()
@@ -433,7 +421,7 @@ def campaign(
         }
         result = _realtime_campaign(body, api)
     else:
-        from backend.campaigns.runner import CampaignSpec, run_campaign
+        from engine.runner import CampaignSpec, run_campaign
 
         try:
             spec = CampaignSpec(
@@ -455,7 +443,7 @@ def campaign(
     json_file.write_text(json.dumps(result))
     typer.echo(json.dumps(result["summary"], indent=2))
     if report is not None:
-        from reports.campaign import write_campaign_report
+        from engine.report import write_campaign_report
 
         typer.echo(f"report: {write_campaign_report(result, report)}")
 

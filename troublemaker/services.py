@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 from typing import IO
 
+from config.settings import Settings, get_settings
 from mqtt_bridge import access
 
 log = logging.getLogger(__name__)
@@ -206,3 +207,14 @@ def wait_listening(
         if time.monotonic() > deadline:
             raise RuntimeError(f"the MQTT broker did not listen on {host}:{port} in {timeout_s} s")
         time.sleep(0.05)
+
+
+def resolved_settings() -> Settings:
+    """Settings with a database URL: DATABASE_URL, or the embedded Postgres started here."""
+    settings = get_settings()
+    if settings.database_url is None:
+        url = embedded_database_url(settings.data_dir)
+        os.environ["DATABASE_URL"] = url
+        get_settings.cache_clear()
+        settings = get_settings()
+    return settings

@@ -20,8 +20,14 @@ import urllib.request
 from collections import deque
 from dataclasses import dataclass, field
 
-from troublemaker.services import broker_accounts, mosquitto_binary, port_open, wait_listening
-from troublemaker.settings import get_settings
+from config.settings import get_settings
+from troublemaker.services import (
+    broker_accounts,
+    mosquitto_binary,
+    port_open,
+    resolved_settings,
+    wait_listening,
+)
 
 log = logging.getLogger(__name__)
 
@@ -85,7 +91,6 @@ def _terminate(children: list[Child]) -> None:
 
 def run_stack(*, sim: bool, vut: str) -> int:
     from db import migrate
-    from troublemaker.cli import resolved_settings
 
     settings = get_settings()
     settings.data_dir.mkdir(parents=True, exist_ok=True)

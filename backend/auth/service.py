@@ -32,9 +32,9 @@ from backend.auth.tokens import (
     require_role,
 )
 from backend.errors import Conflict, Invalid, NotFound, Unauthorized
+from config.settings import DEV_ADMIN_PASSWORD, Settings
 from db.models import User
 from db.session import session_scope
-from troublemaker.settings import DEV_ADMIN_PASSWORD, Settings
 
 __all__ = [
     "ROLES",

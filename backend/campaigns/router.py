@@ -124,7 +124,7 @@ def get_campaign(campaign_id: CampaignId, session: SessionDep, caller: CallerDep
 def campaign_report(
     campaign_id: CampaignId, session: SessionDep, caller: CallerDep
 ) -> HTMLResponse:
-    """The campaign report (reports/campaign.py) over the completed runs: one self-contained
+    """The campaign report (engine/report.py) over the completed runs: one self-contained
     HTML file, charts embedded; 409 while no run has completed with telemetry."""
     html = service.report_html(session, service.get_campaign(session, campaign_id))
     return HTMLResponse(

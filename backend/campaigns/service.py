@@ -1,7 +1,7 @@
 """Campaigns on the field: draw the concrete scenarios, queue one run per draw, and measure the
 completed runs from their persisted telemetry (Table II, the report).
 
-The draws and the measurement are the lockstep runner's (``backend.campaigns.runner``), so a
+The draws and the measurement are the lockstep runner's (``engine.runner``), so a
 campaign scheduled from the web UI and one run by ``troublemaker campaign`` are sampled and
 measured alike; only the clock and the source of the samples differ.
 """
@@ -19,7 +19,11 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.campaigns.runner import (
+from backend.errors import Conflict, Invalid, NotFound
+from backend.runs import service as runs
+from backend.runs.states import ACTIVE
+from db.models import Campaign, CommandRecord, Run, TelemetrySample
+from engine.runner import (
     DATA,
     TARGET_PET_PARAMETER,
     MissingTelemetry,
@@ -32,10 +36,6 @@ from backend.campaigns.runner import (
     metrics_record,
     run_params,
 )
-from backend.errors import Conflict, Invalid, NotFound
-from backend.runs import service as runs
-from backend.runs.states import ACTIVE
-from db.models import Campaign, CommandRecord, Run, TelemetrySample
 from solver import catalog
 from solver.calibration import PetCalibration
 from solver.exposure.io import load_pet_csv
@@ -398,10 +398,10 @@ def run_rows(
 
 
 def report_html(session: Session, campaign: Campaign) -> str:
-    """The campaign's self-contained HTML report (reports/campaign.py) over its completed runs
+    """The campaign's self-contained HTML report (engine/report.py) over its completed runs
     with telemetry; Conflict while there is none."""
     # matplotlib is needed here only: the API process starts without it.
-    from reports.campaign import render_campaign_report
+    from engine.report import render_campaign_report
 
     return render_campaign_report(campaign_file(session, campaign))
 

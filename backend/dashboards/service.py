@@ -30,11 +30,11 @@ from backend.runs import service as runs
 from backend.scenarios.service import get_scenario
 from db.session import session_scope
 from mqtt_bridge.protocol import PlannerMsg
-from mqtt_bridge.rerun_log import LiveRecording, RerunServer
+from viewers.rerun_log import LiveRecording, RerunServer
 
 if TYPE_CHECKING:
-    from mqtt_bridge.live import LiveHub
-    from troublemaker.settings import Settings
+    from backend.live.hub import LiveHub
+    from config.settings import Settings
 
 log = logging.getLogger(__name__)
 
@@ -101,7 +101,7 @@ class Viewers:
 
 
 class LiveFeed(Protocol):
-    """What the follower reads of the live hub (``mqtt_bridge.live.LiveHub`` has both)."""
+    """What the follower reads of the live hub (``backend.live.hub.LiveHub`` has both)."""
 
     last_planner: PlannerMsg | None
 
@@ -182,8 +182,8 @@ async def serve(settings: Settings, *, hub: LiveHub, view: FieldViewLike) -> Asy
     viewers = Viewers()
     async with contextlib.AsyncExitStack() as stack:
         if settings.viser_port:
-            from mqtt_bridge.viser_scene import serve_field_scene
             from solver import catalog
+            from viewers.viser_scene import serve_field_scene
 
             scene = await asyncio.to_thread(
                 serve_field_scene,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from mqtt_bridge.live import ParticipantLink
+from backend.live.hub import ParticipantLink
 from solver.geometry import wrap_angle
 from solver.scenario import Pose
 
@@ -29,7 +29,7 @@ def presence_problem(
     """Why a participant cannot take part at all right now (None when it can).
 
     A state must have arrived recently (our clock only) *and* be recent: its send time, moved
-    onto our clock with the link's ``clock_offset_s`` (``mqtt_bridge.clocksync``; 0 takes the
+    onto our clock with the link's ``clock_offset_s`` (``solver.clocksync``; 0 takes the
     participant's clock as ours), is no older than ``tol.fresh_state_s``.  The second check
     catches states that arrive steadily but late (a queue, a burst after an outage) without
     mistaking a skewed clock for either.

@@ -20,16 +20,16 @@ from sqlalchemy.exc import OperationalError
 from backend.field.estop import EstopDispatcher
 from backend.field.readiness import Tolerances, pose_problem, presence_problem
 from backend.field.safety import SafetyState
+from backend.live.hub import LiveHub
 from backend.runs import service as runs
 from backend.runs.states import TERMINAL
 from backend.scenarios.service import get_scenario
 from db.models import Run
 from db.session import session_scope
-from mqtt_bridge.clocksync import ClockBook
 from mqtt_bridge.commands import Commander
 from mqtt_bridge.health import SERVICE_IDS
-from mqtt_bridge.live import LiveHub
 from mqtt_bridge.protocol import Pose as WirePose
+from solver.clocksync import ClockBook
 from solver.scenario import Pose
 
 log = logging.getLogger(__name__)

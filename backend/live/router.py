@@ -46,7 +46,7 @@ async def live(websocket: WebSocket, token: str = "") -> None:
     ticker = asyncio.create_task(field_frames())
     try:
         while True:
-            # Frames come encoded and in batches (mqtt_bridge/live.py): one wake-up per batch,
+            # Frames come encoded and in batches (backend/live/hub.py): one wake-up per batch,
             # and a consumer that fell behind gets each participant's newest state only.
             texts = await consumer.take()
             if batched:

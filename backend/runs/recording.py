@@ -18,7 +18,7 @@ def recording_of(session: Session, run: Run, *, directory: Path) -> Path:
     path = directory / f"run-{run.id}.rrd"
     if path.exists():
         return path
-    from mqtt_bridge.rerun_log import write_run_recording  # rerun is heavy: import on demand
+    from viewers.rerun_log import write_run_recording  # rerun is heavy: import on demand
 
     directory.mkdir(parents=True, exist_ok=True)
     return write_run_recording(

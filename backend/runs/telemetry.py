@@ -14,7 +14,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from db.models import CommandRecord, Run, TelemetrySample
-from mqtt_bridge.recorder import TELEMETRY_COLUMNS
+from recorder.recorder import TELEMETRY_COLUMNS
 
 
 class Series(BaseModel):

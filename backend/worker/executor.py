@@ -11,13 +11,13 @@ from typing import Any, Literal, cast
 
 from backend.runs import service as runs
 from backend.runs.records import MetricValue, RunOutcome
-from backend.worker.cloudloop import CYCLE_S, CloudLoop, Outcome
+from config.settings import Settings
 from db.outbox import Outbox
 from db.session import session_scope
+from engine.cloudloop import CYCLE_S, CloudLoop, Outcome
 from mqtt_bridge.client import MqttLink
 from solver import catalog
 from solver.closedloop import RunLoop
-from troublemaker.settings import Settings
 
 log = logging.getLogger(__name__)
 # How long a finished run's job waits for its outcome to be committed before it lets go (the

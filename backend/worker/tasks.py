@@ -9,8 +9,8 @@ import procrastinate
 from backend.outbox import open_outbox
 from backend.queue import RUN_QUEUE
 from backend.worker import executor
+from config.settings import get_settings
 from db.outbox import Outbox
-from troublemaker.settings import get_settings
 
 blueprint = procrastinate.Blueprint()
 _outbox: Outbox | None = None

@@ -7,7 +7,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from backend.app import create_app
-from troublemaker.settings import Settings
+from config.settings import Settings
 
 
 @pytest.fixture

@@ -26,10 +26,10 @@ from backend.errors import (
     database_unavailable_handler,
     domain_error_handler,
 )
+from config.settings import Settings
 from db.models import User
 from db.session import session_scope
 from tests.backend.conftest import login
-from troublemaker.settings import Settings
 
 SECRET = "s" * 40
 

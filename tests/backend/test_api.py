@@ -2,9 +2,9 @@ import pytest
 from fastapi.testclient import TestClient
 
 from backend.auth.service import ensure_user
+from config.settings import Settings
 from db.session import session_scope
 from tests.backend.conftest import login
-from troublemaker.settings import Settings
 
 pytestmark = [pytest.mark.database, pytest.mark.broker]
 

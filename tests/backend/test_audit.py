@@ -12,9 +12,9 @@ import pytest
 from fastapi.testclient import TestClient
 
 from backend.app import create_app
+from config.settings import Settings
 from tests.backend.conftest import login
 from tests.pgproxy import PgProxy
-from troublemaker.settings import Settings
 
 pytestmark = [pytest.mark.database, pytest.mark.broker]
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from backend.campaigns.runner import CampaignSpec, run_campaign
-from reports.campaign import write_campaign_report
+from engine.report import write_campaign_report
+from engine.runner import CampaignSpec, run_campaign
 
 SUMMARY_KEYS = {
     "valid_runs",

@@ -11,12 +11,12 @@ import pytest
 from fastapi.testclient import TestClient
 
 from backend.auth.service import ensure_user
-from backend.campaigns.runner import CampaignSpec, draw_samples, run_campaign
+from config.settings import Settings
 from db.models import CommandRecord, Run, TelemetrySample
 from db.session import session_scope
+from engine.runner import CampaignSpec, draw_samples, run_campaign
 from solver import catalog
 from tests.backend.conftest import login
-from troublemaker.settings import Settings
 
 pytestmark = [pytest.mark.database, pytest.mark.broker]
 

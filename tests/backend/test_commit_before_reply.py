@@ -15,8 +15,8 @@ import pytest
 import uvicorn
 
 from backend.app import create_app
+from config.settings import Settings
 from troublemaker.services import free_port
-from troublemaker.settings import Settings
 
 pytestmark = [pytest.mark.database, pytest.mark.broker]
 

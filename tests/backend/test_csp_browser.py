@@ -14,8 +14,8 @@ import uvicorn
 from playwright.sync_api import ConsoleMessage, expect, sync_playwright
 
 from backend.app import create_app
+from config.settings import Settings
 from troublemaker.services import free_port
-from troublemaker.settings import Settings
 
 pytestmark = [pytest.mark.browser, pytest.mark.database, pytest.mark.broker, pytest.mark.slow]
 DIST = Path(__file__).resolve().parents[2] / "frontend" / "dist"

@@ -14,14 +14,14 @@ from fastapi.testclient import TestClient
 
 from backend.app import create_app
 from backend.dashboards.service import LiveRerun
-from mqtt_bridge.live import LiveHub
+from backend.live.hub import LiveHub
+from config.settings import Settings
 from mqtt_bridge.protocol import PlannerMsg, StateMsg
 from mqtt_bridge.topics import Topic
 from tests.backend.conftest import login
 from tests.mqtt_bridge.helpers import listening_addresses
-from tests.mqtt_bridge.test_rerun_log import stream_entities
+from tests.viewers.test_rerun_log import stream_entities
 from troublemaker.services import free_port
-from troublemaker.settings import Settings
 
 pytestmark = [pytest.mark.database, pytest.mark.broker]
 

@@ -12,9 +12,9 @@ import pytest
 from backend.outbox import KINDS
 from backend.runs import service as runs
 from backend.worker import executor
-from backend.worker.cloudloop import Outcome
 from db.outbox import Outbox
 from db.session import session_scope
+from engine.cloudloop import Outcome
 from tests.helpers import running_run
 from tests.pgproxy import PgProxy
 

@@ -9,11 +9,11 @@ from fastapi.testclient import TestClient
 from backend.app import create_app
 from backend.auth import service as auth
 from backend.field import safety
+from config.settings import Settings
 from db.models import EstopRecord
 from db.session import session_scope
 from tests.backend.conftest import login
 from tests.helpers import wait_for
-from troublemaker.settings import Settings
 
 pytestmark = [pytest.mark.database, pytest.mark.broker]
 

@@ -3,9 +3,9 @@ import math
 import pytest
 
 from backend.field.readiness import Tolerances, pose_problem, presence_problem
-from mqtt_bridge.clocksync import ClockBook
-from mqtt_bridge.live import ParticipantLink
+from backend.live.hub import ParticipantLink
 from mqtt_bridge.protocol import StateMsg, StatusMsg
+from solver.clocksync import ClockBook
 from solver.scenario import Pose
 
 TOL = Tolerances(fresh_state_s=0.5, position_m=1.0, yaw_rad=0.2)

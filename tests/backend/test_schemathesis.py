@@ -9,8 +9,8 @@ from hypothesis import HealthCheck, given
 from hypothesis import settings as hypothesis_settings
 
 from backend.app import create_app
+from config.settings import Settings
 from tests.backend.conftest import login
-from troublemaker.settings import Settings
 
 pytestmark = [pytest.mark.database, pytest.mark.broker, pytest.mark.slow]
 EXAMPLES_PER_OPERATION = 25

@@ -11,7 +11,7 @@ from fastapi.testclient import TestClient
 
 from backend.app import create_app
 from backend.security import UI_POLICY, install
-from troublemaker.settings import Settings
+from config.settings import Settings
 
 
 def _common(headers: Mapping[str, str]) -> None:

@@ -7,8 +7,8 @@ import pytest
 
 from backend.field.readiness import Tolerances
 from backend.field.supervisor import TICK_S, FieldSupervisor
+from backend.live.hub import LiveHub
 from mqtt_bridge.commands import Commander
-from mqtt_bridge.live import LiveHub
 from sim.lockstep import Lockstep
 from sim.transport import Impairment, LinkOutage
 from solver.scenario import Pose

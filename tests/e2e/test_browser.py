@@ -14,10 +14,10 @@ from urllib.parse import unquote, urlsplit
 
 import pytest
 from playwright.sync_api import Browser, Page, expect, sync_playwright
+from tests.viewers.test_rerun_log import rrd_entities, stream_entities
 
 from db import migrate
 from tests.conftest import new_database
-from tests.mqtt_bridge.test_rerun_log import rrd_entities, stream_entities
 from tests.stack import Stack, running_stack
 from troublemaker.services import free_port
 

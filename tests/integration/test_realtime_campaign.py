@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from reports.campaign import runs_from_campaign
+from engine.report import runs_from_campaign
 from tests.stack import running_stack
 from troublemaker.cli import app
 

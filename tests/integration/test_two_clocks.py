@@ -24,9 +24,9 @@ import time
 
 import pytest
 
-from backend.campaigns.lockstep import run_lockstep
-from backend.worker.cloudloop import CloudLoop
 from backend.worker.executor import drive_realtime
+from engine.cloudloop import CloudLoop
+from engine.lockstep import run_lockstep
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.protocol import Pose as WirePose
 from sim import field as sim_field

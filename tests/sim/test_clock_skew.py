@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from backend.campaigns.lockstep import LockstepRun, run_lockstep
+from engine.lockstep import LockstepRun, run_lockstep
 from sim.transport import Impairment
 from solver import catalog
 

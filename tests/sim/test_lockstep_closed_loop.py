@@ -3,7 +3,7 @@ objects the real-time worker uses, on a simulated clock."""
 
 from __future__ import annotations
 
-from backend.campaigns.lockstep import run_lockstep
+from engine.lockstep import run_lockstep
 from sim.transport import Impairment
 from solver import catalog
 

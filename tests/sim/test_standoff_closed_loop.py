@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from backend.worker.cloudloop import CYCLE_S, CloudLoop, Outcome
-from mqtt_bridge.live import planner_frame
+from backend.live.hub import planner_frame
+from engine.cloudloop import CYCLE_S, CloudLoop, Outcome
 from mqtt_bridge.protocol import Message, PlannerMsg, StateMsg
 from mqtt_bridge.topics import Topic, all_participants, field_topic
 from sim.generic_driver import GenericDriver, crossing_zone, idm_accel, profile
@@ -83,7 +83,7 @@ class Run:
 
 
 def run_standoff(driver: StopAndWaitDriver, *, psi_target_s: float = 1.5) -> Run:
-    """One troublemaker run in lockstep, as backend.campaigns.lockstep runs it, recording the
+    """One troublemaker run in lockstep, as engine.lockstep runs it, recording the
     states and the planner messages the operator's live view receives."""
     concrete = catalog.get("left-turn").concrete({"target_pet_s": psi_target_s})
     field = Lockstep(scenario_key="left-turn", field_id=FIELD, vut=driver)

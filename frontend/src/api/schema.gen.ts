@@ -172,7 +172,7 @@ export interface paths {
         };
         /**
          * Campaign Report
-         * @description The campaign report (reports/campaign.py) over the completed runs: one self-contained
+         * @description The campaign report (engine/report.py) over the completed runs: one self-contained
          *     HTML file, charts embedded; 409 while no run has completed with telemetry.
          */
         get: operations["campaign_report_api_campaigns__campaign_id__report_html_get"];

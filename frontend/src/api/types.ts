@@ -222,7 +222,7 @@ export interface ErrorBody {
 /** `GET /api/dashboards`: where the viser and Rerun viewers of this field are. */
 export type Dashboards = Schemas["Dashboards"];
 
-// --- WebSocket /api/live frames (not in OpenAPI; mqtt_bridge/live.py, backend/live).
+// --- WebSocket /api/live frames (not in OpenAPI; backend/live/hub.py, backend/live).
 
 export interface StateMessage {
   type: "state";

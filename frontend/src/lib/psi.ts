@@ -1,6 +1,6 @@
 import type { Run, Scenario } from "../api/types";
 
-/** The scenario parameter that carries ψ* (backend/campaigns/runner.py TARGET_PET_PARAMETER). */
+/** The scenario parameter that carries ψ* (engine/runner.py TARGET_PET_PARAMETER). */
 export const TARGET_PET_PARAMETER = "target_pet_s";
 
 /**

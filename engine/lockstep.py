@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from backend.worker.cloudloop import CYCLE_S, CloudLoop, Outcome
+from engine.cloudloop import CYCLE_S, CloudLoop, Outcome
 from mqtt_bridge.protocol import Message, StateMsg
 from mqtt_bridge.topics import Topic, all_participants
 from sim.lockstep import Lockstep

@@ -49,7 +49,7 @@ from urllib.parse import quote
 import numpy as np
 
 from mqtt_bridge.protocol import PlannerMsg
-from mqtt_bridge.scene_geometry import dashes, flat, polygon_mesh
+from viewers.scene_geometry import dashes, flat, polygon_mesh
 
 if TYPE_CHECKING:
     import rerun as rr

@@ -1,4 +1,4 @@
-"""The live hub's fan-out (mqtt_bridge/live.py) and its fast feed (mqtt_bridge/livefeed.py)."""
+"""The live hub's fan-out (backend/live/hub.py) and its fast feed (backend/live/feed.py)."""
 
 import asyncio
 import json
@@ -9,9 +9,9 @@ import time
 
 import pytest
 
+from backend.live.feed import fast_subscriber
+from backend.live.hub import OTHER_FRAMES_MAX, LiveHub
 from mqtt_bridge.client import MqttLink
-from mqtt_bridge.live import OTHER_FRAMES_MAX, LiveHub
-from mqtt_bridge.livefeed import fast_subscriber
 from mqtt_bridge.protocol import StateMsg
 from mqtt_bridge.topics import Topic, participant_topic
 
@@ -179,7 +179,7 @@ def test_the_live_feed_survives_hostile_payloads_and_a_failing_hub(
     valid = json.loads(_state("t1", 0).model_dump_json())
     lax = [json.dumps({**valid, **c}).encode() for c in ({"x_m": "10"}, {"seq": True})]
     try:
-        with caplog.at_level(logging.WARNING, logger="mqtt_bridge.livefeed"):
+        with caplog.at_level(logging.WARNING, logger="backend.live.feed"):
             for seq in range(20):
                 pub.publish_raw(topic, b"[" * 20000 + b"]" * 20000, qos=1)
                 for payload in lax:

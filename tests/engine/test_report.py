@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from reports.campaign import (
+from engine.report import (
     CampaignFileError,
     main,
     render_campaign_report,

@@ -9,7 +9,10 @@ import numpy as np
 import pytest
 
 from mqtt_bridge.protocol import PlannerMsg, StateMsg
-from mqtt_bridge.rerun_log import (
+from solver import catalog
+from tests.mqtt_bridge.helpers import listening_addresses
+from troublemaker.services import free_port
+from viewers.rerun_log import (
     LiveRecording,
     RerunServer,
     rerun_cli,
@@ -17,9 +20,6 @@ from mqtt_bridge.rerun_log import (
     verify_rrd,
     write_run_recording,
 )
-from solver import catalog
-from tests.mqtt_bridge.helpers import listening_addresses
-from troublemaker.services import free_port
 
 
 def test_the_rerun_cli_ships_with_the_sdk() -> None:

@@ -8,8 +8,8 @@ import pytest
 from db.session import libpq_url
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.protocol import AckMsg, ControlMsg, StateMsg, encode
-from mqtt_bridge.recorder import Recorder
 from mqtt_bridge.topics import Topic, participant_topic
+from recorder.recorder import Recorder
 from tests.mqtt_bridge.helpers import wait_until
 
 

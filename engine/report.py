@@ -8,7 +8,7 @@ the summary table, the invalid runs with their reasons, the per-run table, and t
 densities, the risk histogram naturalistic vs proposal vs measured as in the paper's figure,
 PET over time and speed curves per run).  It opens in any browser, without the app.
 
-From the shell: ``python -m reports.campaign CAMPAIGN.json OUT_DIR``.
+From the shell: ``python -m engine.report CAMPAIGN.json OUT_DIR``.
 """
 
 from __future__ import annotations
@@ -502,7 +502,7 @@ def write_campaign_report(campaign_json: Mapping[str, Any], out_dir: str | Path)
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 2:
-        print("usage: python -m reports.campaign CAMPAIGN.json OUT_DIR", file=sys.stderr)
+        print("usage: python -m engine.report CAMPAIGN.json OUT_DIR", file=sys.stderr)
         return 2
     try:
         campaign = json.loads(Path(args[0]).read_text(encoding="utf-8"))

@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from mqtt_bridge.clocksync import ClockBook, ClockOffset
+from solver.clocksync import ClockBook, ClockOffset
 
 T0 = 1_700_000_000.0
 

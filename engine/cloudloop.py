@@ -6,7 +6,7 @@ backend, and stops everyone at the end.  The real-time worker calls ``cycle(time
 10 Hz; a lockstep campaign calls it from the simulated clock's tick.
 
 Every participant stamps its states with its own clock.  The loop moves those times onto its
-own clock with a per-link offset estimate (``mqtt_bridge.clocksync``) before the closed loop
+own clock with a per-link offset estimate (``solver.clocksync``) before the closed loop
 sees them, and sends each target its trajectory's ``t0`` on the target's clock, so a VBOX or
 chassis PC that is seconds off neither shifts the measured PET nor looks fresh or stale
 wrongly.
@@ -19,11 +19,11 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from mqtt_bridge.clocksync import ClockBook
 from mqtt_bridge.commands import Commander
 from mqtt_bridge.link import Link
 from mqtt_bridge.protocol import Message, RunControlMsg, StateMsg, StatusMsg, TrajectoryPoint
 from mqtt_bridge.topics import Topic, all_participants, field_topic
+from solver.clocksync import ClockBook
 from solver.closedloop import RunLoop
 from solver.geometry import ReferencePath
 from solver.trajectory import PathTrajectory

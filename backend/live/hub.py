@@ -1,7 +1,7 @@
 """The live view of a field: last state and status of every participant, link statistics, and
 a fan-out of frames to any number of asyncio consumers (the WebSocket clients of /api/live).
 
-Fed from an MQTT reader thread (``mqtt_bridge.livefeed.fast_subscriber``, or ``attach`` on a
+Fed from an MQTT reader thread (``backend.live.feed.fast_subscriber``, or ``attach`` on a
 paho link); consumers read on the API's event loop.  Three things keep this cheap at 20,000
 states/s (docs/protocol.md, "Receiving at scale"):
 
@@ -182,7 +182,7 @@ class LiveHub:
 
     def attach(self, link: MqttLink) -> None:
         """Feed from a paho link (decoded messages).  The API uses the fast subscriber
-        (``mqtt_bridge.livefeed.fast_subscriber``) instead; this is for low rates and tests."""
+        (``backend.live.feed.fast_subscriber``) instead; this is for low rates and tests."""
         link.subscribe(all_participants(self.field_id, "state"), self.on_message)
         link.subscribe(all_participants(self.field_id, "status"), self.on_message, qos=1)
         link.subscribe(field_topic(self.field_id, "planner"), self.on_message)

@@ -13,7 +13,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from backend.campaigns.lockstep import LockstepRun, run_lockstep
+from engine.lockstep import LockstepRun, run_lockstep
 from solver import catalog
 from solver.calibration import PetCalibration
 from solver.exposure.estimate import EstimateError, severe_probability

@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import logging
 
+from backend.live.hub import LiveHub
 from mqtt_bridge.client import ThrottledLog
 from mqtt_bridge.fastcodec import StateWire, decode_fast
 from mqtt_bridge.fastsub import FastSubscriber
-from mqtt_bridge.live import LiveHub
 from mqtt_bridge.protocol import ProtocolError
 from mqtt_bridge.topics import all_participants, field_topic
 

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from mqtt_bridge.protocol import PlannerMsg, StateMsg
-from mqtt_bridge.scene_geometry import dashes, flat, polygon_mesh
+from viewers.scene_geometry import dashes, flat, polygon_mesh
 
 if TYPE_CHECKING:
     import viser

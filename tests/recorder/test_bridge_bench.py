@@ -8,8 +8,8 @@ from benchmarks.bridge import run_bridge_bench
 from db.session import libpq_url
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.protocol import StateMsg
-from mqtt_bridge.recorder import Recorder, run_bridge
 from mqtt_bridge.topics import participant_topic
+from recorder.recorder import Recorder, run_bridge
 
 
 @pytest.mark.database

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from mqtt_bridge.linkstats import ACK_TIMEOUT_S, LagHistogram, LinkStats, quantile
+from recorder.linkstats import ACK_TIMEOUT_S, LagHistogram, LinkStats, quantile
 
 
 def test_gaps_duplicates_and_restarts() -> None:

@@ -4,13 +4,13 @@ import urllib.request
 import numpy as np
 import pytest
 
-from mqtt_bridge.live import LiveHub
+from backend.live.hub import LiveHub
 from mqtt_bridge.protocol import PlannerMsg, StateMsg
 from mqtt_bridge.topics import Topic
-from mqtt_bridge.viser_scene import serve_field_scene, yaw_quaternion
 from solver import catalog
 from tests.mqtt_bridge.helpers import listening_addresses
 from troublemaker.services import free_port
+from viewers.viser_scene import serve_field_scene, yaw_quaternion
 
 
 def test_yaw_quaternion() -> None:

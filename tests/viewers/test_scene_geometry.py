@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from mqtt_bridge.scene_geometry import dashes, flat, polygon_mesh
+from viewers.scene_geometry import dashes, flat, polygon_mesh
 
 
 def test_polygon_mesh_covers_a_non_convex_outline_exactly() -> None:

@@ -9,7 +9,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from backend.worker.cloudloop import CloudLoop, Outcome
+from engine.cloudloop import CloudLoop, Outcome
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.commands import Commander
 from mqtt_bridge.protocol import StatusMsg

@@ -46,9 +46,9 @@ from db.session import libpq_url
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.fastcodec import StateWire, decode_fast
 from mqtt_bridge.fastsub import FastSubscriber
-from mqtt_bridge.linkstats import LagHistogram, LinkStats
 from mqtt_bridge.protocol import AckMsg, ControlMsg, Message, ProtocolError, StateMsg
 from mqtt_bridge.topics import Topic, everything
+from recorder.linkstats import LagHistogram, LinkStats
 
 log = logging.getLogger(__name__)
 

@@ -1,1 +1,0 @@
-"""Campaign reports that open without the app (HTML with embedded charts)."""
