@@ -33,7 +33,7 @@ from solver.pet import passage
 from solver.scenario import Scenario
 
 Sampling = Literal["fixed", "naturalistic", "proposal"]
-DATA = Path(__file__).resolve().parents[2] / "data" / "naturalistic" / "left_turn_pet.csv"
+DATA = Path(__file__).resolve().parents[1] / "data" / "naturalistic" / "left_turn_pet.csv"
 TARGET_PET_PARAMETER = "target_pet_s"
 Progress = Callable[[int, int, dict[str, Any]], None]
 Samples = Mapping[str, Mapping[str, Sequence[float]]]
