@@ -11,6 +11,7 @@ COPY pyproject.toml README.md ./
 COPY config config
 COPY solver solver
 COPY sim sim
+COPY gateways gateways
 COPY mqtt_bridge mqtt_bridge
 COPY engine engine
 COPY recorder recorder

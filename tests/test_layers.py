@@ -15,6 +15,7 @@ ALLOWED: dict[str, set[str]] = {
     "mqtt_bridge": {"config", "solver"},
     "db": {"config"},
     "sim": {"config", "solver", "mqtt_bridge"},
+    "gateways": {"config", "solver", "mqtt_bridge"},
     "engine": {"config", "solver", "mqtt_bridge", "sim"},
     "recorder": {"config", "solver", "mqtt_bridge", "db"},
     "viewers": {"config", "solver", "mqtt_bridge"},
