@@ -12,7 +12,7 @@ import pytest
 from gateways.fix import DeviceFormatError, GnssFix, Rejected
 from gateways.states import StateEstimator
 from gateways.vbo import read_vbo
-from tests.gateways.trajectories import SITE, left_turn, vbo_text
+from tests.gateways.trajectories import SITE, left_turn, states_of, vbo_text
 
 # Racelogic's published example (VBOX II user guide): velocity in knots in that header.
 MANUAL_EXAMPLE = """File created on 15/04/2004 @ 08:21
@@ -52,7 +52,7 @@ def test_the_published_example_reads_as_the_manual_says() -> None:
     assert first.satellites == 4
     # 07:21:48.26 UTC on 15 April 2004, from the "File created" line.
     assert first.t == pytest.approx(1082013708.26)
-    assert fixes[1].t - first.t == pytest.approx(0.01)
+    assert isinstance(fixes[1], GnssFix) and fixes[1].t - first.t == pytest.approx(0.01)
     assert first.where == "example.vbo:21"
 
 
@@ -60,8 +60,7 @@ def test_a_known_trajectory_comes_out_within_the_bounds() -> None:
     truth = left_turn()
     fixes = list(read_vbo(vbo_text(truth).splitlines(), name="turn.vbo"))
     assert all(isinstance(f, GnssFix) for f in fixes) and len(fixes) == len(truth.t)
-    estimator = StateEstimator(SITE, rate_hz=20.0)
-    states = [s for f in fixes if not isinstance(s := estimator.push(f), str | None)]
+    states = states_of(fixes)
     assert len(states) == pytest.approx(len(truth.t) / 5, abs=1)  # 100 Hz in, 20 Hz out
     index = np.searchsorted(truth.t, [s.t for s in states])
     # GNSS time to the millisecond, across midnight UTC.
@@ -81,10 +80,7 @@ def test_a_known_trajectory_comes_out_within_the_bounds() -> None:
 def test_without_measured_acceleration_it_is_estimated_and_marked() -> None:
     truth = left_turn()
     text = vbo_text(truth).replace(" Longacc", " unused")
-    estimator = StateEstimator(SITE)
-    states = [
-        s for f in read_vbo(text.splitlines()) if not isinstance(s := estimator.push(f), str | None)
-    ]
+    states = states_of(list(read_vbo(text.splitlines())))
     assert all(s.accel_estimated for s in states)
     steady = [s for s in states if 1.0 < s.t - truth.t[0] < 7.5]
     assert np.abs(np.array([s.accel_mps2 for s in steady]) - 1.5).max() < 0.05

@@ -9,6 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gateways.fix import GnssFix, Rejected
+from gateways.states import GatewayState, StateEstimator
 from solver.site import Site
 
 SITE = Site.from_dict(
@@ -19,6 +21,18 @@ SITE = Site.from_dict(
     }
 )
 START = dt.datetime(2026, 12, 18, 23, 59, 50, tzinfo=dt.UTC)  # crosses midnight UTC
+
+
+def states_of(
+    items: list[GnssFix | Rejected], rate_hz: float = 20.0, site: Site | None = None
+) -> list[GatewayState]:
+    """What a gateway would publish for ``items``."""
+    estimator = StateEstimator(site or SITE, rate_hz=rate_hz)
+    out = []
+    for item in items:
+        if isinstance(item, GnssFix) and isinstance(state := estimator.push(item), GatewayState):
+            out.append(state)
+    return out
 
 
 @dataclass(frozen=True)
@@ -87,3 +101,42 @@ def vbo_text(truth: Truth, *, extra_lines: dict[int, str] | None = None) -> str:
         if extra_lines and i in extra_lines:
             lines.append(extra_lines[i])
     return "\n".join(lines) + "\n"
+
+
+def _nmea(body: str) -> str:
+    checksum = 0
+    for ch in body:
+        checksum ^= ord(ch)
+    return f"${body}*{checksum:02X}"
+
+
+def _dm(value: float, degree_digits: int) -> str:
+    """NMEA's ddmm.mmmmmmm / dddmm.mmmmmmm, unsigned (the hemisphere is its own field)."""
+    value = abs(value)
+    degrees = int(value)
+    return f"{degrees:0{degree_digits}d}{(value - degrees) * 60:010.7f}"
+
+
+def nmea_lines(truth: Truth, *, quality: int = 4, geoid_sep_m: float = 47.1) -> list[str]:
+    """NMEA 0183: per epoch a GGA (MSL altitude + geoid separation), an RMC (knots, course,
+    DDMMYY) and a VTG (km/h), talker GN, checksums as the standard defines them."""
+    lines = []
+    for i in range(len(truth.t)):
+        when = dt.datetime.fromtimestamp(round(truth.t[i], 2), tz=dt.UTC)
+        hms = f"{when:%H%M%S}.{when.microsecond // 10000:02d}"
+        lat = _dm(truth.lat[i], 2) + ("," + ("N" if truth.lat[i] >= 0 else "S"))
+        lon = _dm(truth.lon[i], 3) + ("," + ("E" if truth.lon[i] >= 0 else "W"))
+        msl = truth.alt[i] - geoid_sep_m
+        knots = truth.speed[i] * 3600 / 1852
+        lines.append(
+            _nmea(
+                f"GNGGA,{hms},{lat},{lon},{quality},14,0.7,{msl:.3f},M,{geoid_sep_m:.1f},M,1.0,0000"
+            )
+        )
+        lines.append(
+            _nmea(f"GNRMC,{hms},A,{lat},{lon},{knots:.3f},{truth.heading[i]:.2f},{when:%d%m%y},,,D")
+        )
+        lines.append(
+            _nmea(f"GNVTG,{truth.heading[i]:.2f},T,,M,{knots:.3f},N,{truth.speed[i] * 3.6:.3f},K,D")
+        )
+    return lines
