@@ -148,7 +148,8 @@ class _Status:
 
 
 class NcomReader:
-    """Feed it one packet at a time (``push``: a UDP datagram, or a packet a file was cut into)."""
+    """Feed it one packet at a time (``push``): a UDP datagram, the INS sending one packet in
+    each, or a packet ``read_ncom`` found in a file.  It keeps the status channels' time."""
 
     def __init__(self) -> None:
         self._status = _Status()
