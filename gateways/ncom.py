@@ -230,6 +230,7 @@ def _fix(packet: bytes, t: float, status: _Status, where: str) -> GnssFix | Reje
         alt_m=float(alt),
         speed_mps=None if vn is None or ve is None else math.hypot(vn, ve) * 1e-4,
         heading_deg=None if heading is None else math.degrees(heading * 1e-6) % 360.0,
+        heading_is_attitude=True,
         accel_mps2=accel_mps2,
         yaw_rate_dps=None if wz is None else math.degrees(wz * 1e-5),
         quality=status.quality,

@@ -3,7 +3,8 @@ field wants them.
 
 - **Position** through the site (solver/site.py): WGS84 → map frame, with the device's height.
 - **Yaw** from the device's heading.  Below ``STILL_MPS`` a GNSS course over ground is noise, so
-  a vehicle at rest keeps the last yaw it had while moving.
+  a vehicle at rest keeps the last yaw it had while moving (an INS's heading is its attitude,
+  valid at rest, and is always taken).
 - **Speed** from the device; where it gives none, from successive positions.
 - **Acceleration** from the device where it measures it (a VBOX's ``longacc``, an INS);
   otherwise *estimated*: the slope of a least-squares line through the last
@@ -81,7 +82,9 @@ class StateEstimator:
         else:
             derived_speed = 0.0
         speed = fix.speed_mps if fix.speed_mps is not None else derived_speed
-        if fix.heading_deg is not None and (speed >= STILL_MPS or self._yaw is None):
+        if fix.heading_deg is not None and (
+            speed >= STILL_MPS or self._yaw is None or fix.heading_is_attitude
+        ):
             self._yaw = float(self.site.yaw_from_heading(fix.heading_deg))
         elif fix.heading_deg is None and self._last is not None and derived_speed >= STILL_MPS:
             self._yaw = math.atan2(y_m - self._last[2], x_m - self._last[1])
