@@ -30,11 +30,11 @@ class GnssFix:
     """Speed over ground."""
     heading_deg: float | None
     """Degrees clockwise from true north: the course over ground, or the INS's heading."""
+    accel_mps2: float | None
+    """Longitudinal acceleration, forward positive, when the device measures it."""
     heading_is_attitude: bool = False
     """The heading is the vehicle's own (an INS's), valid at rest; a course over ground is
     noise when the vehicle stands still."""
-    accel_mps2: float | None
-    """Longitudinal acceleration, forward positive, when the device measures it."""
     yaw_rate_dps: float | None = None
     """Clockwise positive, as the heading (z down)."""
     quality: FixQuality = "gps"
