@@ -19,6 +19,7 @@ from typing import Annotated, Any
 import typer
 
 from config.settings import EMBEDDED_MQTT_PORT, get_settings
+from troublemaker.gateway import app as gateway_app
 from troublemaker.services import resolved_settings
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, help=__doc__)
@@ -32,6 +33,7 @@ users_app = typer.Typer(
     "line of stdin when it is not a terminal; never from the command line.",
 )
 app.add_typer(users_app, name="users")
+app.add_typer(gateway_app, name="gateway")
 
 
 def _logging(name: str) -> None:
