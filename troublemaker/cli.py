@@ -567,6 +567,19 @@ def bench_estop(
     typer.echo(json.dumps(result["estop_ms"]))
 
 
+@bench_app.command("gateway")
+def bench_gateway(
+    json_file: Annotated[Path, typer.Option("--json", help="Write the results here.")],
+    seconds: float = 20.0,
+) -> None:
+    """A gateway's added latency and CPU for one 100 Hz NMEA stream over UDP."""
+    from benchmarks.gateway import run_gateway_bench
+
+    result = run_gateway_bench(seconds=seconds)
+    json_file.write_text(json.dumps(result, indent=2))
+    typer.echo(json.dumps({k: result[k] for k in ("latency_ms", "added_ms", "cpu_percent")}))
+
+
 @bench_app.command("table2")
 def bench_table2(
     json_file: Annotated[Path, typer.Option("--json", help="Write the results here.")],
