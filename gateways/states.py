@@ -61,8 +61,8 @@ class StateEstimator:
             raise ValueError(f"rate {self.rate_hz} Hz: between 0 and 1,000 Hz")
 
     def push(self, fix: GnssFix) -> GatewayState | str | None:
-        """The state to publish for ``fix``; a reason if it is rejected; None if it falls in a
-        slot already published (decimation) — it still updates the estimates."""
+        """The state to publish for ``fix``; ``"kind: details"`` if it is rejected; None if it
+        falls in a slot already published (decimation) — it still updates the estimates."""
         if fix.quality == "none":
             self.rejected["no fix"] += 1
             return "no fix"
@@ -73,11 +73,11 @@ class StateEstimator:
             dt = fix.t - t0
             if dt <= 0.0:
                 self.rejected["time not increasing"] += 1
-                return f"time {fix.t:.3f} not after {t0:.3f}"
+                return f"time not increasing: {fix.t:.3f} after {t0:.3f}"
             jump = math.hypot(x_m - x0, y_m - y0)
             if jump / dt > MAX_SPEED_MPS:
                 self.rejected["position jump"] += 1
-                return f"position jump of {jump:.1f} m in {dt * 1000:.0f} ms"
+                return f"position jump: {jump:.1f} m in {dt * 1000:.0f} ms"
             derived_speed = jump / dt
         else:
             derived_speed = 0.0

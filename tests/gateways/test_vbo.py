@@ -112,7 +112,7 @@ def test_a_jump_and_a_lost_fix_are_not_states() -> None:
     no_fix = dataclasses.replace(fixes[60], quality="none")
     estimator = StateEstimator(SITE, rate_hz=100.0)
     answers = [estimator.push(f) for f in [*fixes[:50], bad_jump, *fixes[51:60], no_fix]]
-    assert isinstance(answers[50], str) and answers[50].startswith("position jump of 111")
+    assert isinstance(answers[50], str) and answers[50].startswith("position jump: 111")
     assert answers[-1] == "no fix"
     assert estimator.rejected == {"position jump": 1, "no fix": 1}
 
