@@ -77,6 +77,9 @@ class StatusMsg(_Message):
 
 
 class TrajectoryPoint(BaseModel):
+    """Where the target must be: (x, y, yaw) with the lateral offset already applied, so a chassis
+    follows the points as they are; ``l_m`` records that offset from the target's path."""
+
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     x_m: Coordinate
@@ -84,6 +87,11 @@ class TrajectoryPoint(BaseModel):
     yaw_rad: Annotated[float, Field(allow_inf_nan=False, ge=-4 * math.pi, le=4 * math.pi)]
     speed_mps: Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=60.0)]
     accel_mps2: Annotated[float, Field(allow_inf_nan=False, ge=-15.0, le=15.0)]
+    # Left of the path positive.  Omitted on the wire when 0 (on the path), so that a point on
+    # the path reads exactly as it did before the field existed.
+    l_m: Annotated[
+        float, Field(allow_inf_nan=False, ge=-10.0, le=10.0, exclude_if=lambda l: l == 0.0)
+    ] = 0.0
 
 
 class TrajectoryMsg(_Message):
