@@ -26,7 +26,7 @@ from mqtt_bridge.topics import Topic, all_participants, field_topic
 from solver.clocksync import ClockBook
 from solver.closedloop import RunLoop
 from solver.geometry import ReferencePath
-from solver.trajectory import PathTrajectory
+from solver.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
 
@@ -44,15 +44,21 @@ class Outcome:
     emergency: bool = False
 
 
-def trajectory_points(trajectory: PathTrajectory, path: ReferencePath) -> list[TrajectoryPoint]:
-    """A path trajectory as wire points (x, y, yaw, speed, accel)."""
+def trajectory_points(trajectory: Trajectory, path: ReferencePath) -> list[TrajectoryPoint]:
+    """A trajectory as wire points on ``path``: (x, y, yaw) with its lateral offset applied,
+    the offset itself, speed and acceleration."""
     xs, ys, yaws = trajectory.cartesian(path)
     return [
         TrajectoryPoint(
-            x_m=float(x), y_m=float(y), yaw_rad=float(h), speed_mps=float(v), accel_mps2=float(a)
+            x_m=float(x),
+            y_m=float(y),
+            yaw_rad=float(h),
+            speed_mps=float(v),
+            accel_mps2=float(a),
+            l_m=float(l),
         )
-        for x, y, h, v, a in zip(
-            xs, ys, yaws, trajectory.speed_mps, trajectory.accel_mps2, strict=True
+        for x, y, h, v, a, l in zip(
+            xs, ys, yaws, trajectory.v, trajectory.a, trajectory.l, strict=True
         )
     ]
 

@@ -28,11 +28,11 @@ from solver.game import (
 )
 from solver.game.reference import RouteSpeed
 from solver.metrics import pet_error
-from solver.motion import MotionPlanner, SafeOutput, Trajectory, TrajectoryLimits
+from solver.motion import MotionPlanner, SafeOutput
 from solver.pet import Passage, passage, pet, predicted_passage, time_to_point
 from solver.scenario import ConcreteScenario, ParticipantSpec
 from solver.standoff import CLEAR_ACCEL_MPS2, CLEAR_SPEED_MPS, Approach, Standoff, StandoffMonitor
-from solver.trajectory import PathTrajectory, speed_profile
+from solver.trajectory import Trajectory, TrajectoryLimits, speed_profile
 
 METHODS = ("baseline", "troublemaker")
 HORIZON_S = 3.0
@@ -77,7 +77,7 @@ class Track:
 
 @dataclass(frozen=True)
 class StepOutput:
-    trajectories: dict[str, PathTrajectory]
+    trajectories: dict[str, Trajectory]
     predicted_pet_s: float | None
     strategy: str | None
     done: bool
@@ -204,7 +204,7 @@ class RunLoop:
             return self._step_troublemaker(t_s)
         vut = self.scenario.vut
         vut_latest = self.tracks[vut.id].latest
-        trajectories: dict[str, PathTrajectory] = {}
+        trajectories: dict[str, Trajectory] = {}
         predicted: float | None = None
         for target in self.scenario.targets:
             latest = self.tracks[target.id].latest
@@ -253,7 +253,7 @@ class RunLoop:
 
     def _step_troublemaker(self, t_s: float) -> StepOutput:
         vut = self._frenet(self.scenario.vut.id, t_s)
-        trajectories: dict[str, PathTrajectory] = {}
+        trajectories: dict[str, Trajectory] = {}
         strategy: str | None = None
         psi: float | None = None
         fallback = False
@@ -299,16 +299,10 @@ class RunLoop:
             traj = result.trajectory
             held = self._standoff_trajectory(target_id, t_s)
             if held is not None:
-                traj = game.output.override(_as_trajectory(held))
+                traj = game.output.override(held)
             game.last = traj
             fallback = fallback or result.fallback
-            trajectories[target_id] = PathTrajectory(
-                t0_s=float(traj.t[0]),
-                dt_s=float(traj.t[1] - traj.t[0]),
-                s_m=np.asarray(traj.s),
-                speed_mps=np.asarray(traj.v),
-                accel_mps2=np.asarray(traj.a),
-            )
+            trajectories[target_id] = traj
             if plan is not None:
                 game.last_plan = plan
                 if plan.terminated and log.delta_fired_s is None:
@@ -345,7 +339,7 @@ class RunLoop:
         occupancy = self.scenario.occupancy(participant, None if participant == target else target)
         return Approach(state.s_m, state.s_dot_mps, occupancy.s_in_m, occupancy.s_out_m)
 
-    def _standoff_trajectory(self, target_id: str, t_s: float) -> PathTrajectory | None:
+    def _standoff_trajectory(self, target_id: str, t_s: float) -> Trajectory | None:
         """Update the target's standoff monitor; while a standoff controls the target, the
         trajectory that carries out its action (a hold at rest, or a creep out of the area),
         which replaces the planner's.  None otherwise."""
@@ -535,15 +529,3 @@ class RunLoop:
             "rationality_check_fired": log.delta_fired_s is not None,
             "rationality_check_t_s": log.delta_fired_s,
         }
-
-
-def _as_trajectory(p: PathTrajectory) -> Trajectory:
-    """A path trajectory as the motion layer's ``Trajectory`` (on the lane centre, l = 0)."""
-    n = len(p.s_m)
-    return Trajectory(
-        t=p.t0_s + p.dt_s * np.arange(n, dtype=float),
-        s=np.asarray(p.s_m, dtype=float),
-        l=np.zeros(n),
-        v=np.asarray(p.speed_mps, dtype=float),
-        a=np.asarray(p.accel_mps2, dtype=float),
-    )

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from solver.game.types import ConflictGeometry, GamePlan
-from solver.motion.trajectory import Trajectory, TrajectoryError, TrajectoryLimits, validate
 from solver.risk import FloatArray
+from solver.trajectory import Trajectory, TrajectoryError, TrajectoryLimits, validate
 
 _DV_SAMPLES = np.array([-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0])
 _T_FRACTIONS = (0.1, 0.2, 0.4, 0.7, 1.0)
@@ -189,7 +189,7 @@ class MotionPlanner:
         l = self._lateral(game, t_rel)
         # Candidates pass within the tolerance; what is sent is exactly inside (speeds >= 0).
         v_sent = np.clip(v[best], 0.0, lim.v_max_mps)
-        traj = Trajectory(t=game.t_s + t_rel, s=s[best], l=l, v=v_sent, a=a[best])
+        traj = Trajectory(t0_s=game.t_s, dt_s=dt, s=s[best], l=l, v=v_sent, a=a[best])
         validate(traj, lim)
         return traj
 
@@ -200,7 +200,7 @@ class MotionPlanner:
         decel = 0.5 * abs(self.limits.a_min_mps2)
         v0 = float(np.clip(v_mps, 0.0, self.limits.v_max_mps))
         s, v, a = _stop_profile(s_m, v0, decel, t_rel)
-        traj = Trajectory(t=t_s + t_rel, s=s, l=np.zeros_like(t_rel), v=v, a=a)
+        traj = Trajectory(t0_s=t_s, dt_s=dt, s=s, l=np.zeros_like(t_rel), v=v, a=a)
         validate(traj, self.limits)
         return traj
 

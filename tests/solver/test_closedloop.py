@@ -10,8 +10,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from engine.cloudloop import trajectory_points
 from mqtt_bridge.commands import Commander
-from mqtt_bridge.protocol import Message, StateMsg, TrajectoryPoint
+from mqtt_bridge.protocol import Message, StateMsg
 from mqtt_bridge.topics import Topic, all_participants
 from sim.lockstep import Lockstep
 from sim.vut import DriverCommand, DriverModel, Observation
@@ -61,11 +62,7 @@ def lockstep_run(method: str, params: dict[str, float], vut: str | DriverModel =
         out = loop.step(t)
         outputs.append(out)
         for pid, traj in out.trajectories.items():
-            xs, ys, yaws = traj.cartesian(ls.scenario.path(pid))
-            points = [
-                TrajectoryPoint(x_m=x, y_m=y, yaw_rad=h, speed_mps=v, accel_mps2=a)
-                for x, y, h, v, a in zip(xs, ys, yaws, traj.speed_mps, traj.accel_mps2, strict=True)
-            ]
+            points = trajectory_points(traj, ls.scenario.path(pid))
             commander.trajectory(pid, run_id=1, t0=traj.t0_s, dt_s=traj.dt_s, points=points)
 
     ls.on_tick(cycle)
@@ -205,14 +202,14 @@ def test_a_target_standing_in_the_area_creeps_out_and_stops_if_the_vut_comes(
     assert out.alarm == "standoff at the conflict area: target t1 clears the area"
     assert method == "baseline" or out.strategy == "standoff: clear"
     creep = out.trajectories["t1"]
-    assert creep.speed_mps[0] < 0.3 and 0.9 < creep.speed_mps[-1] <= 1.0 + 1e-9
-    assert creep.s_m[-1] > creep.s_m[0] + 1.0  # it drives on, out of the area
+    assert creep.v[0] < 0.3 and 0.9 < creep.v[-1] <= 1.0 + 1e-9
+    assert creep.s[-1] > creep.s[0] + 1.0  # it drives on, out of the area
     assert not out.done
     # The VUT moves off towards the area: the target brakes to a standstill, the run ends.
     _observe_at(loop, 8.08, {"t1": (target_in + 1.5, 0.8), "vut": (vut_in - 0.3, 1.0)})
     out = loop.step(8.1)
     stop = out.trajectories["t1"]
-    assert stop.speed_mps[-1] == 0.0 and np.all(np.diff(stop.speed_mps) <= 1e-12)
+    assert stop.v[-1] == 0.0 and np.all(np.diff(stop.v) <= 1e-12)
     assert out.done and out.done_reason == (
         "standoff at the conflict area: target t1 stopped clearing, the VUT moved towards its"
         " path; run stopped"

@@ -22,8 +22,8 @@ LIMITS = TrajectoryLimits(a_min_mps2=-3.0, a_max_mps2=3.0, v_max_mps=8.0, l_max_
 
 
 def _traj(v: np.ndarray, a: np.ndarray, l: np.ndarray | None = None) -> Trajectory:
-    t = 0.2 * np.arange(len(v))
-    return Trajectory(t=t, s=np.cumsum(v) * 0.2, l=np.zeros(len(v)) if l is None else l, v=v, a=a)
+    s = np.cumsum(v) * 0.2
+    return Trajectory(t0_s=0.0, dt_s=0.2, s=s, l=np.zeros(len(v)) if l is None else l, v=v, a=a)
 
 
 @pytest.mark.parametrize(
