@@ -10,7 +10,7 @@ import numpy as np
 
 from solver.geometry import FloatArray, ReferencePath
 
-_MOVING_MPS = 0.1
+MOVING_MPS = 0.1
 """Below this speed along the path a point's heading is the path's: a chassis at a standstill
 cannot turn towards a lateral offset (m/s)."""
 
@@ -63,7 +63,7 @@ class Trajectory:
         """(x, y, yaw) of every point on ``path``, the lateral offset applied.
 
         The yaw is the path's turned by the point's drift across it, atan(l_dot / (v (1 - κ l))),
-        the heading of a vehicle that follows the points; at a standstill (v < ``_MOVING_MPS``)
+        the heading of a vehicle that follows the points; at a standstill (v < ``MOVING_MPS``)
         the path's own.
         """
         xy = path.to_cartesian(self.s, self.l)
@@ -71,8 +71,8 @@ class Trajectory:
         if len(self.t) > 1 and np.any(self.l != 0.0):
             l_dot = np.gradient(self.l, self.t)
             along = self.v * (1.0 - path.curvature_at(self.s) * self.l)
-            drift = np.arctan2(l_dot, np.maximum(along, _MOVING_MPS))
-            yaw = yaw + np.where(along >= _MOVING_MPS, drift, 0.0)
+            drift = np.arctan2(l_dot, np.maximum(along, MOVING_MPS))
+            yaw = yaw + np.where(along >= MOVING_MPS, drift, 0.0)
         return xy[:, 0], xy[:, 1], yaw
 
     def shifted(self, t_s: float) -> Trajectory:

@@ -5,7 +5,12 @@ around the game's state points at a few horizon times, held at constant speed af
 cost is the time-weighted squared distance to the game's s(t) plus jerk; a candidate is kept only
 inside the limits and if it keeps the target clear of the conflict area around the VUT's
 predicted passage.
-SL (lateral): quintic l(t) candidates back to the lane centre over sampled durations.
+SL (lateral): l(s) candidates that decay exponentially back to the lane centre over sampled
+distances, along the chosen s(t): a vehicle moves across its lane only while it moves along it
+(at a standstill the plan holds its offset), and an exponential in s is the same curve
+whichever point it is replanned from, so the target, replanned every cycle from where it is,
+drives one plan back to its lane (a shape that starts flat, such as a quintic, would start
+anew every cycle and never leave the offset).
 All candidates are evaluated at once (arrays over candidates x time) on the output grid.
 """
 
@@ -24,7 +29,9 @@ _T_FRACTIONS = (0.1, 0.2, 0.4, 0.7, 1.0)
 _WEIGHT_DECAY_S = 1.5
 """Distance to the game's s(t) counts with weight exp(-t/1.5 s): the near future is executed,
 the far one replanned."""
-_TL_SAMPLES_S = np.array([1.5, 2.5, 4.0])
+_LATERAL_DECAY_M = np.array([3.0, 5.0, 8.0])
+"""Distances over which a lateral offset decays by 1/e: at most 9.5° off the path and a
+curvature of 0.056 1/m at the start for the largest offset, 0.5 m."""
 _CROSSING_WEIGHT = 100.0
 """Cost per s² of missing the game's crossing time of its threshold (m²/s², against the
 distance term): the crossing time is the game's decision, and the decaying weight on s(t) alone
@@ -62,15 +69,6 @@ def _quartics(
     s = np.where(after, s + v_end * (t[None, :] - T), s)
     a = np.where(after, 0.0, a)
     return s, v, a
-
-
-def _quintics_to_zero(l0: float, ld0: float, T: FloatArray, t: FloatArray) -> FloatArray:
-    """l(t) (candidates x time) of the quintics from (l0, ld0, 0) to (0, 0, 0) at T."""
-    tt = np.minimum(t[None, :], T[:, None]) / T[:, None]
-    # Hermite basis for position and velocity with zero end conditions and zero accelerations.
-    h0 = 1 - 10 * tt**3 + 15 * tt**4 - 6 * tt**5
-    h1 = (tt - 6 * tt**3 + 8 * tt**4 - 3 * tt**5) * T[:, None]
-    return np.where(t[None, :] >= T[:, None], 0.0, l0 * h0 + ld0 * h1)
 
 
 def game_track(game: GamePlan, t_rel: FloatArray, column: int) -> FloatArray:
@@ -186,7 +184,7 @@ class MotionPlanner:
             miss = _crossing_times(s, v, t_rel, theta) - T_game
             cost = cost + _CROSSING_WEIGHT * np.minimum(miss**2, 1e6)
         best = int(np.argmin(np.where(ok, cost, np.inf)))
-        l = self._lateral(game, t_rel)
+        l = self._lateral(game, t_rel, s[best])
         # Candidates pass within the tolerance; what is sent is exactly inside (speeds >= 0).
         v_sent = np.clip(v[best], 0.0, lim.v_max_mps)
         traj = Trajectory(t0_s=game.t_s, dt_s=dt, s=s[best], l=l, v=v_sent, a=a[best])
@@ -204,16 +202,17 @@ class MotionPlanner:
         validate(traj, self.limits)
         return traj
 
-    def _lateral(self, game: GamePlan, t_rel: FloatArray) -> FloatArray:
-        l0, ld0 = game.leader_states[0, 2], game.leader_states[0, 3]
-        l = _quintics_to_zero(l0, ld0, _TL_SAMPLES_S, t_rel)
+    def _lateral(self, game: GamePlan, t_rel: FloatArray, s: FloatArray) -> FloatArray:
+        """l along the chosen s(t), the candidate closest to the game's l(t)."""
+        travelled = np.maximum(s - s[0], 0.0)
+        l = game.leader_states[0, 2] * np.exp(-travelled[None, :] / _LATERAL_DECAY_M[:, None])
         inside = np.max(np.abs(l), axis=1) <= self.limits.l_max_m + self.limits.tol
         if not inside.any():
             raise TrajectoryError(
                 f"motion planner at t = {game.t_s:.2f} s: no lateral candidate in lane"
             )
         l_game = game_track(game, t_rel, 2)
-        cost = np.mean((l - l_game) ** 2, axis=1) + 0.01 / _TL_SAMPLES_S
+        cost = np.mean((l - l_game) ** 2, axis=1) + 0.01 / _LATERAL_DECAY_M
         return np.asarray(l[int(np.argmin(np.where(inside, cost, np.inf)))])
 
     @staticmethod
