@@ -8,6 +8,8 @@ from mqtt_bridge.protocol import (
     MAX_PAYLOAD_BYTES,
     ProtocolError,
     StateMsg,
+    TrajectoryMsg,
+    TrajectoryPoint,
     decode,
     decode_for_topic,
     encode,
@@ -138,3 +140,16 @@ def test_a_valid_surrogate_pair_is_text() -> None:
     _, message = decode_for_topic(status["topic"], payload)
     assert message.detail == "\U0001f697 parked"  # type: ignore[union-attr]
     assert decode(encode(message)) == message
+
+
+def test_a_trajectory_point_on_the_path_reads_as_before_the_lateral_offset() -> None:
+    on_path = TrajectoryPoint(x_m=1.0, y_m=2.0, yaw_rad=0.0, speed_mps=3.0, accel_mps2=0.0)
+    off_path = on_path.model_copy(update={"l_m": -0.25})
+    message = TrajectoryMsg(
+        participant="t1", seq=1, t=1.0, cmd_id="c", t0=1.0, dt_s=0.1, points=[on_path, off_path]
+    )
+    points = json.loads(encode(message))["points"]
+    assert "l_m" not in points[0] and points[1]["l_m"] == -0.25
+    decoded = decode(encode(message))
+    assert isinstance(decoded, TrajectoryMsg)
+    assert [p.l_m for p in decoded.points] == [0.0, -0.25]
