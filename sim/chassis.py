@@ -5,8 +5,9 @@ Plant: the kinematic bicycle of ``sim.vehicle`` with the target's size from Tabl
 ``t0 + k dt``; the reference is interpolated linearly in time.  Longitudinal: PID on speed with
 the reference acceleration as feed-forward and a station (along-track) correction, because the
 cloud's PET accuracy is a matter of *when* the target is where, not only how fast it goes.
-Lateral: Stanley on the trajectory's polyline.  Watchdog: while running, no accepted trajectory
-for 300 ms (armed by ``start``) trips a controlled stop.
+Lateral: Stanley on the trajectory's polyline, whose points carry the plan's lateral offset
+from the lane centre (docs/protocol.md), so the chassis follows that too.  Watchdog: while
+running, no accepted trajectory for 300 ms (armed by ``start``) trips a controlled stop.
 
 Chassis parameters (``TARGET_CHASSIS``).  The paper gives the size only; the rest are typical of
 the low, electrically driven platforms that carry soft targets, argued rather than measured:
