@@ -14,11 +14,11 @@ from urllib.parse import unquote, urlsplit
 
 import pytest
 from playwright.sync_api import Browser, Page, expect, sync_playwright
-from tests.viewers.test_rerun_log import rrd_entities, stream_entities
 
 from db import migrate
 from tests.conftest import new_database
 from tests.stack import Stack, running_stack
+from tests.viewers.test_rerun_log import rrd_entities, stream_entities
 from troublemaker.services import free_port
 
 pytestmark = [pytest.mark.browser, pytest.mark.database, pytest.mark.broker, pytest.mark.slow]
