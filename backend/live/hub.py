@@ -26,7 +26,9 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import msgspec
+from pydantic import BaseModel
 
+from backend.live.frames import LiveFrame, PlannerFrame, StateFrame
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.health import SERVICE_IDS
 from mqtt_bridge.protocol import Message, PlannerMsg, StateMsg, StatusMsg
@@ -39,7 +41,15 @@ if TYPE_CHECKING:
 RATE_WINDOW_S = 2.0
 OTHER_FRAMES_MAX = 2000
 
-_encode = msgspec.json.Encoder().encode
+
+def _model_as_dict(obj: Any) -> Any:
+    # The run and field frames carry the API's pydantic models (RunOut, FieldStatus).
+    if isinstance(obj, BaseModel):
+        return obj.model_dump()
+    raise NotImplementedError(f"cannot encode {type(obj).__name__} in a live frame")
+
+
+_encode = msgspec.json.Encoder(enc_hook=_model_as_dict).encode
 
 
 @dataclass
@@ -67,7 +77,7 @@ class ParticipantLink:
         return None if self.state_received_at is None else now - self.state_received_at
 
 
-def state_frame(message: StateMsg | StateWire, role: str | None) -> dict[str, Any]:
+def state_frame(message: StateMsg | StateWire, role: str | None) -> StateFrame:
     return {
         "type": "state",
         "participant": message.participant,
@@ -82,7 +92,7 @@ def state_frame(message: StateMsg | StateWire, role: str | None) -> dict[str, An
     }
 
 
-def planner_frame(message: PlannerMsg) -> dict[str, Any]:
+def planner_frame(message: PlannerMsg) -> PlannerFrame:
     return {
         "type": "planner",
         "run_id": message.run_id,
@@ -90,13 +100,13 @@ def planner_frame(message: PlannerMsg) -> dict[str, Any]:
         "t": message.t,
         "predicted_pet_s": message.predicted_pet_s,
         "strategy": message.strategy,
-        "plan": [list(p) for p in message.plan_xy],
+        "plan": list(message.plan_xy),
         "cycle_ms": message.cycle_ms,
         "alarm": message.alarm,
     }
 
 
-def encode_frame(frame: dict[str, Any]) -> str:
+def encode_frame(frame: LiveFrame) -> str:
     """A frame as the JSON text a WebSocket sends (datetimes as ISO 8601, NaN as null)."""
     return _encode(frame).decode()
 
@@ -222,7 +232,7 @@ class LiveHub:
             self.broadcast(planner_frame(message))
 
     # -- output ----------------------------------------------------------------------------
-    def broadcast(self, frame: dict[str, Any]) -> None:
+    def broadcast(self, frame: LiveFrame) -> None:
         """Offer a (non-state) frame to every consumer; from any thread."""
         consumers = self._consumers
         if consumers:
@@ -267,7 +277,7 @@ class LiveHub:
             "t": time.time(),
         }
 
-    def broadcast_to(self, consumer: LiveConsumer, frame: dict[str, Any]) -> None:
+    def broadcast_to(self, consumer: LiveConsumer, frame: LiveFrame) -> None:
         """Offer a frame to one consumer."""
         consumer.offer(encode_frame(frame))
 

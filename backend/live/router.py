@@ -1,4 +1,4 @@
-"""The live stream: one WebSocket per browser, JSON frames (state, field, run, planner)."""
+"""The live stream: one WebSocket per browser, JSON frames (``backend.live.frames``)."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from backend.auth.service import check_token
 from backend.deps import known_accounts
 from backend.errors import Unauthorized
 from backend.field import service as field_service
+from backend.live.frames import FieldFrame
 
 router = APIRouter(tags=["live"])
 FIELD_FRAME_S = 0.5
@@ -32,15 +33,15 @@ async def live(websocket: WebSocket, token: str = "") -> None:
         await websocket.close(code=4401, reason=exc.detail[:120])
         return
     await websocket.accept()
-    # ?frames=batch: one WebSocket message per batch, {"type": "batch", "frames": [...]}, for
-    # clients that take many participants (docs/architecture.md, "The live stream").
+    # ?frames=batch: one WebSocket message per batch (a BatchFrame), for clients that take many
+    # participants (docs/architecture.md, "The live stream").
     batched = websocket.query_params.get("frames") == "batch"
     consumer = ctx.hub.subscribe()
 
     async def field_frames() -> None:
         while True:
-            frame = {"type": "field", **field_service.status(ctx).model_dump()}
-            ctx.hub.broadcast_to(consumer, frame)
+            status = field_service.status(ctx)
+            ctx.hub.broadcast_to(consumer, FieldFrame(type="field", **dict(status)))
             await asyncio.sleep(FIELD_FRAME_S)
 
     ticker = asyncio.create_task(field_frames())

@@ -4,6 +4,7 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
+from backend.runs.states import RunState
 from backend.types import Key, Text
 
 
@@ -15,8 +16,8 @@ class RunCreate(BaseModel):
 
 class RunEventOut(BaseModel):
     at: float
-    from_state: str | None
-    to_state: str
+    from_state: RunState | None
+    to_state: RunState
     actor: str
     reason: str | None
 
@@ -25,8 +26,8 @@ class RunOut(BaseModel):
     id: int
     scenario_key: str
     method: str
-    params: dict[str, Any]
-    state: str
+    params: dict[str, float]
+    state: RunState
     queue_position: int | None
     created_by: str | None
     created_at: float
@@ -45,9 +46,18 @@ class RunOut(BaseModel):
     calibration (docs/method.md §9); None when nothing corrected it."""
 
 
+class MetricOut(BaseModel):
+    """One criterion of a run: what was measured against what was expected (CARLA style)."""
+
+    name: str
+    value: float | None
+    expected: float | None
+    units: str
+
+
 class RunDetail(RunOut):
     events: list[RunEventOut]
-    metrics: list[dict[str, Any]]
+    metrics: list[MetricOut]
 
 
 class StopRequest(BaseModel):

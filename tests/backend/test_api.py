@@ -167,6 +167,26 @@ def test_openapi_schema_in_the_frontend_is_current() -> None:
     assert committed.read_text() == schema_json(), "run `troublemaker openapi` and commit it"
 
 
+def test_the_schema_publishes_the_live_frames_and_the_run_states() -> None:
+    from backend.openapi import schema
+
+    components = schema()["components"]["schemas"]
+    frames = {"StateFrame", "PlannerFrame", "RunFrame", "QueueFrame", "FieldFrame", "BatchFrame"}
+    assert frames <= set(components)
+    mapping = components["LiveMessage"]["discriminator"]["mapping"]
+    assert {ref.rsplit("/", 1)[1] for ref in mapping.values()} == frames
+    assert components["RunFrame"]["properties"]["run"] == {"$ref": "#/components/schemas/RunOut"}
+    assert components["RunOut"]["properties"]["state"] == {"$ref": "#/components/schemas/RunState"}
+    assert components["RunState"]["enum"] == [
+        "queued",
+        "armed",
+        "running",
+        "completed",
+        "aborted",
+        "cancelled",
+    ]
+
+
 def test_recording_needs_an_ended_run_and_dashboards_say_what_runs(client: TestClient) -> None:
     headers = login(client)
     run_id = _schedule(client, headers).json()["id"]

@@ -9,12 +9,16 @@ from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
+from pydantic import TypeAdapter
 from starlette.websockets import WebSocketDisconnect
 
+from backend.live.frames import FieldFrame, LiveMessage
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.protocol import StateMsg
 from mqtt_bridge.topics import participant_topic
 from tests.backend.conftest import login
+
+LIVE_MESSAGE: TypeAdapter[Any] = TypeAdapter(LiveMessage)
 
 pytestmark = [pytest.mark.database, pytest.mark.broker]
 
@@ -61,6 +65,8 @@ def test_states_from_the_broker_reach_the_websocket(
         frames: list[dict[str, Any]] = []
         while len(_states(frames)) < len(pids):
             frames.append(ws.receive_json())
+    for frame in frames:
+        LIVE_MESSAGE.validate_python(frame)  # every frame is one the schema publishes
     states = _states(frames)
     assert sorted(states) == pids
     assert states["t2"]["x"] == 1.5 and states["t2"]["seq"] == 4 and states["t2"]["t"] > 0
@@ -78,8 +84,20 @@ def test_batched_frames_carry_the_same_frames(
         while len(_states(frames)) < len(pids):
             message = ws.receive_json()
             assert message["type"] == "batch" and message["frames"]
+            LIVE_MESSAGE.validate_python(message)
             frames += message["frames"]
     assert {pid: f["seq"] for pid, f in _states(frames).items()} == {"t1": 9, "t2": 9}
+
+
+def test_the_field_frame_is_the_fields_status(client: TestClient) -> None:
+    token = _token(client)
+    with client.websocket_connect(f"/api/live?token={token}") as ws:
+        frame = ws.receive_json()
+        while frame["type"] != "field":
+            frame = ws.receive_json()
+    assert isinstance(LIVE_MESSAGE.validate_python(frame), FieldFrame)
+    status = client.get("/api/field", headers={"Authorization": f"Bearer {token}"}).json()
+    assert frame["field_id"] == status["field_id"] and frame["state"] == status["state"]
 
 
 def test_a_bad_token_is_refused(client: TestClient) -> None:

@@ -8,11 +8,15 @@ import threading
 import time
 
 import pytest
+from pydantic import TypeAdapter
 
 from backend.live.feed import fast_subscriber
+from backend.live.frames import LiveMessage, PlannerFrame
 from backend.live.hub import OTHER_FRAMES_MAX, LiveHub
+from backend.runs.schemas import RunOut
+from backend.runs.states import RunState
 from mqtt_bridge.client import MqttLink
-from mqtt_bridge.protocol import StateMsg
+from mqtt_bridge.protocol import PlannerMsg, StateMsg
 from mqtt_bridge.topics import Topic, participant_topic
 
 
@@ -31,6 +35,20 @@ def _state(pid: str, seq: int) -> StateMsg:
 
 def _topic(pid: str) -> Topic:
     return Topic(field="field1", participant=pid, channel="state")
+
+
+def _planner_frame(run_id: int) -> PlannerFrame:
+    return {
+        "type": "planner",
+        "run_id": run_id,
+        "participant": "t1",
+        "t": 1.7e9,
+        "predicted_pet_s": None,
+        "strategy": None,
+        "plan": [],
+        "cycle_ms": None,
+        "alarm": None,
+    }
 
 
 async def test_frames_from_another_thread_reach_every_consumer_in_order() -> None:
@@ -87,10 +105,10 @@ async def test_other_frames_keep_their_order_and_the_newest() -> None:
     hub = LiveHub("field1")
     consumer = hub.subscribe()
     for k in range(OTHER_FRAMES_MAX + 10):
-        hub.broadcast({"type": "run", "n": k})
+        hub.broadcast(_planner_frame(run_id=k))
     hub.on_message(_topic("t1"), _state("t1", 0), 1.7e9)
     frames = [json.loads(text) for text in await asyncio.wait_for(consumer.take(), 5)]
-    assert [f["n"] for f in frames[:-1]] == list(range(10, OTHER_FRAMES_MAX + 10))
+    assert [f["run_id"] for f in frames[:-1]] == list(range(10, OTHER_FRAMES_MAX + 10))
     assert frames[-1]["type"] == "state" and consumer.dropped == 10
 
 
@@ -100,10 +118,48 @@ async def test_take_waits_for_a_frame() -> None:
     waiting = asyncio.create_task(consumer.take())
     await asyncio.sleep(0.05)
     assert not waiting.done()
-    hub.broadcast_to(consumer, {"type": "field", "ok": True})
-    assert [json.loads(t) for t in await asyncio.wait_for(waiting, 5)] == [
-        {"type": "field", "ok": True}
+    hub.broadcast_to(consumer, {"type": "queue"})
+    assert [json.loads(t) for t in await asyncio.wait_for(waiting, 5)] == [{"type": "queue"}]
+
+
+async def test_what_the_hub_sends_is_the_published_frames() -> None:
+    hub = LiveHub("field1", roles={"t1": "target"})
+    consumer = hub.subscribe()
+    hub.on_message(_topic("t1"), _state("t1", 3), 1.7e9)
+    planner = PlannerMsg(participant="t1", seq=0, t=1.7e9, run_id=7, plan_xy=[(1.0, 2.0)])
+    hub.on_message(Topic(field="field1", participant=None, channel="planner"), planner, 1.7e9)
+    run = RunOut(
+        id=7,
+        scenario_key="s",
+        method="baseline",
+        params={"v": 8.0},
+        state=RunState.running,
+        queue_position=None,
+        created_by="op",
+        created_at=1.7e9,
+        armed_at=1.7e9,
+        started_at=1.7e9,
+        ended_at=None,
+        result=None,
+        abort_reason=None,
+        campaign_id=None,
+        psi_target_s=None,
+        weight=None,
+        psi_command_s=None,
+    )
+    hub.broadcast({"type": "run", "run": run})
+    hub.broadcast({"type": "queue"})
+    texts = await asyncio.wait_for(consumer.take(), 5)
+    frames = [TypeAdapter(LiveMessage).validate_json(text) for text in texts]
+    assert [f["type"] if isinstance(f, dict) else f.type for f in frames] == [
+        "planner",
+        "run",
+        "queue",
+        "state",
     ]
+    assert json.loads(texts[0])["plan"] == [[1.0, 2.0]]
+    assert json.loads(texts[1])["run"] == json.loads(run.model_dump_json())
+    assert json.loads(texts[3])["role"] == "target"
 
 
 def test_broadcast_after_the_consumer_loop_closed_is_harmless() -> None:

@@ -677,6 +677,19 @@ export interface components {
             /** Status */
             status: number;
         };
+        /**
+         * BatchFrame
+         * @description The frames that arrived together, as one WebSocket message (``?frames=batch``).
+         */
+        BatchFrame: {
+            /** Frames */
+            frames: (components["schemas"]["StateFrame"] | components["schemas"]["PlannerFrame"] | components["schemas"]["RunFrame"] | components["schemas"]["QueueFrame"] | components["schemas"]["FieldFrame"])[];
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "batch";
+        };
         /** CampaignCancelled */
         CampaignCancelled: {
             campaign: components["schemas"]["CampaignOut"];
@@ -837,11 +850,7 @@ export interface components {
             start_offset_m: number | null;
             /** Started At */
             started_at: number | null;
-            /**
-             * State
-             * @enum {string}
-             */
-            state: "queued" | "armed" | "running" | "completed" | "aborted" | "cancelled";
+            state: components["schemas"]["RunState"];
             /** Valid */
             valid: boolean | null;
             /** Vut Max Jerk Mps3 */
@@ -1018,6 +1027,50 @@ export interface components {
              */
             sent_at: number;
         };
+        /**
+         * FieldFrame
+         * @description The field's status (``GET /api/field``), sent every half second.
+         */
+        FieldFrame: {
+            /** Active Run Id */
+            active_run_id: number | null;
+            /** Database Ok */
+            database_ok: boolean;
+            estop: components["schemas"]["EstopOut"] | null;
+            /** Estop Latched */
+            estop_latched: boolean;
+            /** Field Id */
+            field_id: string;
+            /**
+             * Hold Allows Reset
+             * @description on hold, the field may still bring participants back to their start poses
+             */
+            hold_allows_reset: boolean;
+            /**
+             * Hold Reason
+             * @description while set, nothing arms until an instructor confirms the go
+             */
+            hold_reason: string | null;
+            /** Participants */
+            participants: components["schemas"]["ParticipantOut"][];
+            /** Reason */
+            reason: string | null;
+            /**
+             * Records Waiting
+             * @description records (audit rows, an e-stop's latch and record, run transitions) kept on the API's disk until the database takes them, or None when none wait
+             * @default null
+             */
+            records_waiting: string | null;
+            /** Services */
+            services: components["schemas"]["ServiceOut"][];
+            /** State */
+            state: string;
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "field";
+        };
         /** FieldStatus */
         FieldStatus: {
             /** Active Run Id */
@@ -1068,6 +1121,10 @@ export interface components {
             /** Style */
             style: string;
         };
+        /** @description A frame of the live stream, told apart by `type`. */
+        LiveFrame: components["schemas"]["StateFrame"] | components["schemas"]["PlannerFrame"] | components["schemas"]["RunFrame"] | components["schemas"]["QueueFrame"] | components["schemas"]["FieldFrame"];
+        /** @description One WebSocket message of /api/live. */
+        LiveMessage: components["schemas"]["StateFrame"] | components["schemas"]["PlannerFrame"] | components["schemas"]["RunFrame"] | components["schemas"]["QueueFrame"] | components["schemas"]["FieldFrame"] | components["schemas"]["BatchFrame"];
         /** LoginRequest */
         LoginRequest: {
             /** Password */
@@ -1109,6 +1166,20 @@ export interface components {
             vehicles: {
                 [key: string]: components["schemas"]["VehicleOut"];
             };
+        };
+        /**
+         * MetricOut
+         * @description One criterion of a run: what was measured against what was expected (CARLA style).
+         */
+        MetricOut: {
+            /** Expected */
+            expected: number | null;
+            /** Name */
+            name: string;
+            /** Units */
+            units: string;
+            /** Value */
+            value: number | null;
         };
         /** OwnPasswordRequest */
         OwnPasswordRequest: {
@@ -1173,6 +1244,51 @@ export interface components {
             password: string;
         };
         /**
+         * PlannerFrame
+         * @description One planner cycle's output for one target (``mqtt_bridge.protocol.PlannerMsg``).
+         */
+        PlannerFrame: {
+            /**
+             * Alarm
+             * @description Something the operator must see now (a standoff at the conflict area); None otherwise.
+             */
+            alarm: string | null;
+            /**
+             * Cycle Ms
+             * @description Wall time of the planner cycle that produced this (ms).
+             */
+            cycle_ms: number | null;
+            /**
+             * Participant
+             * @description The target this plan is for.
+             */
+            participant: string;
+            /**
+             * Plan
+             * @description The planned path, map frame (m).
+             */
+            plan: [
+                number,
+                number
+            ][];
+            /** Predicted Pet S */
+            predicted_pet_s: number | null;
+            /** Run Id */
+            run_id: number;
+            /**
+             * Strategy
+             * @description The game's current strategy ("rush", "yield"); None for the baseline.
+             */
+            strategy: string | null;
+            /** T */
+            t: number;
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "planner";
+        };
+        /**
          * PlannerSeries
          * @description One target's planner output over the run, a frame per cycle (t: the worker's clock).
          */
@@ -1193,6 +1309,17 @@ export interface components {
             strategy: (string | null)[];
             /** T */
             t: number[];
+        };
+        /**
+         * QueueFrame
+         * @description The queue was reordered: refetch it.
+         */
+        QueueFrame: {
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "queue";
         };
         /** QueueOrder */
         QueueOrder: {
@@ -1239,12 +1366,10 @@ export interface components {
             /** Method */
             method: string;
             /** Metrics */
-            metrics: {
-                [key: string]: unknown;
-            }[];
+            metrics: components["schemas"]["MetricOut"][];
             /** Params */
             params: {
-                [key: string]: unknown;
+                [key: string]: number;
             };
             /** Psi Command S */
             psi_command_s: number | null;
@@ -1260,8 +1385,7 @@ export interface components {
             scenario_key: string;
             /** Started At */
             started_at: number | null;
-            /** State */
-            state: string;
+            state: components["schemas"]["RunState"];
             /** Weight */
             weight: number | null;
         };
@@ -1271,12 +1395,22 @@ export interface components {
             actor: string;
             /** At */
             at: number;
-            /** From State */
-            from_state: string | null;
+            from_state: components["schemas"]["RunState"] | null;
             /** Reason */
             reason: string | null;
-            /** To State */
-            to_state: string;
+            to_state: components["schemas"]["RunState"];
+        };
+        /**
+         * RunFrame
+         * @description A run changed state (or was created): the run as ``GET /api/runs/{id}`` returns it.
+         */
+        RunFrame: {
+            run: components["schemas"]["RunOut"];
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "run";
         };
         /** RunOut */
         RunOut: {
@@ -1298,7 +1432,7 @@ export interface components {
             method: string;
             /** Params */
             params: {
-                [key: string]: unknown;
+                [key: string]: number;
             };
             /** Psi Command S */
             psi_command_s: number | null;
@@ -1314,11 +1448,17 @@ export interface components {
             scenario_key: string;
             /** Started At */
             started_at: number | null;
-            /** State */
-            state: string;
+            state: components["schemas"]["RunState"];
             /** Weight */
             weight: number | null;
         };
+        /**
+         * RunState
+         * @description A run's state.  A ``str``: it is stored, compared and sent as its value, and the API's
+         *     schema publishes it as a string enum (the frontend's type is generated from it).
+         * @enum {string}
+         */
+        RunState: "queued" | "armed" | "running" | "completed" | "aborted" | "cancelled";
         /** RunTelemetry */
         RunTelemetry: {
             /** Participants */
@@ -1385,6 +1525,41 @@ export interface components {
             online: boolean;
             /** T */
             t: number;
+        };
+        /**
+         * StateFrame
+         * @description A participant's newest state (``mqtt_bridge.protocol.StateMsg``) in the map frame.
+         */
+        StateFrame: {
+            /** Accel Mps2 */
+            accel_mps2: number;
+            /** Participant */
+            participant: string;
+            /**
+             * Role
+             * @description The participant's role in the scenarios; None for one that no scenario names.
+             */
+            role: string | null;
+            /** Seq */
+            seq: number;
+            /** Speed Mps */
+            speed_mps: number;
+            /**
+             * T
+             * @description Sender clock, unix s.
+             */
+            t: number;
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            type: "state";
+            /** X */
+            x: number;
+            /** Y */
+            y: number;
+            /** Yaw Rad */
+            yaw_rad: number;
         };
         /** StopRequest */
         StopRequest: {
@@ -1944,7 +2119,7 @@ export interface operations {
             query?: {
                 limit?: number;
                 offset?: number;
-                state?: ("queued" | "armed" | "running" | "completed" | "aborted" | "cancelled") | null;
+                state?: components["schemas"]["RunState"] | null;
                 method?: string | null;
                 scenario_key?: string | null;
                 campaign_id?: number | null;
