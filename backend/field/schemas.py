@@ -1,11 +1,19 @@
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, Field
+
+from mqtt_bridge.protocol import FixQuality
+from solver.scenario import Role
+
+# ``hold``: nothing arms until an instructor confirms the go (after an e-stop, or a crash).
+FieldState = Literal["idle", "armed", "running", "resetting", "estopped", "hold"]
 
 
 class ParticipantOut(BaseModel):
     id: str
-    role: str | None
+    role: Role | None
     online: bool
     age_s: float | None
     rate_hz: float
@@ -13,8 +21,8 @@ class ParticipantOut(BaseModel):
     lost: int
     ready: bool
     mode: str | None
-    watchdog: str | None
-    fix: str | None
+    watchdog: Literal["ok", "tripped"] | None
+    fix: FixQuality | None
     clock_offset_s: float | None = Field(
         default=None,
         description="Add to the participant's timestamps to get the cloud's clock (s): the "
@@ -59,7 +67,7 @@ class EstopOut(BaseModel):
 
 class FieldStatus(BaseModel):
     field_id: str
-    state: str
+    state: FieldState
     reason: str | None
     active_run_id: int | None
     estop_latched: bool

@@ -22,6 +22,7 @@ from typing_extensions import TypedDict
 
 from backend.field.schemas import FieldStatus
 from backend.runs.schemas import RunOut
+from solver.scenario import Role
 
 # The fields' docstrings become their descriptions in the schema (and comments in the client).
 _documented = with_config(ConfigDict(use_attribute_docstrings=True))
@@ -33,7 +34,7 @@ class StateFrame(TypedDict):
 
     type: Literal["state"]
     participant: str
-    role: str | None
+    role: Role | None
     """The participant's role in the scenarios; None for one that no scenario names."""
     t: float
     """Sender clock, unix s."""
@@ -115,4 +116,16 @@ def live_frames_schema(ref_template: str) -> dict[str, dict[str, object]]:
         schema = adapter.json_schema(mode="serialization", ref_template=ref_template)
         schemas |= schema.pop("$defs")
         schemas[name] = {"description": description, **schema}
+    # The field frame as what it is, FieldStatus and its type: one FieldStatus in the schema.
+    status = TypeAdapter(FieldStatus).json_schema(mode="serialization", ref_template=ref_template)
+    schemas |= status.pop("$defs")
+    schemas["FieldStatus"] = status
+    schemas["FieldFrame"] = {
+        "title": "FieldFrame",
+        "description": FieldFrame.__doc__,
+        "allOf": [
+            {"$ref": ref_template.format(model="FieldStatus")},
+            {"properties": {"type": {"const": "field", "type": "string"}}, "required": ["type"]},
+        ],
+    }
     return schemas

@@ -22,6 +22,7 @@ import collections
 import contextlib
 import threading
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -33,6 +34,7 @@ from mqtt_bridge.client import MqttLink
 from mqtt_bridge.health import SERVICE_IDS
 from mqtt_bridge.protocol import Message, PlannerMsg, StateMsg, StatusMsg
 from mqtt_bridge.topics import Topic, all_participants, field_topic
+from solver.scenario import Role
 
 if TYPE_CHECKING:
     from mqtt_bridge.fastcodec import StateWire
@@ -77,7 +79,7 @@ class ParticipantLink:
         return None if self.state_received_at is None else now - self.state_received_at
 
 
-def state_frame(message: StateMsg | StateWire, role: str | None) -> StateFrame:
+def state_frame(message: StateMsg | StateWire, role: Role | None) -> StateFrame:
     return {
         "type": "state",
         "participant": message.participant,
@@ -173,7 +175,7 @@ class LiveConsumer:
 
 
 class LiveHub:
-    def __init__(self, field_id: str, roles: dict[str, str] | None = None) -> None:
+    def __init__(self, field_id: str, roles: Mapping[str, Role] | None = None) -> None:
         self.field_id = field_id
         self.roles = dict(roles or {})
         self._links: dict[str, ParticipantLink] = {}

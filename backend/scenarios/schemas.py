@@ -1,6 +1,10 @@
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel
+
+from solver.scenario import Role
 
 
 class ParameterOut(BaseModel):
@@ -23,17 +27,24 @@ class ScenarioOut(BaseModel):
 
 class LaneMarking(BaseModel):
     points: list[tuple[float, float]]
-    style: str
+    style: Literal["solid", "dashed"]
 
 
 class VehicleOut(BaseModel):
-    role: str
+    role: Role
     length_m: float
     width_m: float
 
 
+class MapBounds(BaseModel):
+    xmin: float
+    xmax: float
+    ymin: float
+    ymax: float
+
+
 class MapOut(BaseModel):
-    bounds: dict[str, float]
+    bounds: MapBounds
     road_polygons: list[list[tuple[float, float]]]
     lane_markings: list[LaneMarking]
     conflict_area: list[tuple[float, float]]

@@ -1031,40 +1031,10 @@ export interface components {
          * FieldFrame
          * @description The field's status (``GET /api/field``), sent every half second.
          */
-        FieldFrame: {
-            /** Active Run Id */
-            active_run_id: number | null;
-            /** Database Ok */
-            database_ok: boolean;
-            estop: components["schemas"]["EstopOut"] | null;
-            /** Estop Latched */
-            estop_latched: boolean;
-            /** Field Id */
-            field_id: string;
-            /**
-             * Hold Allows Reset
-             * @description on hold, the field may still bring participants back to their start poses
-             */
-            hold_allows_reset: boolean;
-            /**
-             * Hold Reason
-             * @description while set, nothing arms until an instructor confirms the go
-             */
-            hold_reason: string | null;
-            /** Participants */
-            participants: components["schemas"]["ParticipantOut"][];
-            /** Reason */
-            reason: string | null;
-            /**
-             * Records Waiting
-             * @description records (audit rows, an e-stop's latch and record, run transitions) kept on the API's disk until the database takes them, or None when none wait
-             * @default null
-             */
-            records_waiting: string | null;
-            /** Services */
-            services: components["schemas"]["ServiceOut"][];
-            /** State */
-            state: string;
+        FieldFrame: components["schemas"]["FieldStatus"] & {
+            /** @constant */
+            type: "field";
+        } & {
             /**
              * @description discriminator enum property added by openapi-typescript
              * @enum {string}
@@ -1103,8 +1073,11 @@ export interface components {
             records_waiting?: string | null;
             /** Services */
             services: components["schemas"]["ServiceOut"][];
-            /** State */
-            state: string;
+            /**
+             * State
+             * @enum {string}
+             */
+            state: "idle" | "armed" | "running" | "resetting" | "estopped" | "hold";
         };
         /** HTTPValidationError */
         HTTPValidationError: {
@@ -1118,8 +1091,11 @@ export interface components {
                 number,
                 number
             ][];
-            /** Style */
-            style: string;
+            /**
+             * Style
+             * @enum {string}
+             */
+            style: "solid" | "dashed";
         };
         /** @description A frame of the live stream, told apart by `type`. */
         LiveFrame: components["schemas"]["StateFrame"] | components["schemas"]["PlannerFrame"] | components["schemas"]["RunFrame"] | components["schemas"]["QueueFrame"] | components["schemas"]["FieldFrame"];
@@ -1132,12 +1108,20 @@ export interface components {
             /** Username */
             username: string;
         };
+        /** MapBounds */
+        MapBounds: {
+            /** Xmax */
+            xmax: number;
+            /** Xmin */
+            xmin: number;
+            /** Ymax */
+            ymax: number;
+            /** Ymin */
+            ymin: number;
+        };
         /** MapOut */
         MapOut: {
-            /** Bounds */
-            bounds: {
-                [key: string]: number;
-            };
+            bounds: components["schemas"]["MapBounds"];
             /** Conflict Area */
             conflict_area: [
                 number,
@@ -1218,7 +1202,7 @@ export interface components {
              */
             clock_offset_uncertainty_s?: number | null;
             /** Fix */
-            fix: string | null;
+            fix: ("rtk_fixed" | "rtk_float" | "dgps" | "gps" | "none") | null;
             /** Id */
             id: string;
             /** Latency S */
@@ -1234,9 +1218,9 @@ export interface components {
             /** Ready */
             ready: boolean;
             /** Role */
-            role: string | null;
+            role: ("vut" | "target") | null;
             /** Watchdog */
-            watchdog: string | null;
+            watchdog: ("ok" | "tripped") | null;
         };
         /** PasswordRequest */
         PasswordRequest: {
@@ -1539,7 +1523,7 @@ export interface components {
              * Role
              * @description The participant's role in the scenarios; None for one that no scenario names.
              */
-            role: string | null;
+            role: ("vut" | "target") | null;
             /** Seq */
             seq: number;
             /** Speed Mps */
@@ -1611,8 +1595,11 @@ export interface components {
         VehicleOut: {
             /** Length M */
             length_m: number;
-            /** Role */
-            role: string;
+            /**
+             * Role
+             * @enum {string}
+             */
+            role: "vut" | "target";
             /** Width M */
             width_m: number;
         };
