@@ -133,8 +133,9 @@ export class ApiClient {
   }
 
   /**
-   * For a response that the schema types more loosely than types.ts does (a `str` state, a
-   * free `dict` result: see `Refine` there). The refined types keep the schema's field names.
+   * For a response whose type in types.ts is narrower than openapi-fetch's: it widens [x, y]
+   * tuples to number[], and the run's result is a free object in the schema until the backend
+   * types it (`WithResult` in types.ts). The types keep the schema's field names.
    */
   private refined<R>(pending: Promise<Outcome<unknown>>): Promise<R> {
     return this.call(pending) as Promise<R>;
@@ -272,7 +273,7 @@ export class ApiClient {
   }
 
   field(): Promise<FieldStatus> {
-    return this.refined(this.http.GET("/api/field"));
+    return this.call(this.http.GET("/api/field"));
   }
 
   /** Every logged-in role may e-stop; the reply says whom it was sent to (acks follow). */
@@ -282,12 +283,12 @@ export class ApiClient {
 
   /** Clears a latched emergency stop (instructor); the field stays on hold until `confirmGo`. */
   resetField(): Promise<FieldStatus> {
-    return this.refined(this.http.POST("/api/field/reset"));
+    return this.call(this.http.POST("/api/field/reset"));
   }
 
   /** The instructor's go after an e-stop or a restart: the field may arm again. */
   confirmGo(): Promise<FieldStatus> {
-    return this.refined(this.http.POST("/api/field/confirm"));
+    return this.call(this.http.POST("/api/field/confirm"));
   }
 
   audit(query: { limit?: number; actor?: string } = {}): Promise<AuditEntry[]> {

@@ -33,7 +33,13 @@ export function backoffDelayMs(
   return base / 2 + random() * (base / 2);
 }
 
-const KNOWN_TYPES = new Set(["state", "field", "run", "planner", "queue"]);
+const KNOWN_TYPES: ReadonlySet<unknown> = new Set<LiveMessage["type"]>([
+  "state",
+  "field",
+  "run",
+  "planner",
+  "queue",
+]);
 
 function known(msg: unknown): LiveMessage | null {
   const m = msg as { type?: unknown } | null;

@@ -1,13 +1,10 @@
 /**
- * Wire types of the Troublemaker API.
+ * Wire types of the Troublemaker API, HTTP and WebSocket alike.
  *
- * HTTP shapes come from `schema.gen.ts`, generated from the backend's OpenAPI schema
- * (`npm run gen:api`; the build fails when it is out of date). Where the schema is looser
- * than the contract the backend actually keeps (a plain `str` for an enumerated state, a
- * free `dict` for the run result), the type is refined here, field by field, with
- * {@link Refine}: the rest of the shape still follows the schema, so a renamed or removed
- * field fails the type check. The WebSocket frames are not part of OpenAPI and are declared
- * by hand at the end of this file.
+ * What the backend sends is typed by `schema.gen.ts`, generated from its OpenAPI schema
+ * (`npm run gen:api`; the build fails when it is out of date), which also publishes the frames
+ * of the live stream (backend/live/frames.py); the names here are the app's for those types.
+ * The one exception is the run's result, a free object in the schema (see `WithResult`).
  *
  * Times are unix seconds (float, backend clock); all quantities are SI.
  */
@@ -15,25 +12,18 @@ import type { components } from "./schema.gen";
 
 type Schemas = components["schemas"];
 
-/** `T` with the fields named in `R` replaced by `R`'s (narrower) types. */
-type Refine<T, R extends { [K in keyof R]: K extends keyof T ? unknown : never }> = Omit<
-  T,
-  keyof R
-> &
-  R;
-
-export type Role = "vut" | "target";
+export type Role = Schemas["VehicleOut"]["role"];
 
 /** Roles of a logged-in user, weakest first (backend/auth/service.py). */
 export const USER_ROLES = ["viewer", "operator", "instructor", "admin"] as const;
 export type UserRole = (typeof USER_ROLES)[number];
 
 /** `hold`: nothing arms until an instructor confirms the go (after an e-stop, or a crash). */
-export type FieldState = "idle" | "armed" | "running" | "resetting" | "estopped" | "hold";
+export type FieldState = Schemas["FieldStatus"]["state"];
 
-export type RunState = "queued" | "armed" | "running" | "completed" | "aborted" | "cancelled";
+export type RunState = Schemas["RunState"];
 
-export type FixQuality = "rtk_fixed" | "rtk_float" | "dgps" | "gps" | "none";
+export type FixQuality = NonNullable<Schemas["ParticipantOut"]["fix"]>;
 
 /** A point in the map frame: x east, y north, metres; origin at the intersection centre. */
 export type Point = [number, number];
@@ -46,24 +36,9 @@ export type User = Schemas["UserOut"];
 export type ScenarioParameter = Schemas["ParameterOut"];
 export type Scenario = Schemas["ScenarioOut"];
 
-export type LaneMarking = Refine<Schemas["LaneMarking"], { style: "solid" | "dashed" }>;
-export type VehicleShape = Refine<Schemas["VehicleOut"], { role: Role }>;
-
-export interface MapBounds {
-  xmin: number;
-  xmax: number;
-  ymin: number;
-  ymax: number;
-}
-
-export type ScenarioMap = Refine<
-  Schemas["MapOut"],
-  {
-    bounds: MapBounds;
-    lane_markings: LaneMarking[];
-    vehicles: Record<string, VehicleShape>;
-  }
->;
+export type VehicleShape = Schemas["VehicleOut"];
+export type MapBounds = Schemas["MapBounds"];
+export type ScenarioMap = Schemas["MapOut"];
 
 /** What the worker writes when a run ends (backend/worker/executor.py, solver/closedloop.py). */
 export interface RunResult {
@@ -127,34 +102,14 @@ export interface PlannerSummary {
   last_failure: string | null;
 }
 
-export type Run = Refine<
-  Schemas["RunOut"],
-  { state: RunState; params: Record<string, number>; result: RunResult | null }
->;
+/**
+ * `T` with its `result` as {@link RunResult}: the schema has the run's result as a free object
+ * until the backend types it (issue 16, typed results; then this and RunResult go).
+ */
+type WithResult<T extends { result: unknown }> = Omit<T, "result"> & { result: RunResult | null };
 
-export type RunEvent = Refine<
-  Schemas["RunEventOut"],
-  { from_state: RunState | null; to_state: RunState }
->;
-
-/** One criterion of a run: what was measured against what was expected (CARLA style). */
-export interface Metric {
-  name: string;
-  value: number | null;
-  expected: number | null;
-  units: string | null;
-}
-
-export type RunDetail = Refine<
-  Schemas["RunDetail"],
-  {
-    state: RunState;
-    params: Record<string, number>;
-    result: RunResult | null;
-    events: RunEvent[];
-    metrics: Metric[];
-  }
->;
+export type Run = WithResult<Schemas["RunOut"]>;
+export type RunDetail = WithResult<Schemas["RunDetail"]>;
 
 export type CreateRunRequest = Schemas["RunCreate"];
 
@@ -196,23 +151,13 @@ export type PlannerSeries = Schemas["PlannerSeries"];
 
 export type AuditEntry = Schemas["AuditOut"];
 
-export type Participant = Refine<
-  Schemas["ParticipantOut"],
-  {
-    role: Role | null;
-    watchdog: "ok" | "tripped" | null;
-    fix: FixQuality | null;
-  }
->;
+export type Participant = Schemas["ParticipantOut"];
 
 /** The latest emergency stop: per participant, sent → acknowledged (backend/field/estop.py). */
 export type Estop = Schemas["EstopOut"];
 export type EstopParticipant = Schemas["EstopParticipantOut"];
 
-export type FieldStatus = Refine<
-  Schemas["FieldStatus"],
-  { state: FieldState; participants: Participant[] }
->;
+export type FieldStatus = Schemas["FieldStatus"];
 
 /** Body of every non-2xx response. FastAPI validation errors (422) carry a list here. */
 export interface ErrorBody {
@@ -222,52 +167,13 @@ export interface ErrorBody {
 /** `GET /api/dashboards`: where the viser and Rerun viewers of this field are. */
 export type Dashboards = Schemas["Dashboards"];
 
-// --- WebSocket /api/live frames (not in OpenAPI; backend/live/hub.py, backend/live).
+// --- WebSocket /api/live frames (backend/live/frames.py).
 
-export interface StateMessage {
-  type: "state";
-  participant: string;
-  /** Null for a participant that no scenario names (drawn as a generic target). */
-  role: Role | null;
-  /** Sender clock, unix s. */
-  t: number;
-  x: number;
-  y: number;
-  yaw_rad: number;
-  speed_mps: number;
-  accel_mps2: number;
-  seq: number;
-}
-
-export interface FieldMessage extends FieldStatus {
-  type: "field";
-}
-
-export interface RunMessage {
-  type: "run";
-  run: Run;
-}
-
-/** The queue was reordered: refetch it. */
-export interface QueueMessage {
-  type: "queue";
-}
-
+export type StateMessage = Schemas["StateFrame"];
 /** One planner cycle's output for one target. */
-export interface PlannerMessage {
-  type: "planner";
-  run_id: number;
-  /** The target this plan is for; older backends did not send it. */
-  participant?: string;
-  t: number;
-  predicted_pet_s: number | null;
-  /** The game's current strategy ("rush", "yield"); null for the baseline. */
-  strategy: string | null;
-  plan: Point[] | null;
-  /** Wall time of the planner cycle that produced this, ms. */
-  cycle_ms?: number | null;
-  /** Something the operator must see now (a standoff at the conflict area); null otherwise. */
-  alarm?: string | null;
-}
+export type PlannerMessage = Schemas["PlannerFrame"];
 
-export type LiveMessage = StateMessage | FieldMessage | RunMessage | QueueMessage | PlannerMessage;
+/** A frame of the live stream (a batch's frames are these too); a run's with its result. */
+export type LiveMessage =
+  | Exclude<Schemas["LiveFrame"], { type: "run" }>
+  | (Omit<Schemas["RunFrame"], "run"> & { run: Run });

@@ -14,8 +14,9 @@ function storeWith(frames: Partial<PlannerMessage>[], now = 1000) {
       t: 100 + i * 0.1,
       predicted_pet_s: 1,
       strategy: "rush",
-      plan: null,
+      plan: [],
       cycle_ms: 20,
+      alarm: null,
       ...f,
     });
   });

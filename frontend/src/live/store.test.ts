@@ -106,6 +106,7 @@ describe("LiveStore planner output", () => {
       [1, 1],
     ],
     cycle_ms: 12,
+    alarm: null,
     ...over,
   });
 
