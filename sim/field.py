@@ -4,14 +4,12 @@
 ``run()`` calls ``advance(time.time())`` at 100 Hz over MQTT (real time); ``sim.lockstep`` calls
 it with a simulated clock over a ``MemoryBus``.  Same object, same code path.
 
-Per participant ``pid``, on its own link (one MQTT connection each: a connection has one last
-will, and a real field has one modem per vehicle):
-
-- ``.../<pid>/state``: StateMsg at ``rate_hz`` (QoS 0), geometric centre, ``seq`` +1 per state;
-- ``.../<pid>/status``: StatusMsg, retained, QoS 1, on every change and at 1 Hz; last will
-  ``online=false``;
-- ``.../<pid>/cmd`` (subscribed, QoS 1): ControlMsg and TrajectoryMsg;
-- ``.../<pid>/ack``: AckMsg(cmd_id, ok, detail) for every ControlMsg *and* every TrajectoryMsg.
+Each participant speaks through ``mqtt_bridge.participant.ParticipantWire`` on its own link, as
+every gateway does: states (the geometric centre) at ``rate_hz``, status on change and at 1 Hz,
+an ack for every ControlMsg *and* every TrajectoryMsg.  ``participants`` may name only some of
+the scenario's participants: the others are real, on the same field through gateways or their
+own software (a *mixed field*).  A simulated participant then sees only the simulated ones
+(its world has no state of the real ones).
 
 Commands arrive on network threads and are queued; ``advance`` applies them on the caller's
 thread before stepping physics, so the participants' state is only ever touched by one thread.
@@ -23,21 +21,15 @@ import logging
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Mapping
-from itertools import count
+from collections.abc import Callable, Collection, Mapping
 
-from mqtt_bridge.protocol import (
-    AckMsg,
-    ControlMsg,
-    Message,
-    StateMsg,
-    StatusMsg,
-    TrajectoryMsg,
-)
-from mqtt_bridge.topics import Topic, participant_topic
+from mqtt_bridge.participant import ParticipantWire, Status
+from mqtt_bridge.participant import offline_will as participant_will
+from mqtt_bridge.protocol import ControlMsg, Message, StatusMsg, TrajectoryMsg
+from mqtt_bridge.topics import Topic
 from sim.chassis import ObjectTarget
 from sim.errors import CommandRejected
-from sim.participant import Participant, StatusView
+from sim.participant import Participant
 from sim.transport import ImpairedLink, Impairment, Link, LinkOutage, ThreadScheduler
 from sim.vut import DriverModel, SimulatedVut, load_driver, vut_plant
 from sim.world import SharedZone, World
@@ -47,15 +39,19 @@ from solver.scenario import Scenario
 log = logging.getLogger(__name__)
 
 PHYSICS_HZ = 100.0
-STATUS_PERIOD_S = 1.0
 _MAX_CATCH_UP_S = 0.5
 
 
-def build_participants(scenario: Scenario, driver: DriverModel) -> dict[str, Participant]:
-    """Every participant of the scenario at its start pose (``concrete({})``), ready."""
+def build_participants(
+    scenario: Scenario, driver: DriverModel, only: Collection[str] | None = None
+) -> dict[str, Participant]:
+    """The scenario's participants (those in ``only``, if given) at their start poses
+    (``concrete({})``), ready."""
     concrete = scenario.concrete({})
     built: dict[str, Participant] = {}
     for spec in scenario.participants:
+        if only is not None and spec.id not in only:
+            continue
         pose = concrete.start_pose(spec.id)
         route = scenario.path(spec.id)
         if spec.role == "vut":
@@ -76,18 +72,6 @@ def build_participants(scenario: Scenario, driver: DriverModel) -> dict[str, Par
     return built
 
 
-class _Channel:
-    """One participant's link and sequence counters (one counter per message type, so a gap
-    in state ``seq`` means a lost state)."""
-
-    def __init__(self, field_id: str, pid: str, link: Link) -> None:
-        self.link = link
-        self.topics = {c: participant_topic(field_id, pid, c) for c in ("state", "status", "ack")}
-        self.seq = {"state": count(), "status": count(1), "ack": count()}
-        self.last_status: StatusView | None = None
-        self.last_status_t = -1e18
-
-
 class SimField:
     """All participants of one scenario on one field; see the module docstring."""
 
@@ -102,12 +86,15 @@ class SimField:
         rate_hz: float = 20.0,
         place_on_reset: bool = True,
         physics_hz: float = PHYSICS_HZ,
+        participants: Collection[str] | None = None,
     ) -> None:
         if rate_hz <= 0.0 or physics_hz < rate_hz:
             raise ValueError(f"need 0 < rate_hz ({rate_hz}) <= physics_hz ({physics_hz})")
         self.scenario = scenario
         self.field_id = field_id
-        self.participants = build_participants(scenario, driver)
+        self.participants = build_participants(scenario, driver, participants)
+        if not self.participants:
+            raise ValueError("no participant of the scenario is simulated")
         missing = set(self.participants) - set(links)
         if missing:
             raise ValueError(f"no link for participant(s) {', '.join(sorted(missing))}")
@@ -123,9 +110,9 @@ class SimField:
         self._t = t_start_s
         self._next_state_t = t_start_s
         self._inbox: deque[tuple[str, Message]] = deque()
-        self._channels = {pid: _Channel(field_id, pid, links[pid]) for pid in self.participants}
-        for pid, ch in self._channels.items():
-            ch.link.subscribe(participant_topic(field_id, pid, "cmd"), self._receive, qos=1)
+        self._wires = {pid: ParticipantWire(field_id, pid, links[pid]) for pid in self.participants}
+        for wire in self._wires.values():
+            wire.on_commands(self._receive)
         self.missed_deadlines = 0
 
     @property
@@ -134,7 +121,7 @@ class SimField:
 
     # -- inputs (any thread) ---------------------------------------------------------------
     def _receive(self, topic: Topic, message: Message, t_recv: float) -> None:
-        if topic.participant in self._channels:
+        if topic.participant in self._wires:
             self._inbox.append((topic.participant, message))
 
     # -- the step (owner's thread) ---------------------------------------------------------
@@ -178,84 +165,36 @@ class SimField:
             ok, detail = False, str(exc)
         if not ok:
             log.info("%s rejected %s %s: %s", pid, message.type, message.cmd_id, detail)
-        ch = self._channels[pid]
-        ch.link.publish(
-            ch.topics["ack"],
-            AckMsg(
-                participant=pid,
-                seq=next(ch.seq["ack"]),
-                t=self._t,
-                cmd_id=message.cmd_id,
-                ok=ok,
-                detail=detail,
-            ),
-            qos=1,
-        )
+        self._wires[pid].ack(self._t, message.cmd_id, ok=ok, detail=detail)
         self._publish_status(pid)
 
     def _publish_state(self, pid: str) -> None:
         st = self.participants[pid].state
-        ch = self._channels[pid]
-        ch.link.publish(
-            ch.topics["state"],
-            StateMsg(
-                participant=pid,
-                seq=next(ch.seq["state"]),
-                t=self._t,
-                x_m=st.x_m,
-                y_m=st.y_m,
-                yaw_rad=st.yaw_rad,
-                speed_mps=st.speed_mps,
-                accel_mps2=st.accel_mps2,
-                fix="rtk_fixed",
-            ),
-            # QoS 1: the broker acknowledges each state, keeps it for the bridge's persistent
-            # session, and paho sends again what was not acknowledged when a link drops.
-            qos=1,
+        self._wires[pid].state(
+            self._t,
+            x_m=st.x_m,
+            y_m=st.y_m,
+            yaw_rad=st.yaw_rad,
+            speed_mps=st.speed_mps,
+            accel_mps2=st.accel_mps2,
         )
 
     def _publish_status(self, pid: str, *, online: bool = True) -> None:
-        view = self.participants[pid].status()
-        ch = self._channels[pid]
-        due = self._t - ch.last_status_t >= STATUS_PERIOD_S - 1e-9
-        if online and view == ch.last_status and not due:
-            return
-        ch.last_status, ch.last_status_t = view, self._t
-        ch.link.publish(
-            ch.topics["status"],
-            StatusMsg(
-                participant=pid,
-                seq=next(ch.seq["status"]),
-                t=self._t,
-                online=online,
-                mode=view.mode if online else None,
-                ready=view.ready and online,
-                watchdog=view.watchdog,  # type: ignore[arg-type]
-                detail=view.detail if online else "simulated field shut down",
-            ),
-            qos=1,
-            retain=True,
-        )
+        status = self.participants[pid].status()
+        if not online:
+            status = Status(mode=status.mode, ready=False, detail="simulated field shut down")
+        self._wires[pid].status(self._t, status, online=online)
 
     def close(self) -> None:
         """Say goodbye (retained ``online=false``) and close every link."""
         for pid in self.participants:
             self._publish_status(pid, online=False)
-        for ch in self._channels.values():
-            ch.link.close()
+        for wire in self._wires.values():
+            wire.link.close()
 
 
 def offline_will(field_id: str, pid: str) -> tuple[str, StatusMsg]:
-    return (
-        participant_topic(field_id, pid, "status"),
-        StatusMsg(
-            participant=pid,
-            seq=0,
-            t=time.time(),
-            online=False,
-            detail=f"{pid}: the simulated field lost its connection",
-        ),
-    )
+    return participant_will(field_id, pid, f"{pid}: the simulated field lost its connection")
 
 
 def run(
@@ -271,8 +210,10 @@ def run(
     seed: int = 0,
     credentials: Mapping[str, tuple[str | None, str | None]] | None = None,
     outages: Mapping[str, LinkOutage] | None = None,
+    participants: Collection[str] | None = None,
 ) -> None:
-    """Simulate every participant of ``scenario_key`` over MQTT in real time until ``stop``.
+    """Simulate the participants of ``scenario_key`` (those in ``participants``, if given: the
+    others are real) over MQTT in real time until ``stop``.
 
     ``credentials``: each participant's MQTT (username, password), as a real chassis or VBOX
     has its own account on an authenticated broker.
@@ -290,13 +231,16 @@ def run(
     raw: dict[str, MqttLink] = {}
     impaired = impairment is not None and impairment.active
     scheduler = ThreadScheduler() if impaired or outages else None
+    simulated = [
+        p.id for p in scenario.participants if participants is None or p.id in participants
+    ]
     try:
-        for spec in scenario.participants:
-            username, password = (credentials or {}).get(spec.id, (None, None))
-            raw[spec.id] = MqttLink(
+        for pid in simulated:
+            username, password = (credentials or {}).get(pid, (None, None))
+            raw[pid] = MqttLink(
                 mqtt_url,
-                client_id=f"sim-{field_id}-{spec.id}",
-                will=offline_will(field_id, spec.id),
+                client_id=f"sim-{field_id}-{pid}",
+                will=offline_will(field_id, pid),
                 username=username,
                 password=password,
             ).connect()
@@ -320,6 +264,7 @@ def run(
             t_start_s=time.time(),
             rate_hz=rate_hz,
             place_on_reset=place_on_reset,
+            participants=simulated,
         )
         log.info("simulated field %s up: %s", field_id, ", ".join(field.participants))
         _real_time_loop(field, stop)

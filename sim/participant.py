@@ -17,8 +17,9 @@ drives it back there along its route (``sim.reset``).  Subclasses supply the dri
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Literal
 
+from mqtt_bridge.participant import Status
 from mqtt_bridge.protocol import ControlMsg, Mode, TrajectoryMsg
 from sim import vehicle
 from sim.errors import CommandRejected
@@ -35,14 +36,6 @@ _HOLD_BRAKE_MPS2 = 1.0
 # the vehicle comes to rest without the jerk spike of releasing full braking at v = 0.
 _STOP_FADE_PER_S = 1.5
 _STOP_FADE_FLOOR_MPS2 = 0.3
-
-
-@dataclass(frozen=True)
-class StatusView:
-    mode: Mode
-    ready: bool
-    watchdog: str
-    detail: str | None
 
 
 class Participant:
@@ -73,7 +66,7 @@ class Participant:
         )
         self.state = VehicleState(start_pose.x_m, start_pose.y_m, start_pose.yaw_rad)
         self.mode: Mode = "ready"
-        self.watchdog = "ok"
+        self.watchdog: Literal["ok", "tripped"] = "ok"
         self.detail: str | None = None
         self.run_id: int | None = None
         self._reset_goal: Pose | None = None
@@ -89,8 +82,8 @@ class Participant:
     def at_rest(self) -> bool:
         return abs(self.state.speed_mps) < AT_REST_MPS
 
-    def status(self) -> StatusView:
-        return StatusView(
+    def status(self) -> Status:
+        return Status(
             mode=self.mode, ready=self.mode == "ready", watchdog=self.watchdog, detail=self.detail
         )
 

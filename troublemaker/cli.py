@@ -66,12 +66,16 @@ def _stop_event() -> threading.Event:
 def up(
     sim: Annotated[bool, typer.Option(help="Start the simulated test field too.")] = True,
     vut: Annotated[str, typer.Option(help="VUT driver model for the simulated field.")] = "nominal",
+    sim_participants: Annotated[
+        str | None,
+        typer.Option(help="Simulate only these (comma-separated): the others are real, e.g. t1."),
+    ] = None,
 ) -> None:
     """Start everything: database, broker, migrations, API, bridge, one worker, the field."""
     from troublemaker.supervisor import run_stack
 
     _logging("up")
-    raise typer.Exit(run_stack(sim=sim, vut=vut))
+    raise typer.Exit(run_stack(sim=sim, vut=vut, sim_participants=sim_participants))
 
 
 @app.command()
@@ -177,8 +181,15 @@ def sim_command(
         ),
     ] = None,
     seed: int = 0,
+    participants: Annotated[
+        str | None,
+        typer.Option(
+            help="Simulate only these (comma-separated, e.g. t1): the others are real devices "
+            "on the same field (a gateway, a chassis)."
+        ),
+    ] = None,
 ) -> None:
-    """The simulated test field: every participant of the scenario, over MQTT, in real time."""
+    """The simulated test field: the scenario's participants, over MQTT, in real time."""
     from sim import field
     from sim.transport import Impairment, parse_clock_offsets
     from solver import catalog
@@ -191,6 +202,16 @@ def sim_command(
         offsets = parse_clock_offsets(clock_offset or [], scenario_participants)
     except ValueError as exc:
         raise typer.BadParameter(str(exc), param_hint="--clock-offset") from None
+    simulated = scenario_participants
+    if participants is not None:
+        simulated = [p.strip() for p in participants.split(",") if p.strip()]
+        unknown = sorted(set(simulated) - set(scenario_participants))
+        if unknown or not simulated:
+            raise typer.BadParameter(
+                f"{', '.join(unknown) or 'nothing'}: the scenario's participants are "
+                f"{', '.join(scenario_participants)}",
+                param_hint="--participants",
+            )
     impairment = Impairment(
         mean_latency_s=latency_ms / 1000.0,
         jitter_s=jitter_ms / 1000.0,
@@ -198,7 +219,7 @@ def sim_command(
         clock_offsets_s=offsets,
     )
     field.run(
-        credentials={pid: settings.mqtt_account(pid) for pid in scenario_participants},
+        credentials={pid: settings.mqtt_account(pid) for pid in simulated},
         mqtt_url=settings.effective_mqtt_url,
         field_id=settings.field_id,
         scenario_key=scenario,
@@ -207,6 +228,7 @@ def sim_command(
         place_on_reset=place,
         impairment=impairment if impairment.active else None,
         seed=seed,
+        participants=simulated,
     )
 
 

@@ -89,7 +89,7 @@ def _terminate(children: list[Child]) -> None:
             child.process.wait()  # type: ignore[union-attr]
 
 
-def run_stack(*, sim: bool, vut: str) -> int:
+def run_stack(*, sim: bool, vut: str, sim_participants: str | None = None) -> int:
     from db import migrate
 
     settings = get_settings()
@@ -142,7 +142,8 @@ def run_stack(*, sim: bool, vut: str) -> int:
     specs = [("api", ["api"]), ("bridge", ["bridge"]), ("worker", ["worker"])]
     if sim:
         reset = "--place" if settings.reset_mode == "place" else "--drive-back"
-        specs.append(("sim", ["sim", "--vut", vut, reset]))
+        only = [] if sim_participants is None else ["--participants", sim_participants]
+        specs.append(("sim", ["sim", "--vut", vut, reset, *only]))
     services = [Child(name, args, env) for name, args in specs]
     # The broker first: `_terminate` stops them in reverse order, the broker last.
     children += services
