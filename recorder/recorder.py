@@ -15,12 +15,10 @@ rows wait in memory (at most the broker's in-flight window, ``mqtt_bridge.access
 and the broker queues the rest; they are written when it returns, oldest first.  Memory is
 bounded here too (``max_buffered`` rows, then the oldest are dropped *and counted*).
 
-Two ways in, the same rows out:
-
-- ``attach(link)``: decoded messages from an ``MqttLink`` (paho, the codec) — ``on_message``.
-- ``subscriber(url)``: a ``FastSubscriber`` that hands raw payloads to ``on_raw``, which decodes
-  states on the fast validated path (``mqtt_bridge.fastcodec``) straight into rows and everything
-  else through the codec.  This is the path that keeps up with a thousand participants.
+Messages come in through ``subscriber(url)``: a ``FastSubscriber`` that hands raw payloads to
+``on_raw``, which decodes states on the fast validated path (``mqtt_bridge.fastcodec``) straight
+into rows and everything else through the codec (``on_message``).  This is the path that keeps
+up with a thousand participants.
 
 Per participant it measures rate, one-way latency, loss by ``seq`` gaps and the round-trip time
 of controls (``link_stats()``), and the bridge's own broker-to-database lag (``snapshot()``);
@@ -41,85 +39,42 @@ from typing import Any
 
 import psycopg
 from psycopg import sql
+from sqlalchemy import BigInteger, Double, Integer, String
+from sqlalchemy.dialects.postgresql import JSONB
+from sqlalchemy.types import TypeEngine
 
+from db.models import Base, CommandRecord, LinkStat, TelemetrySample
 from db.session import libpq_url
-from mqtt_bridge.client import MqttLink
 from mqtt_bridge.fastcodec import StateWire, decode_fast
 from mqtt_bridge.fastsub import FastSubscriber
+from mqtt_bridge.pacing import FixedRate
 from mqtt_bridge.protocol import AckMsg, ControlMsg, Message, ProtocolError, StateMsg
 from mqtt_bridge.topics import Topic, everything
 from recorder.linkstats import LagHistogram, LinkStats
 
 log = logging.getLogger(__name__)
 
-TELEMETRY_COLUMNS = (
-    "field_id",
-    "participant",
-    "seq",
-    "t_sent",
-    "t_recv",
-    "x_m",
-    "y_m",
-    "yaw_rad",
-    "speed_mps",
-    "accel_mps2",
-    "fix",
-)
-TELEMETRY_TYPES = (
-    "varchar",
-    "varchar",
-    "int8",
-    *("float8",) * 7,
-    "varchar",
-)
-COMMAND_COLUMNS = (
-    "field_id",
-    "participant",
-    "channel",
-    "kind",
-    "cmd_id",
-    "run_id",
-    "seq",
-    "t_sent",
-    "t_recv",
-    "payload",
-)
-COMMAND_TYPES = (
-    "varchar",
-    "varchar",
-    "varchar",
-    "varchar",
-    "varchar",
-    "int4",
-    "int8",
-    "float8",
-    "float8",
-    "jsonb",
-)
-LINK_STATS_COLUMNS = (
-    "field_id",
-    "participant",
-    "t",
-    "rate_hz",
-    "latency_ms_p50",
-    "latency_ms_p99",
-    "states",
-    "lost",
-    "duplicates",
-    "restarts",
-    "commands",
-    "unacked",
-    "rtt_ms_p50",
-    "rtt_ms_max",
-)
-LINK_STATS_TYPES = (
-    "varchar",
-    "varchar",
-    *("float8",) * 4,
-    *("int8",) * 6,
-    "float8",
-    "float8",
-)
+# The binary COPY's type of each SQLAlchemy column type the recorded tables use.
+_COPY_TYPES: dict[type[TypeEngine[Any]], str] = {
+    BigInteger: "int8",
+    Integer: "int4",
+    Double: "float8",
+    String: "varchar",
+    JSONB: "jsonb",
+}
+
+
+def _copy_columns(model: type[Base]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The columns a row of ``model``'s table is written with (all but the generated key), in
+    the table's order, and their COPY types."""
+    columns = [c for c in model.__table__.columns if not c.primary_key]
+    return tuple(c.name for c in columns), tuple(_COPY_TYPES[type(c.type)] for c in columns)
+
+
+# The rows below are built in these orders.
+TELEMETRY_COLUMNS, TELEMETRY_TYPES = _copy_columns(TelemetrySample)
+COMMAND_COLUMNS, COMMAND_TYPES = _copy_columns(CommandRecord)
+LINK_STATS_COLUMNS, LINK_STATS_TYPES = _copy_columns(LinkStat)
 # Where a batch lands first: COPY cannot skip rows that are already stored, INSERT … SELECT can.
 # Temporary tables (one per table and connection) emptied by every commit.
 _STAGING = {"telemetry": "tm_staging_telemetry", "commands": "tm_staging_commands"}
@@ -168,14 +123,14 @@ class Recorder:
         self._subscriber: FastSubscriber | None = None
         self._store_link_stats = True
         self._stats_due = time.monotonic() + stats_interval_s
-        self._next_flush = time.monotonic()
+        # Flushes start every flush_interval_s, not flush_interval_s after the last one
+        # ended (which would add the COPY's own duration to every row's lag).
+        self.flush_rate = FixedRate(
+            flush_interval_s, what=f"the bridge of {field_id}: a flush", logger=log
+        )
         self._last_rejection_log = 0.0
 
     # -- input -----------------------------------------------------------------------------
-    def attach(self, link: MqttLink) -> None:
-        """Record from a paho link (decoded messages)."""
-        link.subscribe(everything(self.field_id), self.on_message, qos=1)
-
     def subscriber(
         self,
         url: str,
@@ -446,20 +401,6 @@ class Recorder:
                 self._conn.close()
         self._conn = None
 
-    def run(self, stop: threading.Event) -> None:
-        """Flush every ``flush_interval_s`` until ``stop`` is set, then ``drain()``."""
-        while not stop.wait(self.until_next_flush()):
-            self.flush()
-        self.drain()
-
-    def until_next_flush(self) -> float:
-        """Seconds to wait before the next flush: flushes start every ``flush_interval_s``
-        (not ``flush_interval_s`` after the last one ended, which would add the COPY's own
-        duration to every row's lag), and at once when a flush ran over."""
-        now = time.monotonic()
-        self._next_flush = max(self._next_flush + self.flush_interval_s, now)
-        return self._next_flush - now
-
     def drain(self, timeout_s: float = 10.0) -> None:
         """Write what is left (retrying for up to ``timeout_s``), then close the connection."""
         deadline = time.monotonic() + timeout_s
@@ -491,7 +432,7 @@ def run_bridge(
         on_started()
     next_log = time.monotonic() + log_every_s
     try:
-        while not stop.wait(recorder.until_next_flush()):
+        while not recorder.flush_rate.wait(stop):
             recorder.flush()
             if time.monotonic() >= next_log:
                 next_log += log_every_s

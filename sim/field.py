@@ -26,6 +26,7 @@ from collections import deque
 from collections.abc import Callable, Mapping
 from itertools import count
 
+from mqtt_bridge.pacing import FixedRate
 from mqtt_bridge.protocol import (
     AckMsg,
     ControlMsg,
@@ -333,18 +334,8 @@ def run(
 
 
 def _real_time_loop(field: SimField, stop: threading.Event) -> None:
-    period = field.dt_s
-    deadline = time.monotonic()
+    # A few physics steps late is caught up on the grid; more is worth a warning.
+    rate = FixedRate(field.dt_s, what="simulated field", overrun_s=5 * field.dt_s, logger=log)
     while not stop.is_set():
         field.advance(time.time())
-        deadline += period
-        slack = deadline - time.monotonic()
-        if slack < -5 * period:
-            log.warning(
-                "simulated field missed its %.0f ms deadline by %.0f ms",
-                1000 * period,
-                -1000 * slack,
-            )
-            deadline = time.monotonic()
-        elif slack > 0.0:
-            stop.wait(slack)
+        rate.wait(stop)

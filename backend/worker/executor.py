@@ -16,6 +16,7 @@ from db.outbox import Outbox
 from db.session import session_scope
 from engine.cloudloop import CYCLE_S, CloudLoop, Outcome
 from mqtt_bridge.client import MqttLink
+from mqtt_bridge.pacing import FixedRate
 from solver import catalog
 from solver.closedloop import RunLoop
 
@@ -101,20 +102,14 @@ def execute(run_id: int, settings: Settings, *, outbox: Outbox) -> None:
 
 def drive_realtime(cloud: CloudLoop, timing: dict[str, float], run_id: int) -> Outcome:
     """Cycle ``cloud`` at 10 Hz on the wall clock until the run is over."""
-    next_tick = time.monotonic()
+    rate = FixedRate(CYCLE_S, what=f"run {run_id}: the cycle", logger=log)
     while True:
         started = time.perf_counter()
         outcome = cloud.cycle(time.time())
         timing["ms"] = (time.perf_counter() - started) * 1000.0
         if outcome is not None:
             return outcome
-        next_tick += CYCLE_S
-        delay = next_tick - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        else:
-            log.warning("run %s: cycle overran by %.0f ms", run_id, -delay * 1000)
-            next_tick = time.monotonic()
+        rate.wait()
 
 
 def _finish(

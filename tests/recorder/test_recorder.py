@@ -9,7 +9,7 @@ from db.session import libpq_url
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.protocol import AckMsg, ControlMsg, StateMsg, encode
 from mqtt_bridge.topics import Topic, participant_topic
-from recorder.recorder import Recorder
+from recorder.recorder import COMMAND_COLUMNS, TELEMETRY_COLUMNS, Recorder
 from tests.mqtt_bridge.helpers import wait_until
 
 
@@ -70,24 +70,26 @@ def test_records_every_state_from_the_broker(
     database_url: str, mqtt_url: str, field_id: str
 ) -> None:
     recorder = Recorder(database_url, field_id)
-    sub = MqttLink(mqtt_url, client_id="test-recorder")
-    recorder.attach(sub)
-    sub.connect()
+    sub = recorder.subscriber(mqtt_url).start()
     pub = MqttLink(mqtt_url, client_id="test-pub").connect()
     try:
         for seq in range(200):
             pub.publish(participant_topic(field_id, "t1", "state"), _state("t1", seq), qos=1)
         pub.publish_raw(participant_topic(field_id, "t1", "state"), b"{broken", qos=1)
         deadline = time.monotonic() + 10
-        while recorder.stats.received < 200 and time.monotonic() < deadline:
+        # The subscriber's messages are acknowledged (so the broker sends more) by flushes.
+        while (
+            recorder.stats.received < 200 or not recorder.stats.rejected
+        ) and time.monotonic() < deadline:
+            recorder.flush()
             time.sleep(0.05)
         recorder.flush()
     finally:
+        sub.stop()
         recorder.close()
         pub.close()
-        sub.close()
     assert _count(database_url, "telemetry") == 200
-    assert sub.rejected == 1
+    assert recorder.stats.rejected == 1
 
 
 def test_raw_and_decoded_paths_make_the_same_rows() -> None:
@@ -176,11 +178,36 @@ def test_large_backlog_goes_in_batches(database_url: str) -> None:
 
 def test_flushes_keep_their_rate_and_a_late_one_goes_at_once() -> None:
     recorder = Recorder("postgresql://nobody@127.0.0.1:9/none", "field1", flush_interval_s=0.2)
-    assert 0.15 < recorder.until_next_flush() <= 0.2
+    assert 0.15 < recorder.flush_rate.delay() <= 0.2
     time.sleep(0.5)  # a flush (or the machine) ran over: the next one is due now
-    assert recorder.until_next_flush() == 0.0
+    assert recorder.flush_rate.delay() == 0.0
     # Then back on the rate, counted from the late one, not from the end of a flush.
-    assert 0.15 < recorder.until_next_flush() <= 0.2
+    assert 0.15 < recorder.flush_rate.delay() <= 0.2
+
+
+def test_rows_are_built_in_the_order_of_the_models_columns() -> None:
+    recorder = Recorder("postgresql://nobody@127.0.0.1:9/none", "field1")
+    state = _state("vut", 3)
+    recorder.on_message(Topic(field="field1", participant="vut", channel="state"), state, 1.8e9)
+    control = ControlMsg(participant="vut", seq=2, t=1.7e9, cmd_id="c1", action="start", run_id=7)
+    recorder.on_message(Topic(field="field1", participant="vut", channel="cmd"), control, 1.8e9)
+    assert dict(zip(TELEMETRY_COLUMNS, recorder._states[0], strict=True)) == {
+        "field_id": "field1",
+        "participant": "vut",
+        "seq": 3,
+        "t_sent": state.t,
+        "t_recv": 1.8e9,
+        "x_m": 3,
+        "y_m": 0,
+        "yaw_rad": 0,
+        "speed_mps": 1,
+        "accel_mps2": 0,
+        "fix": state.fix,
+    }
+    command = dict(zip(COMMAND_COLUMNS, recorder._commands[0], strict=True))
+    assert command["kind"] == "control" and command["cmd_id"] == "c1" and command["run_id"] == 7
+    assert command["channel"] == "cmd" and command["seq"] == 2 and command["t_sent"] == 1.7e9
+    assert command["payload"]["action"] == "start"
 
 
 def _seqs(url: str, field_id: str) -> list[int]:
