@@ -44,7 +44,7 @@ import sys
 import tempfile
 import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -597,7 +597,7 @@ def run_once(
     readies = []
     if pipeline == "bridge":
         api_port = _free_port()
-        targets = [
+        targets: list[tuple[Callable[..., None], tuple[Any, ...]]] = [
             (_bridge_process, (database_url, mqtt.url, field_id, stop)),
             (_api_process, (database_url, mqtt.url, field_id, api_port, stop)),
             (_ws_process, (api_port, live_frames == "batch", stop)),

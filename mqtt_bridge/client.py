@@ -417,7 +417,7 @@ class MqttLink:
         self.forced_reconnects += 1
         self._last_ack_at = time.monotonic()  # give the new connection its own grace
         sock = client.socket()
-        if sock is not None:
+        if isinstance(sock, socket.socket):
             with contextlib.suppress(OSError):
                 sock.shutdown(socket.SHUT_RDWR)
 
@@ -485,7 +485,7 @@ class MqttLink:
         # Messages of a client being replaced are still handled: an e-stop may be among them.
         received = time.time()
         try:
-            topic, message = decode_for_topic(msg.topic, msg.payload)
+            topic, message = decode_for_topic(msg.topic, bytes(msg.payload))
         except ProtocolError as exc:
             self.rejected += 1
             self._throttled.warning(

@@ -14,7 +14,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, cast
 
 import typer
 
@@ -421,14 +421,15 @@ def campaign(
         }
         result = _realtime_campaign(body, api)
     else:
-        from engine.runner import CampaignSpec, run_campaign
+        from engine.runner import CampaignSpec, Sampling, run_campaign
 
         try:
             spec = CampaignSpec(
                 method=method,
-                sampling=sampling,
+                # An unknown mode is refused by the sampling itself (draw_concrete).
+                sampling=cast(Sampling, sampling),
                 runs=runs,
-                scenario=scenario,  # type: ignore[arg-type]
+                scenario=scenario,
                 pet_s=pet,
                 vut=vut or "nominal",
                 seed=seed,

@@ -184,13 +184,13 @@ class FieldScene:
         if planner is not None and len(planner.plan_xy) >= 2:
             drawn = self.plans.get(planner.participant)
             if drawn is None or drawn[1] is not planner:
-                handle = self.server.scene.add_line_segments(
+                plan = self.server.scene.add_line_segments(
                     f"/plans/{planner.participant}",
                     _segments(np.asarray(planner.plan_xy, dtype=float), 0.1),
                     PLAN,
                     thickness=0.25,
                 )
-                self.plans[planner.participant] = (handle, planner)
+                self.plans[planner.participant] = (plan, planner)
 
     # -- lifecycle -------------------------------------------------------------------------
     def start(self) -> FieldScene:
