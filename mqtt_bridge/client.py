@@ -60,14 +60,17 @@ import time
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 from urllib.parse import urlparse
 
 import paho.mqtt.client as mqtt
+import tenacity
 
 from mqtt_bridge.protocol import Message, ProtocolError, decode_for_topic, encode
 from mqtt_bridge.topics import Topic
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 
 Handler = Callable[[Topic, Message, float], None]
 """Called with the parsed topic, the message and the local receive time (unix s)."""
@@ -78,6 +81,7 @@ ROUND_TRIP_LIMIT_S = 1.0
 RECONNECT_AFTER_S = 5.0
 RESEND_WINDOW_S = 5.0
 KEEPALIVE_S = 5
+CONNECT_RETRY_S = 0.2
 EXIT_GRACE_S = 10.0
 _LIVENESS_ROOT = "tm/liveness"
 
@@ -90,6 +94,22 @@ def liveness_topic(name: str) -> str:
 
 class LinkError(RuntimeError):
     """The broker could not be reached or refused us."""
+
+
+def connect_retrying(address: BrokerAddress, connect: Callable[[], T], timeout_s: float) -> T:
+    """``connect()``, tried again every ``CONNECT_RETRY_S`` while the broker cannot be reached
+    (an ``OSError``: not listening yet, restarting), for up to ``timeout_s``.  Raises
+    ``LinkError`` then, or at once if ``connect`` raises one (the broker refused us)."""
+    retrying = tenacity.Retrying(
+        retry=tenacity.retry_if_exception_type(OSError),
+        stop=tenacity.stop_after_delay(timeout_s),
+        wait=tenacity.wait_fixed(CONNECT_RETRY_S),
+        reraise=True,
+    )
+    try:
+        return retrying(connect)
+    except (OSError, LinkError) as exc:
+        raise LinkError(f"no MQTT broker at {address.host}:{address.port}: {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -265,16 +285,13 @@ class MqttLink:
     # -- lifecycle -------------------------------------------------------------------------
     def connect(self, timeout_s: float = 10.0) -> MqttLink:
         deadline = time.monotonic() + timeout_s
-        while True:
-            try:
-                self._client.connect(self.address.host, self.address.port, keepalive=KEEPALIVE_S)
-                break
-            except OSError as exc:
-                if time.monotonic() > deadline:
-                    raise LinkError(
-                        f"no MQTT broker at {self.address.host}:{self.address.port}: {exc}"
-                    ) from None
-                time.sleep(0.2)
+        connect_retrying(
+            self.address,
+            lambda: self._client.connect(
+                self.address.host, self.address.port, keepalive=KEEPALIVE_S
+            ),
+            timeout_s,
+        )
         self._client.loop_start()
         if not self._session.wait(max(0.1, deadline - time.monotonic())):
             self.close()

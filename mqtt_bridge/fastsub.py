@@ -34,7 +34,7 @@ import uuid
 from collections import deque
 from collections.abc import Callable
 
-from mqtt_bridge.client import BrokerAddress, LinkError, ThrottledLog
+from mqtt_bridge.client import BrokerAddress, LinkError, ThrottledLog, connect_retrying
 
 log = logging.getLogger(__name__)
 
@@ -160,16 +160,7 @@ class FastSubscriber:
     def start(self, timeout_s: float = 10.0) -> FastSubscriber:
         """Connect and subscribe; raises ``LinkError`` if that does not happen in time."""
         deadline = time.monotonic() + timeout_s
-        while True:
-            try:
-                sock = self._open()
-                break
-            except (OSError, LinkError) as exc:
-                if isinstance(exc, LinkError) or time.monotonic() > deadline:
-                    raise LinkError(
-                        f"no MQTT broker at {self.address.host}:{self.address.port}: {exc}"
-                    ) from None
-                time.sleep(0.2)
+        sock = connect_retrying(self.address, self._open, timeout_s)
         if self.defer_acks:
             self._wake = socket.socketpair()
             for end in self._wake:

@@ -15,7 +15,14 @@ from pathlib import Path
 import pytest
 
 from mqtt_bridge import access
-from mqtt_bridge.client import MqttLink, ThrottledLog, liveness_topic
+from mqtt_bridge.client import (
+    BrokerAddress,
+    LinkError,
+    MqttLink,
+    ThrottledLog,
+    connect_retrying,
+    liveness_topic,
+)
 from mqtt_bridge.protocol import ControlMsg, Message, StateMsg
 from mqtt_bridge.topics import Topic, all_participants, participant_topic
 from tests.mqtt_bridge.helpers import wait_until
@@ -298,3 +305,36 @@ def test_every_account_may_write_its_own_liveness_topic(tmp_path: Path) -> None:
         assert f"topic write {topic}" in section.splitlines()
     # Outside the protocol's tree: no receiver of tm/v1/<field>/# ever sees a probe.
     assert not liveness_topic("t1").startswith("tm/v1/")
+
+
+def test_a_connect_is_retried_while_the_broker_cannot_be_reached() -> None:
+    address = BrokerAddress(host="127.0.0.1", port=9)
+    attempts: list[int] = []
+
+    def connect() -> str:
+        attempts.append(1)
+        if len(attempts) < 3:
+            raise ConnectionRefusedError("refused")
+        return "connected"
+
+    assert connect_retrying(address, connect, timeout_s=10.0) == "connected"
+    assert len(attempts) == 3
+
+
+def test_a_refusal_is_not_retried_and_an_unreachable_broker_gives_up() -> None:
+    address = BrokerAddress(host="127.0.0.1", port=9)
+    attempts: list[int] = []
+
+    def refused() -> None:
+        attempts.append(1)
+        raise LinkError("broker refused the connection: not authorised")
+
+    with pytest.raises(LinkError, match=r"no MQTT broker at 127\.0\.0\.1:9: broker refused"):
+        connect_retrying(address, refused, timeout_s=10.0)
+    assert len(attempts) == 1
+
+    def unreachable() -> None:
+        raise ConnectionRefusedError("refused")
+
+    with pytest.raises(LinkError, match=r"no MQTT broker at 127\.0\.0\.1:9: refused"):
+        connect_retrying(address, unreachable, timeout_s=0.3)
