@@ -44,6 +44,7 @@ from backend.live.hub import LiveHub
 from backend.live.router import router as live_router
 from backend.outbox import open_outbox
 from backend.queue import make_queue
+from backend.runs.links import router as run_links_router
 from backend.runs.router import router as runs_router
 from backend.scenarios import service as scenario_service
 from backend.scenarios.router import router as scenarios_router
@@ -199,6 +200,7 @@ def create_app(settings: Settings) -> FastAPI:
         auth_router,
         scenarios_router,
         runs_router,
+        run_links_router,
         campaigns_router,
         dashboards_router,
         field_router,

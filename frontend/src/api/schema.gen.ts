@@ -395,6 +395,26 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/runs/{run_id}/links": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Links
+         * @description What the bridge measured of each participant's link during the run.
+         */
+        get: operations["get_links_api_runs__run_id__links_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/runs/{run_id}/recording.rrd": {
         parameters: {
             query?: never;
@@ -1068,6 +1088,66 @@ export interface components {
             /** Style */
             style: string;
         };
+        /**
+         * LinkSummary
+         * @description One participant's link over the run.  Counts are what happened during the run (the
+         *     bridge's counters, from its first snapshot in the run to its last).
+         */
+        LinkSummary: {
+            /** Commands */
+            commands: number;
+            /** Duplicates */
+            duplicates: number;
+            /**
+             * Latency Ms P50
+             * @description One-way latency of states (field clock to bridge), median of the snapshots.
+             */
+            latency_ms_p50: number | null;
+            /**
+             * Latency Ms P99
+             * @description The worst snapshot's p99 latency.
+             */
+            latency_ms_p99: number | null;
+            /**
+             * Lost
+             * @description States missing from the sequence numbers.
+             */
+            lost: number;
+            /** Participant */
+            participant: string;
+            /**
+             * Rate Hz
+             * @description States per second, in the last snapshot.
+             */
+            rate_hz: number;
+            /**
+             * Restarts
+             * @description Times the participant's sequence started again.
+             */
+            restarts: number;
+            /**
+             * Rtt Ms Max
+             * @description The longest command round trip.
+             */
+            rtt_ms_max: number | null;
+            /**
+             * Rtt Ms P50
+             * @description Command round trip, median of the snapshots.
+             */
+            rtt_ms_p50: number | null;
+            /**
+             * Snapshots
+             * @description The bridge's snapshots of the link in the run.
+             */
+            snapshots: number;
+            /** States */
+            states: number;
+            /**
+             * Unacked
+             * @description Commands without an acknowledgement, in the last snapshot.
+             */
+            unacked: number;
+        };
         /** LoginRequest */
         LoginRequest: {
             /** Password */
@@ -1277,6 +1357,13 @@ export interface components {
             reason: string | null;
             /** To State */
             to_state: string;
+        };
+        /** RunLinks */
+        RunLinks: {
+            /** Links */
+            links: components["schemas"]["LinkSummary"][];
+            /** Run Id */
+            run_id: number;
         };
         /** RunOut */
         RunOut: {
@@ -2057,6 +2144,37 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["RunOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    get_links_api_runs__run_id__links_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunLinks"];
                 };
             };
             /** @description Validation Error */
