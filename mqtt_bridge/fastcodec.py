@@ -126,9 +126,3 @@ def decode_fast(topic: str, payload: bytes) -> tuple[Topic, Message | StateWire]
         if state is not None:
             return parsed, state
     return decode_for_topic(topic, payload)
-
-
-def decode_for_topic_fast(topic: str, payload: bytes) -> tuple[Topic, Message]:
-    """Drop-in for ``protocol.decode_for_topic``: same results, same ``ProtocolError`` texts."""
-    parsed, message = decode_fast(topic, payload)
-    return parsed, to_state_msg(message) if isinstance(message, StateWire) else message

@@ -6,12 +6,22 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from mqtt_bridge.fastcodec import StateWire, decode_fast, to_state_msg
+from mqtt_bridge.protocol import Message
+from mqtt_bridge.topics import Topic
+
 
 def wait_until(predicate: Callable[[], object], timeout_s: float = 10.0) -> None:
     """Poll ``predicate`` until it is true or ``timeout_s`` passed (the caller asserts)."""
     deadline = time.monotonic() + timeout_s
     while not predicate() and time.monotonic() < deadline:
         time.sleep(0.02)
+
+
+def decode_for_topic_fast(topic: str, payload: bytes) -> tuple[Topic, Message]:
+    """``decode_fast`` with its states as the codec's messages, to compare the two decoders."""
+    parsed, message = decode_fast(topic, payload)
+    return parsed, to_state_msg(message) if isinstance(message, StateWire) else message
 
 
 def listening_addresses(port: int) -> set[str]:

@@ -4,8 +4,9 @@ from pathlib import Path
 
 import pytest
 
-from mqtt_bridge.fastcodec import decode_for_topic_fast, decode_state_wire, parse_topic
+from mqtt_bridge.fastcodec import decode_state_wire, parse_topic
 from mqtt_bridge.protocol import ProtocolError, decode_for_topic
+from tests.mqtt_bridge.helpers import decode_for_topic_fast
 
 VECTORS = json.loads((Path(__file__).parents[1] / "vectors" / "protocol_v1.json").read_text())
 TOPIC = "tm/v1/field1/vut/state"

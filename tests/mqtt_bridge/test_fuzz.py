@@ -14,8 +14,8 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mqtt_bridge.fastcodec import decode_for_topic_fast
 from mqtt_bridge.protocol import ProtocolError, decode_for_topic, encode
+from tests.mqtt_bridge.helpers import decode_for_topic_fast
 
 VECTORS = json.loads((Path(__file__).parents[1] / "vectors" / "protocol_v1.json").read_text())
 VALID = VECTORS["valid"]
