@@ -34,6 +34,8 @@ import uuid
 from collections import deque
 from collections.abc import Callable
 
+import tenacity
+
 from mqtt_bridge.client import BrokerAddress, LinkError, ThrottledLog, connect_retrying
 
 log = logging.getLogger(__name__)
@@ -240,9 +242,8 @@ class FastSubscriber:
         sock.setblocking(False)
         return sock
 
-    def _run(self, sock: socket.socket) -> None:
-        delay = 0.1
-        while not self._stop.is_set():
+    def _run(self, sock: socket.socket | None) -> None:
+        while sock is not None and not self._stop.is_set():
             self._sock = sock
             try:
                 self._read_loop(sock)
@@ -255,16 +256,35 @@ class FastSubscriber:
                 self._subscribed.clear()
                 self._sock = None
                 sock.close()
-            while not self._stop.is_set():
-                try:
+            sock = self._reconnect()
+
+    def _reconnect(self) -> socket.socket | None:
+        """A new connection, tried again after 0.1 s, doubling up to 2 s, until one is made;
+        None once stopped."""
+        retrying = tenacity.Retrying(
+            retry=tenacity.retry_if_exception_type((OSError, LinkError)),
+            wait=tenacity.wait_exponential(multiplier=0.1, max=2.0),
+            stop=tenacity.stop_when_event_set(self._stop),
+            sleep=self._pause,
+            before_sleep=self._note_reconnect_failure,
+        )
+        try:
+            for attempt in retrying:
+                with attempt:
+                    if self._stop.is_set():  # while waiting to try again
+                        return None
                     sock = self._open()
-                    self.reconnects += 1
-                    delay = 0.1
-                    break
-                except (OSError, LinkError) as exc:
-                    self.last_error = str(exc)
-                    self._stop.wait(delay)
-                    delay = min(2.0, delay * 2)
+        except tenacity.RetryError:
+            return None
+        self.reconnects += 1
+        return sock
+
+    def _pause(self, seconds: float) -> None:
+        self._stop.wait(seconds)
+
+    def _note_reconnect_failure(self, state: tenacity.RetryCallState) -> None:
+        error = state.outcome.exception() if state.outcome is not None else None
+        self.last_error = str(error)
 
     def _read_loop(self, sock: socket.socket) -> None:
         buf = b""

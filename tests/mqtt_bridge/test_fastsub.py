@@ -244,3 +244,27 @@ def test_a_persistent_subscriber_gets_what_it_did_not_acknowledge_and_what_it_mi
         _forget_session(mqtt_url, client_id)
     assert first == [b"%d" % k for k in range(10)]
     assert second == [b"%d" % k for k in range(4, 13)]
+
+
+def test_a_reconnect_backs_off_until_the_broker_is_back_and_ends_when_stopped() -> None:
+    sub = FastSubscriber("mqtt://127.0.0.1:1", client_id="x", filters={"#": 0}, on_publish=print)
+    pauses: list[float] = []
+    sub._pause = pauses.append  # type: ignore[method-assign]
+    back = socket.socket()
+    outcomes: list[object] = [OSError("refused"), LinkError("not yet"), OSError("refused"), back]
+
+    def connect() -> socket.socket:
+        outcome = outcomes.pop(0)
+        if isinstance(outcome, Exception):
+            raise outcome
+        return back
+
+    sub._open = connect  # type: ignore[method-assign]
+    try:
+        assert sub._reconnect() is back
+    finally:
+        back.close()
+    assert sub.reconnects == 1 and sub.last_error == "refused"
+    assert pauses == pytest.approx([0.1, 0.2, 0.4])
+    sub._stop.set()
+    assert sub._reconnect() is None and sub.reconnects == 1
