@@ -68,23 +68,34 @@ CONFLICT_COLOUR = (250, 190, 40)
 
 
 class SeriesLike(Protocol):
-    """One participant's samples (as in ``backend.runs.telemetry.Series``), equal lengths."""
+    """One participant's samples (as in ``backend.runs.telemetry.Series``), equal lengths.
+    Read-only members, so that a model's lists and dicts match them."""
 
-    t: Sequence[float]
-    x: Sequence[float]
-    y: Sequence[float]
-    yaw_rad: Sequence[float]
-    speed_mps: Sequence[float]
-    accel_mps2: Sequence[float]
-    t_recv: Sequence[float]
+    @property
+    def t(self) -> Sequence[float]: ...
+    @property
+    def x(self) -> Sequence[float]: ...
+    @property
+    def y(self) -> Sequence[float]: ...
+    @property
+    def yaw_rad(self) -> Sequence[float]: ...
+    @property
+    def speed_mps(self) -> Sequence[float]: ...
+    @property
+    def accel_mps2(self) -> Sequence[float]: ...
+    @property
+    def t_recv(self) -> Sequence[float]: ...
 
 
 class RunTelemetryLike(Protocol):
     """A run's telemetry (as ``backend.runs.telemetry.RunTelemetry``)."""
 
-    run_id: int
-    t_start: float | None
-    participants: Mapping[str, SeriesLike]
+    @property
+    def run_id(self) -> int: ...
+    @property
+    def t_start(self) -> float | None: ...
+    @property
+    def participants(self) -> Mapping[str, SeriesLike]: ...
 
 
 # -- no phoning home ---------------------------------------------------------------------------
