@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from mqtt_bridge.fastcodec import StateWire
 from mqtt_bridge.protocol import PlannerMsg, StateMsg
 from viewers.scene_geometry import dashes, flat, polygon_mesh
 
@@ -42,7 +43,8 @@ PLAN = (120, 200, 255)
 
 
 class _HasState(Protocol):
-    state: StateMsg | None
+    @property
+    def state(self) -> StateMsg | StateWire | None: ...
 
 
 class LiveFeed(Protocol):
