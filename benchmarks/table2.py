@@ -67,7 +67,7 @@ def run_table2(*, runs: int, profiles: list[str], methods: list[str], seed: int)
                         "method": method,
                         "sampling": sampling,
                         "wall_time_s": round(time.perf_counter() - started, 1),
-                        **{k: campaign["summary"].get(k) for k in COLUMNS},
+                        **{k: (campaign.summary or {}).get(k) for k in COLUMNS},
                     }
                 )
     lines = [

@@ -5,7 +5,6 @@ process, as fast as the CPU allows.  The same ``CloudLoop`` and ``RunLoop`` as o
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 from engine.cloudloop import CYCLE_S, CloudLoop, Outcome
 from mqtt_bridge.protocol import Message, StateMsg
@@ -13,6 +12,7 @@ from mqtt_bridge.topics import Topic, all_participants
 from sim.lockstep import Lockstep
 from sim.transport import Impairment
 from solver.closedloop import RunLoop
+from solver.result import RunResult
 from solver.scenario import ConcreteScenario
 
 FIELD = "lockstep"
@@ -22,7 +22,10 @@ SETTLE_BEFORE_START_S = 0.3
 @dataclass(frozen=True)
 class LockstepRun:
     outcome: Outcome
-    result: dict[str, Any]
+    result: RunResult
+    vut_entered_conflict: bool
+    predicted_pets: list[tuple[float, float]]
+    """The live predicted PET of every cycle that had one: [(t, s)] on the simulated clock."""
     samples: dict[str, dict[str, list[float]]]
     """Per participant: t, x, y, yaw_rad, speed_mps, accel_mps2 as the field published them."""
 
@@ -88,8 +91,10 @@ def run_lockstep(
         finished.append(Outcome("aborted", f"lockstep run exceeded {limit:.0f} s"))
     cloud.finish(finished[0])
     field.run_for(0.2)
-    result = loop.result()
-    result["end_reason"] = finished[0].reason
-    result["vut_entered_conflict"] = loop.passage_of(concrete.scenario.vut.id).t_in_s is not None
-    result["predicted_pets"] = list(loop.predicted_pets)
-    return LockstepRun(outcome=finished[0], result=result, samples=samples)
+    return LockstepRun(
+        outcome=finished[0],
+        result=loop.result(),
+        vut_entered_conflict=loop.passage_of(concrete.scenario.vut.id).t_in_s is not None,
+        predicted_pets=list(loop.predicted_pets),
+        samples=samples,
+    )

@@ -14,7 +14,6 @@ From the shell: ``python -m engine.report CAMPAIGN.json OUT_DIR``.
 from __future__ import annotations
 
 import base64
-import html
 import io
 import json
 import math
@@ -24,106 +23,39 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import jinja2
 import numpy as np
 from matplotlib.figure import Figure
 
-from solver.conflict import VehicleSize
+from engine.campaign_file import CampaignFile, CampaignFileError, CampaignRun, load_campaign_file
 from solver.exposure.estimate import Estimate, EstimateError, expected_risk, severe_probability
 from solver.exposure.kde import NaturalisticDensity
-from solver.metrics import CampaignMetrics, Mean, Rate, RunRecord, TargetTrack, campaign_metrics
+from solver.metrics import CampaignMetrics, Mean, Rate, RunRecord, campaign_metrics
 from solver.risk import SEVERE_RISK, risk_value
 
+__all__ = [
+    "CampaignFileError",
+    "render_campaign_report",
+    "runs_from_campaign",
+    "write_campaign_report",
+]
 
-class CampaignFileError(ValueError):
-    """A campaign record that cannot be reported; the message says which field is wrong."""
-
-
-# -- reading the campaign record ---------------------------------------------------------------
-
-
-def _array(value: Any, where: str, *, shape: tuple[int | None, ...] | None = None) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise CampaignFileError(f"{where}: not an array of numbers") from None
-    wrong_rank = shape is not None and arr.ndim != len(shape)
-    if shape is not None and (
-        wrong_rank or any(s is not None and s != a for s, a in zip(shape, arr.shape, strict=True))
-    ):
-        raise CampaignFileError(f"{where}: shape {arr.shape}, expected {shape}")
-    if not np.all(np.isfinite(arr)):
-        raise CampaignFileError(f"{where}: contains NaN or infinite values")
-    return arr
+_TEMPLATES = jinja2.Environment(
+    loader=jinja2.PackageLoader("engine", "templates"),
+    autoescape=True,
+    undefined=jinja2.StrictUndefined,
+    trim_blocks=True,
+    lstrip_blocks=True,
+)
 
 
-def _field(obj: Mapping[str, Any], key: str, where: str) -> Any:
-    if key not in obj:
-        raise CampaignFileError(f"{where}: missing field {key!r}")
-    return obj[key]
+def _campaign(campaign: CampaignFile | Mapping[str, Any]) -> CampaignFile:
+    return campaign if isinstance(campaign, CampaignFile) else load_campaign_file(campaign)
 
 
-def _optional_float(value: Any, where: str) -> float | None:
-    if value is None:
-        return None
-    if not isinstance(value, int | float) or not math.isfinite(value):
-        raise CampaignFileError(f"{where}: expected a finite number or null, got {value!r}")
-    return float(value)
-
-
-def _start_offset(run: Mapping[str, Any], i: int) -> float | None:
-    """The draw's offset of the target start (m), when the run carries its draw."""
-    sample = run.get("sample")
-    if sample is None:
-        return None
-    if not isinstance(sample, Mapping):
-        raise CampaignFileError(f"runs[{i}].sample: expected an object, got {sample!r}")
-    return _optional_float(sample.get("start_offset_m"), f"runs[{i}].sample.start_offset_m")
-
-
-def runs_from_campaign(campaign: Mapping[str, Any]) -> list[RunRecord]:
+def runs_from_campaign(campaign: CampaignFile | Mapping[str, Any]) -> list[RunRecord]:
     """The campaign's runs as ``RunRecord``s; CampaignFileError names the first bad field."""
-    runs = _field(campaign, "runs", "campaign")
-    if not isinstance(runs, list) or not runs:
-        raise CampaignFileError("campaign: 'runs' must be a non-empty list")
-    records = []
-    for i, run in enumerate(runs):
-        where = f"runs[{i}]"
-        t = _array(_field(run, "t_s", where), f"{where}.t_s", shape=(None,))
-        n = t.size
-        vut = _field(run, "vut", where)
-        targets: dict[str, TargetTrack] = {}
-        for tid, tr in _field(run, "targets", where).items():
-            tw = f"{where}.targets.{tid}"
-            lateral = tr.get("lateral_offset_m")
-            targets[tid] = TargetTrack(
-                speed_mps=_array(_field(tr, "speed_mps", tw), f"{tw}.speed_mps", shape=(n,)),
-                pose=_array(_field(tr, "pose", tw), f"{tw}.pose", shape=(n, 3)),
-                size=VehicleSize(float(tr["length_m"]), float(tr["width_m"])),
-                lateral_offset_m=None
-                if lateral is None
-                else _array(lateral, f"{tw}.lateral_offset_m", shape=(n,)),
-            )
-        records.append(
-            RunRecord(
-                run_id=str(_field(run, "run_id", where)),
-                t_s=t,
-                vut_speed_mps=_array(
-                    _field(vut, "speed_mps", f"{where}.vut"), f"{where}.vut.speed_mps", shape=(n,)
-                ),
-                vut_pose=_array(
-                    _field(vut, "pose", f"{where}.vut"), f"{where}.vut.pose", shape=(n, 3)
-                ),
-                vut_size=VehicleSize(float(vut["length_m"]), float(vut["width_m"])),
-                targets=targets,
-                signed_pet_s=_optional_float(run.get("signed_pet_s"), f"{where}.signed_pet_s"),
-                vut_entered_conflict=bool(_field(run, "vut_entered_conflict", where)),
-                delta_reached=bool(run.get("delta_reached", False)),
-                standoff=bool(run.get("standoff", False)),
-                psi_target_s=_optional_float(run.get("psi_target_s"), f"{where}.psi_target_s"),
-                weight=_optional_float(run.get("weight"), f"{where}.weight"),
-            )
-        )
-    return records
+    return [run.record() for run in _campaign(campaign).runs]
 
 
 # -- charts --------------------------------------------------------------------------------
@@ -224,19 +156,19 @@ def _risk_chart(
     return _png(fig)
 
 
-def _pet_chart(runs: Sequence[Mapping[str, Any]]) -> str | None:
-    curves = [(r, r["predicted_pet"]) for r in runs if r.get("predicted_pet")]
+def _pet_chart(runs: Sequence[CampaignRun]) -> str | None:
+    curves = [(r, r.predicted_pet) for r in runs if r.predicted_pet and r.predicted_pet.t_s]
     if not curves:
         return None
     fig = Figure(figsize=(7.5, 3.2))
     ax = fig.subplots()
     for run, pred in curves:
-        t = np.asarray(pred["t_s"], dtype=float)
-        line = ax.plot(t - t[0], np.asarray(pred["pet_s"], dtype=float), lw=1, label=run["run_id"])
-        if run.get("psi_target_s") is not None:
-            ax.axhline(abs(float(run["psi_target_s"])), color=line[0].get_color(), ls=":", lw=0.8)
+        t = np.asarray(pred.t_s, dtype=float)
+        line = ax.plot(t - t[0], np.asarray(pred.pet_s, dtype=float), lw=1, label=run.run_id)
+        if run.psi_target_s is not None:
+            ax.axhline(abs(run.psi_target_s), color=line[0].get_color(), ls=":", lw=0.8)
     # From a standstill the constant-speed prediction is huge: show the range that matters.
-    targets = [abs(float(r["psi_target_s"])) for r in runs if r.get("psi_target_s") is not None]
+    targets = [abs(r.psi_target_s) for r in runs if r.psi_target_s is not None]
     ax.set_ylim(-1.0, max(10.0, 2.0 * max(targets, default=0.0)))
     ax.set_xlabel("time since the first prediction (s)")
     ax.set_ylabel("predicted PET (s)")
@@ -317,41 +249,35 @@ def _estimates(metrics: CampaignMetrics, m_s: float, n_s: float) -> tuple[Estima
         return None, None
 
 
-def _table(rows: Sequence[Sequence[str]], header: Sequence[str]) -> str:
-    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-    body = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows
-    )
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+RUN_COLUMNS = (
+    "run",
+    "ψ* (s)",
+    "ψ commanded (s)",
+    "start Δ (m)",
+    "weight p/q",
+    "ψ (s)",
+    "|ψ − ψ*| (s)",
+    "r",
+    "severe",
+    "max |jerk| (m/s³)",
+    "collision",
+    "validity",
+)
 
 
-_CSS = """
-body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 60em; color: #222; }
-h1 { font-size: 1.5em; } h2 { font-size: 1.15em; margin-top: 1.6em; }
-table { border-collapse: collapse; font-size: 0.85em; margin: 0.5em 0; }
-th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; vertical-align: top; }
-th { background: #f1f3f5; }
-.banner { padding: 0.6em 1em; border-radius: 4px; margin: 0.6em 0; }
-.warn { background: #fff3cd; border: 1px solid #e0c36a; }
-.note { background: #eef4fb; border: 1px solid #b8cde6; }
-img { max-width: 100%; }
-"""
-
-
-def render_campaign_report(campaign: Mapping[str, Any]) -> str:
+def render_campaign_report(campaign: CampaignFile | Mapping[str, Any]) -> str:
     """The report as an HTML string (no I/O)."""
-    records = runs_from_campaign(campaign)
-    risk = campaign.get("risk", {})
-    m_s, n_s = float(risk.get("m_s", 6.0)), float(risk.get("n_s", 6.0))
+    file = _campaign(campaign)
+    records = [run.record() for run in file.runs]
+    m_s, n_s = file.risk.m_s, file.risk.n_s
     metrics = campaign_metrics(records, m_s=m_s, n_s=n_s)
-    exposure = campaign.get("exposure", {})
-    natural_info = exposure.get("naturalistic")
+    natural_info = file.exposure.naturalistic
     natural = (
-        _array(natural_info["signed_pet_s"], "exposure.naturalistic.signed_pet_s", shape=(None,))
-        if natural_info and natural_info.get("signed_pet_s") is not None
-        else None
+        None
+        if natural_info is None or natural_info.signed_pet_s is None
+        else np.asarray(natural_info.signed_pet_s, dtype=float)
     )
-    proposal = exposure.get("proposal")
+    proposal = file.exposure.proposal
     psi_star = np.array([r.psi_target_s for r in records if r.psi_target_s is not None])
     psi_measured = np.array(
         [
@@ -362,27 +288,6 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
     )
     # |ψ| at which r = 0.85, for the shaded band (symmetric only when m = n).
     half = math.sqrt((1.0 - SEVERE_RISK) * m_s * n_s + ((m_s - n_s) / 2) ** 2)
-
-    cid = str(campaign.get("campaign_id", "campaign"))
-    banners = []
-    if campaign.get("synthetic_runs"):
-        banners.append(
-            '<div class="banner warn"><b>Synthetic runs.</b> The runs in this report were made up '
-            "to exercise the report; they are neither track tests nor simulator runs.</div>"
-        )
-    if natural_info:
-        prov = str(natural_info.get("provenance", "unspecified"))
-        cls = "note" if prov == "observed" else "warn"
-        text = {
-            "observed": "observed on real roads",
-            "simulated": "simulated (traffic microsimulation), <b>not observed</b>",
-            "synthetic": "synthetic (drawn from a made-up distribution), <b>not observed</b>",
-        }.get(prov, "of unspecified provenance: <b>treat as not observed</b>")
-        banners.append(
-            f'<div class="banner {cls}">Naturalistic PET data: {text}. Source: '
-            f"{html.escape(str(natural_info.get('source', '?')))}"
-            f" ({natural.size if natural is not None else '?'} interactions).</div>"
-        )
 
     severe_est, risk_est = _estimates(metrics, m_s, n_s)
     invalid = ", ".join(f"{k}: {v}" for k, v in metrics.invalid_by_reason.items()) or "none"
@@ -412,8 +317,8 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
         (
             m.run_id,
             _fmt(m.psi_target_s),
-            _fmt(_optional_float(run.get("psi_command_s"), f"runs[{i}].psi_command_s")),
-            _fmt(_start_offset(run, i), 1),
+            _fmt(run.psi_command_s),
+            _fmt(None if run.sample is None else run.sample.start_offset_m, 1),
             _fmt(m.weight, 3),
             _fmt(m.signed_pet_s),
             _fmt(m.pet_error.abs_error_s if m.pet_error else None),
@@ -423,7 +328,7 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
             "—" if not m.collided else f"{', '.join(m.collided_with)} at {m.collision_t_s:.2f} s",
             "valid" if m.valid else "; ".join(text for _, text in m.validity.reasons),
         )
-        for i, (m, run) in enumerate(zip(metrics.runs, campaign["runs"], strict=True))
+        for m, run in zip(metrics.runs, file.runs, strict=True)
     ]
     charts = [
         (
@@ -435,67 +340,43 @@ def render_campaign_report(campaign: Mapping[str, Any]) -> str:
             _risk_chart(natural, psi_star, psi_measured, m_s, n_s),
         ),
     ]
-    pet_png = _pet_chart(campaign["runs"])
+    pet_png = _pet_chart(file.runs)
     if pet_png:
         charts.append(("PET over time", pet_png))
     charts.append(("Speed curves per run", _speed_chart(records)))
-    meta = ", ".join(
-        f"{k}: {html.escape(str(campaign[k]))}"
-        for k in ("method", "mode", "scenario", "seed", "created")
-        if k in campaign
+    meta = {
+        "method": file.method,
+        "mode": file.mode,
+        "scenario": file.scenario,
+        "seed": file.seed,
+        "created": file.created,
+    }
+    return _TEMPLATES.get_template("campaign_report.html").render(
+        file=file,
+        meta=", ".join(f"{k}: {v}" for k, v in meta.items() if v is not None),
+        natural=natural_info,
+        natural_count="?" if natural is None else natural.size,
+        proposal_text=json.dumps(proposal) if proposal else "—",
+        calibration_text=json.dumps(file.calibration) if file.calibration else "none",
+        spread_m=file.start_spread_m or 0.0,
+        m_s=m_s,
+        n_s=n_s,
+        severe_risk=SEVERE_RISK,
+        half=half,
+        summary=summary,
+        run_columns=RUN_COLUMNS,
+        per_run=per_run,
+        charts=charts,
     )
-    proposal_text = html.escape(json.dumps(proposal)) if proposal else "—"
-    calibration = campaign.get("calibration")
-    spread_m = _optional_float(campaign.get("start_spread_m"), "start_spread_m") or 0.0
-    calibration_text = html.escape(json.dumps(calibration)) if calibration else "none"
-    parts = [
-        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
-        f"<title>Campaign {html.escape(cid)}</title><style>{_CSS}</style></head><body>",
-        f"<h1>Campaign {html.escape(cid)}</h1><p>{meta}</p>",
-        *banners,
-        f"<p>Proposal: {proposal_text}. Risk value r(ψ) with m = {m_s:g} s, n = {n_s:g} s; "
-        f"severe when r &gt; {SEVERE_RISK} (|ψ| &lt; {half:.2f} s). "
-        "Definitions: docs/metrics.md.</p>",
-        f"<p>Calibration of the commanded ψ: {calibration_text} (docs/method.md §9). "
-        f"Target starts spread by ± {spread_m:g} m around the one ψ* asks for "
-        "(docs/exposure.md).</p>",
-        "<h2>Summary</h2>",
-        _table(summary, ("metric", "value")),
-        "<h2>Runs</h2>",
-        _table(
-            per_run,
-            (
-                "run",
-                "ψ* (s)",
-                "ψ commanded (s)",
-                "start Δ (m)",
-                "weight p/q",
-                "ψ (s)",
-                "|ψ − ψ*| (s)",
-                "r",
-                "severe",
-                "max |jerk| (m/s³)",
-                "collision",
-                "validity",
-            ),
-        ),
-        *(
-            f"<h2>{html.escape(title)}</h2><img alt='{html.escape(title)}' "
-            f"src='data:image/png;base64,{png}'>"
-            for title, png in charts
-        ),
-        "</body></html>",
-    ]
-    return "\n".join(parts)
 
 
-def write_campaign_report(campaign_json: Mapping[str, Any], out_dir: str | Path) -> Path:
+def write_campaign_report(campaign: CampaignFile | Mapping[str, Any], out_dir: str | Path) -> Path:
     """Write ``<out_dir>/<campaign_id>.html`` and return its path."""
+    file = _campaign(campaign)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    name = re.sub(r"[^A-Za-z0-9._-]+", "_", str(campaign_json.get("campaign_id", "campaign")))
-    path = out / f"{name}.html"
-    path.write_text(render_campaign_report(campaign_json), encoding="utf-8")
+    path = out / f"{re.sub(r'[^A-Za-z0-9._-]+', '_', file.campaign_id)}.html"
+    path.write_text(render_campaign_report(file), encoding="utf-8")
     return path
 
 

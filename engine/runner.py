@@ -4,7 +4,6 @@ docs/metrics.md plus the ``summary`` the CLI and Table II read."""
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -13,29 +12,38 @@ from typing import Any, Literal
 
 import numpy as np
 
+from engine.campaign_file import (
+    CampaignFile,
+    CampaignRun,
+    PredictedPet,
+    RunEnd,
+    RunSample,
+    VehicleTrack,
+    build_campaign_file,
+    exposure_record,
+)
 from engine.lockstep import LockstepRun, run_lockstep
 from solver import catalog
 from solver.calibration import PetCalibration
-from solver.exposure.estimate import EstimateError, severe_probability
+from solver.conflict import VehicleSize
 from solver.exposure.io import PetObservations, load_pet_csv
 from solver.exposure.kde import NaturalisticDensity
 from solver.exposure.proposal import TwoSidedNormalProposal
 from solver.exposure.sampling import SampledScenario, check_start_spread, draw_concrete
 from solver.metrics import (
-    CampaignMetrics,
-    RunMetrics,
     RunRecord,
     TargetTrack,
     campaign_metrics,
     run_metrics,
 )
 from solver.pet import passage
+from solver.result import RunResult
 from solver.scenario import Scenario
 
 Sampling = Literal["fixed", "naturalistic", "proposal"]
 DATA = Path(__file__).resolve().parents[1] / "data" / "naturalistic" / "left_turn_pet.csv"
 TARGET_PET_PARAMETER = "target_pet_s"
-Progress = Callable[[int, int, dict[str, Any]], None]
+Progress = Callable[[int, int, CampaignRun], None]
 Samples = Mapping[str, Mapping[str, Sequence[float]]]
 """Per participant: ``t`` (unix or simulated s), ``x``, ``y`` (m), ``yaw_rad``, ``speed_mps``, as
 the field published them (lockstep capture or persisted telemetry)."""
@@ -131,22 +139,6 @@ def run_params(scenario: Scenario, method: str, sample: SampledScenario) -> dict
     return params
 
 
-def exposure_record(
-    observations: PetObservations, *, source: str, proposal: TwoSidedNormalProposal | None
-) -> dict[str, Any]:
-    """The ``exposure`` part of a campaign file (docs/metrics.md)."""
-    out: dict[str, Any] = {
-        "naturalistic": {
-            "source": source,
-            "provenance": observations.provenance,
-            "signed_pet_s": observations.signed_pet_s.round(3).tolist(),
-        }
-    }
-    if proposal is not None:
-        out["proposal"] = proposal.describe()
-    return out
-
-
 def _vut_entered_conflict(scenario: Scenario, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> bool:
     s, _ = scenario.path(scenario.vut.id).to_frenet(x, y)
     return passage(t, s, scenario.occupancy(scenario.vut.id)).t_in_s is not None
@@ -161,15 +153,18 @@ def measure_run(
     psi_target_s: float | None,
     weight: float | None,
     sample: Mapping[str, Any] | None,
-) -> tuple[RunRecord, dict[str, Any]]:
+    predicted_pets: Sequence[tuple[float, float]] = (),
+) -> tuple[RunRecord, CampaignRun]:
     """One run's record for ``solver.metrics`` and its entry in the campaign file.
 
     Every participant's samples are put on the VUT's clock (the record's ``t_s`` starts at 0).
-    ``result`` is the run's outcome (solver/closedloop.py ``RunLoop.result``), with the live
-    predicted PET as ``predicted_pets`` [(t, s)] where known; where it does not say whether the
-    VUT entered the conflict area, that is read from the VUT's poses.
+    ``result`` is the run's outcome as stored (``solver.result.RunResult.to_json``, with the
+    keys the worker or the lockstep runner add); ``predicted_pets`` the live predicted PET
+    [(t, s)] where known.  Where the result does not say whether the VUT entered the conflict
+    area (``vut_entered_conflict``), that is read from the VUT's poses.
     MissingTelemetry when a participant has fewer than two samples.
     """
+    outcome = RunResult.from_json(result)
     scenario = catalog.get(scenario_key)
     vut = scenario.vut
     for p in scenario.participants:
@@ -201,7 +196,7 @@ def measure_run(
     vut_pose = pose(vut.id)
     entered = result.get("vut_entered_conflict")
     if entered is None:  # a measured PET says the VUT passed through the area
-        entered = result.get("signed_pet_s") is not None or _vut_entered_conflict(
+        entered = outcome.signed_pet_s is not None or _vut_entered_conflict(
             scenario, t, vut_pose[:, 0], vut_pose[:, 1]
         )
     record = RunRecord(
@@ -211,105 +206,71 @@ def measure_run(
         vut_pose=vut_pose,
         vut_size=vut.size,
         targets=targets,
-        signed_pet_s=result.get("signed_pet_s"),
+        signed_pet_s=outcome.signed_pet_s,
         vut_entered_conflict=bool(entered),
-        delta_reached=bool(result.get("delta_reached", False)),
+        delta_reached=outcome.rationality_check_fired,
         psi_target_s=psi_target_s,
         weight=weight,
-        standoff=result.get("standoff") is not None,
+        standoff=outcome.standoff is not None,
     )
     t0 = float(t[0])
-    entry = {
-        "run_id": run_id,
-        "psi_target_s": psi_target_s,
-        "psi_command_s": result.get("psi_command_s"),
-        "weight": weight,
-        "signed_pet_s": record.signed_pet_s,
-        "vut_entered_conflict": record.vut_entered_conflict,
-        "delta_reached": record.delta_reached,
-        "standoff": record.standoff,
-        "t_s": record.t_s.round(3).tolist(),
-        "vut": {
-            "speed_mps": record.vut_speed_mps.round(3).tolist(),
-            "pose": record.vut_pose.round(3).tolist(),
-            "length_m": vut.size.length_m,
-            "width_m": vut.size.width_m,
-        },
-        "targets": {
-            tid: {
-                "speed_mps": tr.speed_mps.round(3).tolist(),
-                "pose": tr.pose.round(3).tolist(),
-                "length_m": tr.size.length_m,
-                "width_m": tr.size.width_m,
-            }
-            for tid, tr in targets.items()
-        },
-        "sample": None if sample is None else dict(sample),
-        "result": {k: v for k, v in result.items() if k != "predicted_pets"},
-    }
-    predicted = result.get("predicted_pets") or []
-    if predicted:  # optional in the campaign file: a run without planner output has none
-        entry["predicted_pet"] = {
-            "t_s": [round(tp - t0, 3) for tp, _ in predicted],
-            "pet_s": [round(p, 3) for _, p in predicted],
-        }
+
+    def track(speed: np.ndarray, poses: np.ndarray, size: VehicleSize) -> VehicleTrack:
+        return VehicleTrack(
+            speed_mps=speed.round(3).tolist(),
+            pose=poses.round(3).tolist(),
+            length_m=size.length_m,
+            width_m=size.width_m,
+        )
+
+    entry = CampaignRun(
+        run_id=run_id,
+        psi_target_s=psi_target_s,
+        psi_command_s=outcome.psi_command_s,
+        weight=weight,
+        signed_pet_s=record.signed_pet_s,
+        vut_entered_conflict=record.vut_entered_conflict,
+        delta_reached=record.delta_reached,
+        standoff=record.standoff,
+        t_s=record.t_s.round(3).tolist(),
+        vut=track(record.vut_speed_mps, record.vut_pose, vut.size),
+        targets={tid: track(tr.speed_mps, tr.pose, tr.size) for tid, tr in targets.items()},
+        sample=None if sample is None else RunSample.model_validate(sample),
+        result=dict(result),
+        # Optional in the campaign file: a run without planner output has none.
+        predicted_pet=PredictedPet(
+            t_s=[round(tp - t0, 3) for tp, _ in predicted_pets],
+            pet_s=[round(p, 3) for _, p in predicted_pets],
+        )
+        if predicted_pets
+        else None,
+    )
     return record, entry
 
 
 def _record(
     run_id: str, sample: SampledScenario, run: LockstepRun, scenario_key: str
-) -> tuple[RunRecord, dict[str, Any]]:
+) -> tuple[RunRecord, CampaignRun]:
     record, entry = measure_run(
         run_id,
         scenario_key=scenario_key,
         samples=run.samples,
-        result=run.result,
+        result={
+            **run.result.to_json(),
+            "end_reason": run.outcome.reason,
+            "vut_entered_conflict": run.vut_entered_conflict,
+        },
         psi_target_s=sample.psi_target_s,
         weight=sample.weight,
         sample=sample.to_dict(),
+        predicted_pets=run.predicted_pets,
     )
-    entry["outcome"] = {"state": run.outcome.state, "reason": run.outcome.reason}
-    return record, entry
+    return record, entry.model_copy(
+        update={"outcome": RunEnd(state=run.outcome.state, reason=run.outcome.reason)}
+    )
 
 
-def campaign_summary(metrics: CampaignMetrics) -> dict[str, Any]:
-    """Table II's numbers of a campaign (what the CLI prints and ``bench table2`` reads), plus
-    P(severe) under p when every valid run has a weight and there are at least two."""
-
-    def value(mean: Any) -> float | None:
-        return None if mean is None else mean.mean
-
-    valid = [r for r in metrics.runs if r.valid]
-    summary: dict[str, Any] = {
-        "runs": metrics.n_runs,
-        "valid_runs": metrics.n_valid,
-        "invalid_by_reason": dict(metrics.invalid_by_reason),
-        "mean_min_pet_error_s": value(metrics.pet_error_s),
-        "mean_min_pet_error_se_s": None
-        if metrics.pet_error_s is None
-        else metrics.pet_error_s.std_error,
-        "vut_max_jerk_mps3": value(metrics.max_jerk_mean_mps3),
-        "vut_max_jerk_max_mps3": metrics.max_jerk_max_mps3,
-        "velocity_hausdorff": metrics.velocity_hausdorff_mean,
-        "severe_conflict_rate": None if metrics.severe is None else metrics.severe.rate,
-        "severe_conflict_ci": None
-        if metrics.severe is None
-        else [metrics.severe.ci_low, metrics.severe.ci_high],
-        "collisions": metrics.collisions,
-    }
-    weights = [r.weight for r in valid]
-    if valid and all(w is not None for w in weights):
-        psi = np.array([r.signed_pet_s for r in valid], dtype=float)
-        try:
-            estimate = severe_probability(psi, np.array(weights, dtype=float))
-        except EstimateError:  # fewer than two runs: no interval, so no estimate
-            pass
-        else:
-            summary["p_severe_under_p"] = estimate.to_dict()
-    return summary
-
-
-def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dict[str, Any]:
+def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> CampaignFile:
     scenario = catalog.get(spec.scenario)
     if spec.method not in scenario.methods:
         raise ValueError(
@@ -344,7 +305,7 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
             )
             run_id = f"r{i + 1:03d}" + (f"-{attempt + 1}" if attempt else "")
             record, entry = _record(run_id, sample, run, spec.scenario)
-            entry["draw"], entry["attempt"] = i + 1, attempt + 1
+            entry = entry.model_copy(update={"draw": i + 1, "attempt": attempt + 1})
             records.append(record)
             entries.append(entry)
             if run_metrics(record).valid:
@@ -354,51 +315,30 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> dic
                 break
         if progress is not None:
             progress(i + 1, len(samples), entry)
-    metrics = campaign_metrics(records)
-    for entry, measured in zip(entries, metrics.runs, strict=True):
-        entry["metrics"] = metrics_record(measured)
-    return {
-        "campaign_id": f"{spec.scenario}-{spec.method}-{spec.sampling}-{spec.vut}-s{spec.seed}",
-        "method": spec.method,
-        "mode": spec.sampling,
-        "scenario": spec.scenario,
-        "vut": spec.vut,
-        "seed": spec.seed,
-        "clock": "lockstep",
-        "synthetic_runs": False,
-        "risk": {"m_s": 6.0, "n_s": 6.0},
-        "exposure": exposure_record(
+    return build_campaign_file(
+        campaign_id=f"{spec.scenario}-{spec.method}-{spec.sampling}-{spec.vut}-s{spec.seed}",
+        method=spec.method,
+        mode=spec.sampling,
+        scenario=spec.scenario,
+        vut=spec.vut,
+        seed=spec.seed,
+        clock="lockstep",
+        exposure=exposure_record(
             observations,
             source=spec.data_path.name,
             proposal=TwoSidedNormalProposal(spec.proposal_mean_s, spec.proposal_std_s)
             if spec.sampling == "proposal"
             else None,
         ),
-        "calibration": None if calibration is None else calibration.describe(),
-        "start_spread_m": spec.start_spread_m,
-        "wall_time_s": round(time.perf_counter() - started, 2),
-        "runs": entries,
-        "summary": {**campaign_summary(metrics), "repeated_runs": len(entries) - len(samples)},
-    }
+        calibration=None if calibration is None else calibration.describe(),
+        start_spread_m=spec.start_spread_m,
+        wall_time_s=round(time.perf_counter() - started, 2),
+        runs=entries,
+        metrics=campaign_metrics(records),
+        summary={"repeated_runs": len(entries) - len(samples)},
+    )
 
 
 def _range(scenario: Any, name: str) -> tuple[float, float]:
     p = next(p for p in scenario.parameters if p.name == name)
     return p.min, p.max
-
-
-def metrics_record(measured: RunMetrics) -> dict[str, Any]:
-    """A run's metrics as the campaign file holds them (plain JSON)."""
-    return _jsonable(dataclasses.asdict(measured))  # type: ignore[no-any-return]
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.floating | np.integer):
-        return value.item()
-    return value

@@ -7,11 +7,12 @@ to the targets and what the planner decided; ``done`` says when the interaction 
 Methods: ``baseline`` (the paper's predefined trigger, solver.baseline) and ``troublemaker``
 (the Stackelberg game, solver.game, then motion planning and the safe-output gate,
 solver.motion).  The computation time of a troublemaker cycle is measured with a performance
-counter and only reported (``result()["planner"]``); no decision depends on it.
+counter and only reported (``result().planner``); no decision depends on it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -30,6 +31,7 @@ from solver.game.reference import RouteSpeed
 from solver.metrics import pet_error
 from solver.motion import MotionPlanner, SafeOutput, Trajectory, TrajectoryLimits
 from solver.pet import Passage, passage, pet, predicted_passage, time_to_point
+from solver.result import PlannerSummary, RunResult, Spread, StandoffSummary
 from solver.scenario import ConcreteScenario, ParticipantSpec
 from solver.standoff import CLEAR_ACCEL_MPS2, CLEAR_SPEED_MPS, Approach, Standoff, StandoffMonitor
 from solver.trajectory import PathTrajectory, speed_profile
@@ -442,7 +444,7 @@ class RunLoop:
         return False, None
 
     # -- outcome ---------------------------------------------------------------------------
-    def result(self) -> dict[str, object]:
+    def result(self) -> RunResult:
         """The run's measured outcome (PET over the conflict area with the first target)."""
         target = self.scenario.targets[0].id
         measured = pet(self.passage_of(self.scenario.vut.id, target), self.passage_of(target))
@@ -459,16 +461,15 @@ class RunLoop:
             invalid_reason = f"standoff at the conflict area ({what})"
         elif measured is None:
             invalid_reason = "a vehicle never passed the conflict area"
-        valid = invalid_reason is None
-        out: dict[str, object] = {
-            "min_pet_s": None if measured is None else round(measured.pet_s, 3),
-            "signed_pet_s": None if measured is None else round(measured.signed_pet_s, 3),
-            "first": None if measured is None else measured.first,
-            "min_predicted_pet_s": round(min(predicted), 3) if predicted else None,
-            "valid": valid,
-            "invalid_reason": invalid_reason,
-            "standoff": {tid: self._standoff_summary(s) for tid, s in standoffs.items()} or None,
-            "standoff_resolved_at_s": min(
+        out = RunResult(
+            min_pet_s=None if measured is None else round(measured.pet_s, 3),
+            signed_pet_s=None if measured is None else round(measured.signed_pet_s, 3),
+            first=None if measured is None else measured.first,
+            min_predicted_pet_s=round(min(predicted), 3) if predicted else None,
+            valid=invalid_reason is None,
+            invalid_reason=invalid_reason,
+            standoff={tid: self._standoff_summary(s) for tid, s in standoffs.items()} or None,
+            standoff_resolved_at_s=min(
                 (
                     round(s.resolved_at_s - self.t_start_s, 3)
                     for s in standoffs.values()
@@ -476,65 +477,64 @@ class RunLoop:
                 ),
                 default=None,
             ),
-            "trigger_t_s": self.triggers[target].triggered_at_s
-            if self.method == "baseline"
-            else None,
-            "samples": {pid: len(track.t) for pid, track in self.tracks.items()},
-        }
+            trigger_t_s=self.triggers[target].triggered_at_s if self.method == "baseline" else None,
+            samples={pid: len(track.t) for pid, track in self.tracks.items()},
+        )
         if self.method == "troublemaker":
-            out |= self._troublemaker_result(measured.signed_pet_s if measured else None)
+            out = self._troublemaker_result(out)
         return out
 
-    def _standoff_summary(self, s: Standoff) -> dict[str, object]:
+    def _standoff_summary(self, s: Standoff) -> StandoffSummary:
         """A standoff for the result: its action, and its times in s since the run's start."""
 
         def rel(t: float | None) -> float | None:
             return None if t is None else round(t - self.t_start_s, 3)
 
-        return {
-            "action": s.action,
-            "began_at_s": rel(s.began_at_s),
-            "decided_at_s": rel(s.decided_at_s),
-            "resolved_at_s": rel(s.resolved_at_s),
-            "unresolved_at_s": rel(s.unresolved_at_s),
-            "released_at_s": rel(s.released_at_s),
-        }
+        return StandoffSummary(
+            action=s.action,
+            began_at_s=rel(s.began_at_s),
+            decided_at_s=rel(s.decided_at_s),
+            resolved_at_s=rel(s.resolved_at_s),
+            unresolved_at_s=rel(s.unresolved_at_s),
+            released_at_s=rel(s.released_at_s),
+        )
 
-    def _troublemaker_result(self, signed_pet_s: float | None) -> dict[str, object]:
+    def _troublemaker_result(self, result: RunResult) -> RunResult:
+        """``result`` with the troublemaker's part filled in: ψ*, the error, the planner."""
         log = self._log
 
-        def ms(values: list[float]) -> dict[str, float | None]:
+        def ms(values: list[float]) -> Spread:
             if not values:
-                return {"median": None, "p99": None, "max": None}
+                return Spread()
             a = np.asarray(values)
-            return {
-                "median": round(float(np.median(a)), 3),
-                "p99": round(float(np.percentile(a, 99)), 3),
-                "max": round(float(np.max(a)), 3),
-            }
+            return Spread(
+                median=round(float(np.median(a)), 3),
+                p99=round(float(np.percentile(a, 99)), 3),
+                max=round(float(np.max(a)), 3),
+            )
 
-        fallbacks = sum(g.output.fallbacks for g in self._games.values())
-        strategies = {s: log.strategies.count(s) for s in sorted(set(log.strategies))}
-        return {
-            "target_pet_s": self.target_pet_s,
-            "psi_command_s": self.psi_command_s,
-            "pet_error_s": None
-            if signed_pet_s is None
-            else round(pet_error(signed_pet_s, self.target_pet_s).abs_error_s, 3),
-            "planner": {
-                "cycles": log.cycles,
-                "failed_solves": log.failed_solves,
-                "fallbacks": fallbacks,
-                "solve_ms": ms(log.solve_ms),
-                "cycle_ms": ms(log.cycle_ms),
-                "strategies": strategies,
-                "final_strategy": log.strategies[-1] if log.strategies else None,
-                "last_failure": log.last_failure,
-            },
-            "interaction_start_s": log.interaction_start_s,
-            "rationality_check_fired": log.delta_fired_s is not None,
-            "rationality_check_t_s": log.delta_fired_s,
-        }
+        signed = result.signed_pet_s
+        return dataclasses.replace(
+            result,
+            target_pet_s=self.target_pet_s,
+            psi_command_s=self.psi_command_s,
+            pet_error_s=None
+            if signed is None
+            else round(pet_error(signed, self.target_pet_s).abs_error_s, 3),
+            planner=PlannerSummary(
+                cycles=log.cycles,
+                failed_solves=log.failed_solves,
+                fallbacks=sum(g.output.fallbacks for g in self._games.values()),
+                solve_ms=ms(log.solve_ms),
+                cycle_ms=ms(log.cycle_ms),
+                strategies={s: log.strategies.count(s) for s in sorted(set(log.strategies))},
+                final_strategy=log.strategies[-1] if log.strategies else None,
+                last_failure=log.last_failure,
+            ),
+            interaction_start_s=log.interaction_start_s,
+            rationality_check_fired=log.delta_fired_s is not None,
+            rationality_check_t_s=log.delta_fired_s,
+        )
 
 
 def _as_trajectory(p: PathTrajectory) -> Trajectory:

@@ -24,7 +24,7 @@ from scipy.spatial.distance import directed_hausdorff
 
 from solver.conflict import VehicleSize
 from solver.exposure.estimate import wilson_interval
-from solver.risk import SEVERE_RISK, FloatArray, risk_value
+from solver.risk import RISK_M_S, RISK_N_S, SEVERE_RISK, FloatArray, risk_value
 
 
 class MetricsError(ValueError):
@@ -231,7 +231,7 @@ def velocity_hausdorff(
 # -- exposure: severe conflicts ----------------------------------------------------------------
 
 
-def is_severe(signed_pet_s: float, *, m_s: float = 6.0, n_s: float = 6.0) -> bool:
+def is_severe(signed_pet_s: float, *, m_s: float = RISK_M_S, n_s: float = RISK_N_S) -> bool:
     """r(ψ) > 0.85 (paper Sec. V; |ψ| < 2.32 s for m = n = 6 s)."""
     return bool(risk_value(signed_pet_s, m_s, n_s) > SEVERE_RISK)
 
@@ -490,8 +490,8 @@ def run_metrics(
     *,
     limits: TargetLimits = TargetLimits(),
     filt: JerkFilter = JerkFilter(),
-    m_s: float = 6.0,
-    n_s: float = 6.0,
+    m_s: float = RISK_M_S,
+    n_s: float = RISK_N_S,
     delta_s: float = 10.0,
 ) -> RunMetrics:
     t = _check_series(record.t_s, np.asarray(record.vut_speed_mps))
@@ -586,8 +586,8 @@ def campaign_metrics(
     *,
     limits: TargetLimits = TargetLimits(),
     filt: JerkFilter = JerkFilter(),
-    m_s: float = 6.0,
-    n_s: float = 6.0,
+    m_s: float = RISK_M_S,
+    n_s: float = RISK_N_S,
     delta_s: float = 10.0,
     hausdorff_step_s: float = HAUSDORFF_STEP_S,
 ) -> CampaignMetrics:

@@ -20,6 +20,12 @@ import numpy.typing as npt
 
 FloatArray = npt.NDArray[np.float64]
 
+RISK_M_S = 6.0
+"""Table I's risk style knob m (s): r = 0 at ψ = -m.  The one home of the value: the metrics,
+the campaign file, the report and (through the API) the frontend take it from here."""
+RISK_N_S = 6.0
+"""Table I's risk style knob n (s): r = 0 at ψ = +n."""
+
 SEVERE_RISK = 0.85
 """Risk above which a conflict counts as severe (paper Sec. V; r = 0.85 at |ψ| = 2.32 s)."""
 
@@ -33,14 +39,16 @@ def _check_style(m_s: float, n_s: float) -> None:
         raise RiskError(f"risk style knobs must be positive, got m = {m_s} s, n = {n_s} s")
 
 
-def paper_h(psi_s: float | FloatArray, m_s: float = 6.0, n_s: float = 6.0) -> FloatArray:
+def paper_h(psi_s: float | FloatArray, m_s: float = RISK_M_S, n_s: float = RISK_N_S) -> FloatArray:
     """The paper's h(ψ) = (ψ² + (m - n)ψ + mn)/(mn) of Eq. 9, unclipped (dimensionless)."""
     _check_style(m_s, n_s)
     psi = np.asarray(psi_s, dtype=float)
     return np.asarray((psi**2 + (m_s - n_s) * psi + m_s * n_s) / (m_s * n_s))
 
 
-def risk_value(psi_s: float | FloatArray, m_s: float = 6.0, n_s: float = 6.0) -> FloatArray:
+def risk_value(
+    psi_s: float | FloatArray, m_s: float = RISK_M_S, n_s: float = RISK_N_S
+) -> FloatArray:
     """Risk value r(ψ) = 1 - (ψ² + (m - n)ψ)/(mn), clipped to [0, 1] (METHOD.md).
 
     ψ is the signed PET in s (> 0: the VUT passes first).  r = 0 at ψ = -m and ψ = n and outside,
@@ -90,9 +98,9 @@ class UtilityWeights:
     q_diag: tuple[float, float, float, float] = (1.0, 20.0, 1.0, 5.0)
     r_diag: tuple[float, float] = (1.0, 1.0)
     """R of Eq. 14-15: not given in Table I; identity matches Eq. 11's unweighted sum."""
-    m_s: float = 6.0
+    m_s: float = RISK_M_S
     """Risk style knob m (s): r = 0 at ψ = -m."""
-    n_s: float = 6.0
+    n_s: float = RISK_N_S
     """Risk style knob n (s): r = 0 at ψ = +n."""
     psi_scale_s: float = 0.1
     """ψ error (s) at which J_h = 1; sets the hazard's scale against the other mean terms."""

@@ -439,7 +439,7 @@ def campaign(
         except ValueError as exc:
             raise typer.BadParameter(str(exc)) from None
         with typer.progressbar(length=runs, label=f"{method} x {runs} ({sampling})") as bar:
-            result = run_campaign(spec, progress=lambda i, n, entry: bar.update(1))
+            result = run_campaign(spec, progress=lambda i, n, entry: bar.update(1)).to_json()
     json_file.write_text(json.dumps(result))
     typer.echo(json.dumps(result["summary"], indent=2))
     if report is not None:

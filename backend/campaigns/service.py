@@ -16,34 +16,50 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import event, func, select
 from sqlalchemy.orm import Session
 
+from backend.campaigns.schemas import (
+    CampaignCancelled,
+    CampaignCreate,
+    CampaignDetail,
+    CampaignOut,
+    CampaignProgress,
+    CampaignRunOut,
+    CampaignSpec,
+    CampaignSummary,
+)
 from backend.errors import Conflict, Invalid, NotFound
+from backend.live.hub import LiveHub
 from backend.runs import service as runs
 from backend.runs.states import ACTIVE
-from db.models import Campaign, CommandRecord, Run, TelemetrySample
+from backend.runs.telemetry import predicted_pets, samples_of
+from db.models import Campaign, Run
+from engine.campaign_file import (
+    CampaignFile,
+    CampaignRun,
+    build_campaign_file,
+    campaign_summary,
+    exposure_record,
+)
 from engine.runner import (
     DATA,
     TARGET_PET_PARAMETER,
     MissingTelemetry,
     Sampling,
     aims_at_psi,
-    campaign_summary,
     draw_samples,
-    exposure_record,
     measure_run,
-    metrics_record,
     run_params,
 )
 from solver import catalog
 from solver.calibration import PetCalibration
 from solver.exposure.io import load_pet_csv
 from solver.exposure.proposal import ProposalError, TwoSidedNormalProposal
-from solver.metrics import RunMetrics, campaign_metrics
+from solver.metrics import CampaignMetrics, RunMetrics, campaign_metrics
+from solver.result import RunResult
 
 STATES = ("queued", "armed", "running", "completed", "aborted", "cancelled")
-RISK = {"m_s": 6.0, "n_s": 6.0}
 _DEFAULT_PROPOSAL = TwoSidedNormalProposal()
 
 
@@ -204,6 +220,110 @@ def status_of(progress: dict[str, int]) -> str:
     return "active" if any(progress[s] for s in ACTIVE) else "finished"
 
 
+# -- what the API shows ------------------------------------------------------------------------
+
+
+def _after_commit(session: Session, hub: LiveHub) -> None:
+    """Tell the live clients the queue changed once the transaction is committed (by the
+    request's session), so that a client that refetches sees what changed."""
+    event.listen(session, "after_commit", lambda _: hub.broadcast({"type": "queue"}), once=True)
+
+
+def overview(campaign: Campaign, progress: dict[str, int]) -> CampaignOut:
+    return CampaignOut(
+        id=campaign.id,
+        spec=CampaignSpec(
+            scenario_key=campaign.scenario_key,
+            method=campaign.method,
+            sampling=campaign.sampling,
+            runs=campaign.n_runs,
+            seed=campaign.seed,
+            pet_s=campaign.pet_s,
+            proposal_mean_s=campaign.proposal_mean_s,
+            proposal_std_s=campaign.proposal_std_s,
+            calibrate=campaign.calibrate,
+            start_spread_m=campaign.start_spread_m,
+        ),
+        data_source=campaign.data_source,
+        data_provenance=campaign.data_provenance,
+        created_by=campaign.created_by,
+        created_at=campaign.created_at,
+        status=status_of(progress),
+        progress=CampaignProgress(**progress),
+    )
+
+
+def detail(session: Session, campaign_id: int) -> CampaignDetail:
+    """The spec, every run, and Table II over the completed runs' persisted telemetry."""
+    campaign = get_campaign(session, campaign_id)
+    campaign_runs = runs_of(session, campaign.id)
+    measured = summarise(session, campaign, campaign_runs)
+    progress = progress_of(session, [campaign.id])[campaign.id]
+    return CampaignDetail(
+        **overview(campaign, progress).model_dump(),
+        runs=[CampaignRunOut(**row) for row in run_rows(campaign, campaign_runs, measured)],
+        summary=None if measured.summary is None else CampaignSummary(**measured.summary),
+    )
+
+
+def overviews(
+    session: Session,
+    *,
+    limit: int = 50,
+    offset: int = 0,
+    scenario_key: str | None = None,
+    method: str | None = None,
+    sampling: str | None = None,
+) -> list[CampaignOut]:
+    """Newest first, with their progress."""
+    campaigns = list_campaigns(
+        session,
+        limit=limit,
+        offset=offset,
+        scenario_key=scenario_key,
+        method=method,
+        sampling=sampling,
+    )
+    progress = progress_of(session, [c.id for c in campaigns])
+    return [overview(c, progress[c.id]) for c in campaigns]
+
+
+def schedule(
+    session: Session, hub: LiveHub, body: CampaignCreate, *, field_id: str, actor: str
+) -> CampaignDetail:
+    """``create_campaign`` for the request ``body``; the live clients hear of the queued runs
+    once they are committed."""
+    campaign, _ = create_campaign(
+        session,
+        field_id=field_id,
+        scenario_key=body.scenario_key,
+        method=body.method,
+        sampling=body.sampling,
+        runs_wanted=body.runs,
+        seed=body.seed,
+        pet_s=body.pet_s,
+        proposal_mean_s=body.proposal_mean_s,
+        proposal_std_s=body.proposal_std_s,
+        calibrate=body.calibrate,
+        start_spread_m=body.start_spread_m,
+        actor=actor,
+    )
+    _after_commit(session, hub)
+    return detail(session, campaign.id)
+
+
+def cancel(session: Session, hub: LiveHub, campaign_id: int, *, actor: str) -> CampaignCancelled:
+    """``cancel_campaign``; the live clients hear of it once it is committed."""
+    campaign, cancelled, running = cancel_campaign(session, campaign_id, actor=actor)
+    progress = progress_of(session, [campaign.id])[campaign.id]
+    _after_commit(session, hub)
+    return CampaignCancelled(
+        campaign=overview(campaign, progress),
+        cancelled_run_ids=cancelled,
+        still_running_run_ids=running,
+    )
+
+
 # -- measuring the completed runs --------------------------------------------------------------
 
 SETTLE_S = 10.0
@@ -215,13 +335,15 @@ every 0.1 s); a summary over a run that ended more recently is not kept."""
 class Measured:
     """The completed runs with telemetry, measured as one campaign (solver.metrics)."""
 
-    entries: list[dict[str, Any]]
-    """The runs as the campaign file of docs/metrics.md has them (input of the report)."""
+    entries: list[CampaignRun]
+    """The runs as the campaign file has them, without their metrics (``campaign_file``)."""
     run_metrics: dict[int, RunMetrics]
     """By run id."""
     unmeasured_run_ids: list[int]
+    metrics: CampaignMetrics | None
+    """The measured runs together (``solver.metrics.campaign_metrics``); None without one."""
     summary: dict[str, Any] | None
-    """``runner.campaign_summary`` plus ``unmeasured_run_ids``; None without a measured run."""
+    """``campaign_summary`` plus ``unmeasured_run_ids``; None without a measured run."""
 
 
 def psi_command(session: Session, run: Run) -> float | None:
@@ -236,9 +358,9 @@ def psi_command(session: Session, run: Run) -> float | None:
         return None
     calibration = PetCalibration()
     for done in runs_of(session, campaign.id):
-        result = done.result or {}
-        command, realised = result.get("psi_command_s"), result.get("signed_pet_s")
-        if done.id == run.id or done.state != "completed" or not result.get("valid"):
+        result = RunResult.from_json(done.result or {})
+        command, realised = result.psi_command_s, result.signed_pet_s
+        if done.id == run.id or done.state != "completed" or not result.valid:
             continue
         if command is not None and realised is not None:
             calibration = calibration.observe(float(command), float(realised))
@@ -249,47 +371,8 @@ def _draw(campaign: Campaign, index: int) -> dict[str, Any] | None:
     return campaign.draws[index] if index < len(campaign.draws) else None
 
 
-TELEMETRY_KEYS = ("t", "x", "y", "yaw_rad", "speed_mps")
-
-
-def _telemetry(session: Session, run: Run) -> dict[str, dict[str, list[float]]]:
-    """The run's persisted telemetry (its field's samples between its start and end), per
-    participant, as columns: read as plain rows, many runs are measured at a time."""
-    s = TelemetrySample
-    rows = session.execute(
-        select(s.participant, s.t_sent, s.x_m, s.y_m, s.yaw_rad, s.speed_mps)
-        .where(
-            s.field_id == run.field_id,
-            s.t_sent >= run.started_at,
-            s.t_sent <= run.ended_at,
-        )
-        .order_by(s.participant, s.t_sent)
-    )
-    out: dict[str, dict[str, list[float]]] = {}
-    for pid, *values in rows:
-        series = out.setdefault(pid, {k: [] for k in TELEMETRY_KEYS})
-        for key, value in zip(TELEMETRY_KEYS, values, strict=True):
-            series[key].append(value)
-    return out
-
-
-def _predicted_pets(session: Session, run: Run) -> list[tuple[float, float]]:
-    """The live predicted PET of the run's first target, as the planner published it (the
-    bridge records planner messages in ``commands``): [(t, s)]."""
-    target = catalog.get(run.scenario_key).targets[0].id
-    rows = session.execute(
-        select(CommandRecord.t_sent, CommandRecord.payload["predicted_pet_s"].as_float())
-        .where(
-            CommandRecord.field_id == run.field_id,
-            CommandRecord.t_sent >= run.started_at,
-            CommandRecord.t_sent <= run.ended_at,
-            CommandRecord.run_id == run.id,
-            CommandRecord.kind == "planner",
-            CommandRecord.participant == target,
-        )
-        .order_by(CommandRecord.t_sent)
-    )
-    return [(t, p) for t, p in rows if p is not None]
+def _first_target(run: Run) -> str:
+    return catalog.get(run.scenario_key).targets[0].id
 
 
 def measure(session: Session, campaign: Campaign, campaign_runs: list[Run]) -> Measured:
@@ -304,11 +387,12 @@ def measure(session: Session, campaign: Campaign, campaign_runs: list[Run]) -> M
             record, entry = measure_run(
                 f"#{run.id}",
                 scenario_key=run.scenario_key,
-                samples=_telemetry(session, run),
-                result={**(run.result or {}), "predicted_pets": _predicted_pets(session, run)},
+                samples=samples_of(session, run),
+                result=run.result or {},
                 psi_target_s=run.psi_target_s,
                 weight=run.weight,
                 sample=_draw(campaign, index),
+                predicted_pets=predicted_pets(session, run, _first_target(run)),
             )
         except MissingTelemetry:
             unmeasured.append(run.id)
@@ -317,10 +401,11 @@ def measure(session: Session, campaign: Campaign, campaign_runs: list[Run]) -> M
         entries.append(entry)
         ids.append(run.id)
     if not records:
-        return Measured([], {}, unmeasured, None)
-    metrics = campaign_metrics(records, m_s=RISK["m_s"], n_s=RISK["n_s"])
+        return Measured([], {}, unmeasured, None, None)
+    metrics = campaign_metrics(records)
     summary = {**campaign_summary(metrics), "unmeasured_run_ids": unmeasured}
-    return Measured(entries, dict(zip(ids, metrics.runs, strict=True)), unmeasured, summary)
+    by_id = dict(zip(ids, metrics.runs, strict=True))
+    return Measured(entries, by_id, unmeasured, metrics, summary)
 
 
 class _Summaries:
@@ -369,6 +454,7 @@ def run_rows(
         m = measured.run_metrics.get(run.id)
         error = None if m is None else m.pet_error
         draw = _draw(campaign, index)
+        result = RunResult.from_json(run.result or {})
         rows.append(
             {
                 "id": run.id,
@@ -379,11 +465,11 @@ def run_rows(
                 "ended_at": run.ended_at,
                 "abort_reason": run.abort_reason,
                 "psi_target_s": run.psi_target_s,
-                "psi_command_s": (run.result or {}).get("psi_command_s"),
+                "psi_command_s": result.psi_command_s,
                 "weight": run.weight,
                 "clipped": None if draw is None else draw.get("clipped"),
                 "start_offset_m": None if draw is None else draw.get("start_offset_m", 0.0),
-                "signed_pet_s": (run.result or {}).get("signed_pet_s"),
+                "signed_pet_s": result.signed_pet_s,
                 "pet_error_s": None if error is None else error.abs_error_s,
                 "risk": None if m is None else m.risk,
                 "severe": None if m is None else m.severe,
@@ -397,21 +483,21 @@ def run_rows(
     return rows
 
 
-def report_html(session: Session, campaign: Campaign) -> str:
+def report_html(session: Session, campaign_id: int) -> str:
     """The campaign's self-contained HTML report (engine/report.py) over its completed runs
     with telemetry; Conflict while there is none."""
     # matplotlib is needed here only: the API process starts without it.
     from engine.report import render_campaign_report
 
-    return render_campaign_report(campaign_file(session, campaign))
+    return render_campaign_report(campaign_file(session, campaign_id))
 
 
-def campaign_file(session: Session, campaign: Campaign) -> dict[str, Any]:
-    """The campaign file of docs/metrics.md, as the lockstep CLI writes it (every measured run
-    with its metrics, and the summary), over the completed runs with telemetry; Conflict while
-    there is none."""
+def campaign_file(session: Session, campaign_id: int) -> CampaignFile:
+    """The campaign file, as the lockstep CLI writes it (every measured run with its metrics,
+    and the summary), over the completed runs with telemetry; Conflict while there is none."""
+    campaign = get_campaign(session, campaign_id)
     measured = measure(session, campaign, runs_of(session, campaign.id))
-    if not measured.entries:
+    if measured.metrics is None:
         raise Conflict(
             f"campaign {campaign.id} has no completed run with telemetry yet: nothing to measure"
         )
@@ -420,28 +506,23 @@ def campaign_file(session: Session, campaign: Campaign) -> dict[str, Any]:
         if campaign.proposal_mean_s is not None and campaign.proposal_std_s is not None
         else None
     )
-    return {
-        "campaign_id": f"#{campaign.id}",
-        "method": campaign.method,
-        "mode": campaign.sampling,
-        "scenario": campaign.scenario_key,
-        "seed": campaign.seed,
-        "created": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(campaign.created_at)),
-        "clock": "real time",
-        "synthetic_runs": False,
-        "risk": dict(RISK),
-        "exposure": exposure_record(
+    return build_campaign_file(
+        campaign_id=f"#{campaign.id}",
+        method=campaign.method,
+        mode=campaign.sampling,
+        scenario=campaign.scenario_key,
+        seed=campaign.seed,
+        created=time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(campaign.created_at)),
+        clock="real time",
+        exposure=exposure_record(
             load_pet_csv(DATA), source=campaign.data_source, proposal=proposal
         ),
-        "calibration": PetCalibration().describe() if campaign.calibrate else None,
-        "start_spread_m": campaign.start_spread_m,
-        # measure() keeps entries and run_metrics in the same order, run by run.
-        "runs": [
-            {**entry, "metrics": metrics_record(m)}
-            for entry, m in zip(measured.entries, measured.run_metrics.values(), strict=True)
-        ],
-        "summary": measured.summary,
-    }
+        calibration=PetCalibration().describe() if campaign.calibrate else None,
+        start_spread_m=campaign.start_spread_m,
+        runs=measured.entries,
+        metrics=measured.metrics,
+        summary={"unmeasured_run_ids": measured.unmeasured_run_ids},
+    )
 
 
 # -- cancelling --------------------------------------------------------------------------------

@@ -5,6 +5,7 @@ from typing import Any
 from pydantic import BaseModel, Field
 
 from backend.types import Key, Text
+from solver.result import PlannerSummary, StandoffSummary
 
 
 class RunCreate(BaseModel):
@@ -21,6 +22,39 @@ class RunEventOut(BaseModel):
     reason: str | None
 
 
+class AlarmOut(BaseModel):
+    at: float
+    """Unix s."""
+    alarm: str
+
+
+class RunResultOut(BaseModel):
+    """A run's outcome as the worker stored it: ``solver.result.RunResult`` (whose parts are
+    used as they are) with the worker's ``end_reason`` and ``alarms``.  Every field may be
+    missing from an older or partial record, and then reads as None."""
+
+    min_pet_s: float | None = None
+    signed_pet_s: float | None = None
+    """ψ (s; > 0: the VUT passed first)."""
+    first: str | None = None
+    min_predicted_pet_s: float | None = None
+    valid: bool | None = None
+    invalid_reason: str | None = None
+    standoff: dict[str, StandoffSummary] | None = None
+    standoff_resolved_at_s: float | None = None
+    trigger_t_s: float | None = None
+    samples: dict[str, int] | None = None
+    target_pet_s: float | None = None
+    psi_command_s: float | None = None
+    pet_error_s: float | None = None
+    planner: PlannerSummary | None = None
+    interaction_start_s: float | None = None
+    rationality_check_fired: bool | None = None
+    rationality_check_t_s: float | None = None
+    end_reason: str | None = None
+    alarms: list[AlarmOut] | None = None
+
+
 class RunOut(BaseModel):
     id: int
     scenario_key: str
@@ -33,7 +67,7 @@ class RunOut(BaseModel):
     armed_at: float | None
     started_at: float | None
     ended_at: float | None
-    result: dict[str, Any] | None
+    result: RunResultOut | None
     abort_reason: str | None
     campaign_id: int | None
     psi_target_s: float | None

@@ -1,16 +1,18 @@
-"""A run's persisted telemetry: the field's samples between its start and end."""
+"""A run's persisted telemetry: the field's samples between its start and end, and the
+planner's messages; the one read of them for exports, recordings and campaigns."""
 
 from __future__ import annotations
 
 import io
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 from pydantic import BaseModel, Field
-from sqlalchemy import select
+from sqlalchemy import Row, select
 from sqlalchemy.orm import Session
 
 from db.models import CommandRecord, Run, TelemetrySample
@@ -53,19 +55,18 @@ EXPORT_COLUMNS = tuple(c for c in TELEMETRY_COLUMNS if c != "field_id")
 """The recorder's telemetry columns but the field (a run is on one field)."""
 
 
-def _samples(session: Session, run: Run) -> list[TelemetrySample]:
+def _rows(session: Session, run: Run, columns: Sequence[str]) -> list[Row[Any]]:
+    """The run's samples (its field's, between its start and its end or now) as plain rows of
+    ``columns``, by participant and time: plain rows, as a campaign measures many runs."""
     if run.started_at is None:
         return []
+    s = TelemetrySample
     t_end = run.ended_at or time.time()
     return list(
-        session.scalars(
-            select(TelemetrySample)
-            .where(
-                TelemetrySample.field_id == run.field_id,
-                TelemetrySample.t_sent >= run.started_at,
-                TelemetrySample.t_sent <= t_end,
-            )
-            .order_by(TelemetrySample.participant, TelemetrySample.t_sent)
+        session.execute(
+            select(*(getattr(s, c) for c in columns))
+            .where(s.field_id == run.field_id, s.t_sent >= run.started_at, s.t_sent <= t_end)
+            .order_by(s.participant, s.t_sent)
         )
     )
 
@@ -98,8 +99,8 @@ def _planner_series(frames: list[dict[str, Any]]) -> dict[str, PlannerSeries]:
 
 def export_table(session: Session, run: Run) -> pa.Table:
     """The run's telemetry as one table (columns EXPORT_COLUMNS), for CSV and Parquet."""
-    rows = _samples(session, run)
-    return pa.table({c: [getattr(r, c) for r in rows] for c in EXPORT_COLUMNS})
+    rows = _rows(session, run, EXPORT_COLUMNS)
+    return pa.table({c: [r[i] for r in rows] for i, c in enumerate(EXPORT_COLUMNS)})
 
 
 def as_csv(table: pa.Table) -> bytes:
@@ -114,24 +115,53 @@ def as_parquet(table: pa.Table) -> bytes:
     return sink.getvalue()
 
 
-def telemetry_of(session: Session, run: Run) -> RunTelemetry:
-    series: dict[str, Series] = {}
-    for r in _samples(session, run):
-        s = series.setdefault(
-            r.participant,
-            Series(t=[], x=[], y=[], yaw_rad=[], speed_mps=[], accel_mps2=[], t_recv=[]),
+_SERIES = {
+    "t": "t_sent",
+    "x": "x_m",
+    "y": "y_m",
+    "yaw_rad": "yaw_rad",
+    "speed_mps": "speed_mps",
+    "accel_mps2": "accel_mps2",
+    "t_recv": "t_recv",
+}
+"""Series field: telemetry column."""
+
+
+def samples_of(session: Session, run: Run) -> dict[str, dict[str, list[float]]]:
+    """The run's telemetry per participant as columns named as ``Series`` names them."""
+    out: dict[str, dict[str, list[float]]] = {}
+    for row in _rows(session, run, ("participant", *_SERIES.values())):
+        series = out.setdefault(row[0], {k: [] for k in _SERIES})
+        values: tuple[float, ...] = tuple(row[1:])
+        for key, value in zip(_SERIES, values, strict=True):
+            series[key].append(value)
+    return out
+
+
+def predicted_pets(session: Session, run: Run, participant: str) -> list[tuple[float, float]]:
+    """The live predicted PET of ``participant`` (a target) as the planner published it during
+    the run (the bridge records planner messages in ``commands``): [(t_sent, s)]."""
+    c = CommandRecord
+    rows = session.execute(
+        select(c.t_sent, c.payload["predicted_pet_s"].as_float())
+        .where(
+            c.field_id == run.field_id,
+            c.t_sent >= run.started_at,
+            c.t_sent <= run.ended_at,
+            c.run_id == run.id,
+            c.kind == "planner",
+            c.participant == participant,
         )
-        s.t.append(r.t_sent)
-        s.x.append(r.x_m)
-        s.y.append(r.y_m)
-        s.yaw_rad.append(r.yaw_rad)
-        s.speed_mps.append(r.speed_mps)
-        s.accel_mps2.append(r.accel_mps2)
-        s.t_recv.append(r.t_recv)
+        .order_by(c.t_sent)
+    )
+    return [(t, p) for t, p in rows if p is not None]
+
+
+def telemetry_of(session: Session, run: Run) -> RunTelemetry:
     return RunTelemetry(
         run_id=run.id,
         t_start=run.started_at,
         t_end=run.ended_at,
-        participants=series,
+        participants={pid: Series(**s) for pid, s in samples_of(session, run).items()},
         planner=_planner_series(planner_frames(session, run)),
     )

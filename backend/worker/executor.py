@@ -127,9 +127,11 @@ def _finish(
 ) -> None:
     """The outcome, the result, the metrics and the final transition: one outbox record.
     ``alarms``: each distinct alarm the run raised, with when (unix s), into the result."""
-    result = loop.result()
-    result["end_reason"] = outcome.reason
-    result["alarms"] = [{"at": at, "alarm": text} for at, text in alarms or []]
+    result = {
+        **loop.result().to_json(),
+        "end_reason": outcome.reason,
+        "alarms": [{"at": at, "alarm": text} for at, text in alarms or []],
+    }
     record = RunOutcome(
         run_id=run_id,
         state=cast(Literal["completed", "aborted"], outcome.state),

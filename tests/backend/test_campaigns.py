@@ -21,7 +21,9 @@ SUMMARY_KEYS = {
 
 
 def test_proposal_campaign_has_weights_metrics_and_a_report(tmp_path: Path) -> None:
-    campaign = run_campaign(CampaignSpec(method="baseline", sampling="proposal", runs=3, seed=3))
+    campaign = run_campaign(
+        CampaignSpec(method="baseline", sampling="proposal", runs=3, seed=3)
+    ).to_json()
     assert set(campaign["summary"]) >= SUMMARY_KEYS
     assert campaign["summary"]["valid_runs"] == 3
     for run in campaign["runs"]:
@@ -36,7 +38,9 @@ def test_proposal_campaign_has_weights_metrics_and_a_report(tmp_path: Path) -> N
 
 
 def test_fixed_campaign_requests_the_same_pet_every_run() -> None:
-    campaign = run_campaign(CampaignSpec(method="baseline", sampling="fixed", pet_s=-2.0, runs=2))
+    campaign = run_campaign(
+        CampaignSpec(method="baseline", sampling="fixed", pet_s=-2.0, runs=2)
+    ).to_json()
     assert {r["psi_target_s"] for r in campaign["runs"]} == {-2.0}
     assert all(r["weight"] is None for r in campaign["runs"])
 
@@ -85,7 +89,7 @@ def test_invalid_runs_are_repeated_with_the_same_draw_and_all_kept(tmp_path: Pat
             vut=f"{model}:Parked",
             repeat_invalid=2,
         )
-    )
+    ).to_json()
     runs, summary = campaign["runs"], campaign["summary"]
     assert [r["attempt"] for r in runs] == [1, 2, 3] and {r["draw"] for r in runs} == {1}
     assert len({r["psi_target_s"] for r in runs}) == 1  # the same draw every time
@@ -111,7 +115,7 @@ def test_calibration_learns_what_the_vut_repeats(tmp_path: Path) -> None:
             vut="assertive",
             calibrate=calibrate,
         )
-        return run_campaign(spec)
+        return run_campaign(spec).to_json()
 
     plain, calibrated = campaign(False), campaign(True)
     assert plain["calibration"] is None
@@ -151,7 +155,7 @@ def test_the_game_creates_the_conflict_from_a_spread_start() -> None:
             start_spread_m=15.0,
             calibrate=False,
         )
-        campaign = run_campaign(spec)
+        campaign = run_campaign(spec).to_json()
         assert campaign["start_spread_m"] == 15.0
         return campaign["runs"]
 

@@ -318,7 +318,9 @@ def test_summary_and_report_from_persisted_telemetry(
     assert client.get(f"/api/campaigns/{cid}/report.html", headers=headers).status_code == 409
     assert client.get(f"/api/campaigns/{cid}/campaign.json", headers=headers).status_code == 409
 
-    lockstep = run_campaign(CampaignSpec(method="baseline", sampling="proposal", runs=2, seed=3))
+    lockstep = run_campaign(
+        CampaignSpec(method="baseline", sampling="proposal", runs=2, seed=3)
+    ).to_json()
     r1, r2, r3, r4 = (r["id"] for r in campaign["runs"])
     t0 = time.time() - 600
     db, field = settings.database_url, settings.field_id

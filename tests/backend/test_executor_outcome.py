@@ -15,6 +15,7 @@ from backend.worker import executor
 from db.outbox import Outbox
 from db.session import session_scope
 from engine.cloudloop import Outcome
+from solver.result import RunResult
 from tests.helpers import running_run
 from tests.pgproxy import PgProxy
 
@@ -24,8 +25,19 @@ pytestmark = pytest.mark.database
 class _Loop:
     """The one method of ``solver.closedloop.RunLoop`` that ``_finish`` calls."""
 
-    def result(self) -> dict[str, object]:
-        return {"min_pet_s": 1.5, "signed_pet_s": 1.5, "min_predicted_pet_s": 1.4}
+    def result(self) -> RunResult:
+        return RunResult(
+            min_pet_s=1.5,
+            signed_pet_s=1.5,
+            first="vut",
+            min_predicted_pet_s=1.4,
+            valid=True,
+            invalid_reason=None,
+            standoff=None,
+            standoff_resolved_at_s=None,
+            trigger_t_s=None,
+            samples={},
+        )
 
 
 @pytest.fixture
@@ -67,7 +79,7 @@ def test_a_result_that_waited_through_an_outage_and_a_killed_worker_is_written_o
         assert (run.state, run.result) == (
             "completed",
             {
-                **_Loop().result(),
+                **_Loop().result().to_json(),
                 "end_reason": "both crossed",
                 "alarms": [{"at": 12.5, "alarm": "standoff at the conflict area: t1 yields"}],
             },

@@ -32,12 +32,13 @@ from mqtt_bridge.protocol import Pose as WirePose
 from sim import field as sim_field
 from solver import catalog
 from solver.closedloop import RunLoop
+from solver.result import RunResult
 
 pytestmark = [pytest.mark.broker, pytest.mark.slow]
 PARAMS = {"target_start_distance_m": 8.0, "trigger_ttc_min_s": 6.0, "trigger_ttc_max_s": 7.0}
 
 
-def _realtime_pet(mqtt_url: str, field_id: str) -> dict:
+def _realtime_pet(mqtt_url: str, field_id: str) -> RunResult:
     concrete = catalog.get("left-turn").concrete(PARAMS)
     stop = threading.Event()
     field = threading.Thread(
@@ -83,5 +84,5 @@ def _realtime_pet(mqtt_url: str, field_id: str) -> dict:
 def test_lockstep_and_real_time_agree_on_the_pet(mqtt_url: str, field_id: str) -> None:
     lockstep = run_lockstep(catalog.get("left-turn").concrete(PARAMS), method="baseline").result
     realtime = _realtime_pet(mqtt_url, field_id)
-    assert lockstep["signed_pet_s"] is not None and realtime["signed_pet_s"] is not None
-    assert abs(lockstep["signed_pet_s"] - realtime["signed_pet_s"]) <= 0.2, (lockstep, realtime)
+    assert lockstep.signed_pet_s is not None and realtime.signed_pet_s is not None
+    assert abs(lockstep.signed_pet_s - realtime.signed_pet_s) <= 0.2, (lockstep, realtime)

@@ -31,7 +31,7 @@ def run(offsets: dict[str, float]) -> LockstepRun:
 def reference() -> LockstepRun:
     ref = run({})
     assert ref.outcome.state == "completed", ref.outcome
-    assert ref.result["signed_pet_s"] is not None
+    assert ref.result.signed_pet_s is not None
     return ref
 
 
@@ -47,7 +47,7 @@ def test_a_skewed_clock_does_not_move_the_measured_pet(
     shift = np.array(skewed.samples[pid]["t"][:n]) - np.array(reference.samples[pid]["t"][:n])
     assert shift == pytest.approx(skew_s, abs=1e-5)
     for key in ("signed_pet_s", "min_pet_s"):
-        assert skewed.result[key] == pytest.approx(reference.result[key], abs=TOLERANCE_S), key
-    assert skewed.result["trigger_t_s"] == pytest.approx(
-        reference.result["trigger_t_s"], abs=TOLERANCE_S
-    )
+        assert getattr(skewed.result, key) == pytest.approx(
+            getattr(reference.result, key), abs=TOLERANCE_S
+        ), key
+    assert skewed.result.trigger_t_s == pytest.approx(reference.result.trigger_t_s, abs=TOLERANCE_S)

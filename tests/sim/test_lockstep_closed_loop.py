@@ -11,8 +11,8 @@ from solver import catalog
 def test_baseline_closed_loop_in_lockstep() -> None:
     run = run_lockstep(catalog.get("left-turn").concrete({}), method="baseline")
     assert run.outcome.state == "completed", run.outcome
-    assert run.result["valid"], run.result
-    assert run.result["trigger_t_s"] is not None
+    assert run.result.valid, run.result
+    assert run.result.trigger_t_s is not None
     assert len(run.samples["vut"]["t"]) > 19 * 5  # 20 Hz states were recorded
 
 
@@ -22,7 +22,7 @@ def test_closed_loop_survives_injected_latency() -> None:
         method="baseline",
         impairment=Impairment(mean_latency_s=0.05, jitter_s=0.02, loss=0.02),
     )
-    assert run.result["valid"], run.result
+    assert run.result.valid, run.result
 
 
 def test_concrete_start_poses_are_used() -> None:

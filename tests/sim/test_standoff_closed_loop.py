@@ -202,9 +202,9 @@ def test_a_vut_that_never_takes_the_way_ends_the_run_with_the_target_holding(
     )
     assert run.planner[-1].alarm == run.outcome.reason
     result = run.loop.result()
-    assert result["valid"] is False
-    assert result["invalid_reason"] == "standoff at the conflict area (t1 yield, unresolved)"
-    assert result["standoff_resolved_at_s"] is None
+    assert result.valid is False
+    assert result.invalid_reason == "standoff at the conflict area (t1 yield, unresolved)"
+    assert result.standoff_resolved_at_s is None
 
 
 def test_a_vut_that_takes_the_given_way_passes_first_and_the_run_ends_normally() -> None:
@@ -218,10 +218,10 @@ def test_a_vut_that_takes_the_given_way_passes_first_and_the_run_ends_normally()
     assert np.all(target["speed"][held] < REST_SPEED_MPS)
     assert run.outcome.reason == "every participant has left the conflict area"
     result = run.loop.result()
-    assert result["first"] == "vut"
-    assert result["valid"] is False
-    assert result["invalid_reason"] == "standoff at the conflict area (t1 yield)"
-    assert result["standoff_resolved_at_s"] == round(standoff.resolved_at_s - run.t_start_s, 3)
+    assert result.first == "vut"
+    assert result.valid is False
+    assert result.invalid_reason == "standoff at the conflict area (t1 yield)"
+    assert result.standoff_resolved_at_s == round(standoff.resolved_at_s - run.t_start_s, 3)
     # The alarm says what happened, and lingers a few seconds after the standoff is over.
     texts = {m.alarm for m in run.planner if m.alarm}
     assert "standoff at the conflict area: target t1 yielded, the VUT has the way" in texts

@@ -5,7 +5,6 @@ that is not the planner's model of the VUT."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import pytest
@@ -17,6 +16,7 @@ from sim.lockstep import Lockstep
 from sim.vut import DriverCommand, DriverModel, Observation
 from solver import catalog
 from solver.closedloop import RunLoop, StepOutput
+from solver.result import RunResult
 
 CYCLE_S = 0.1
 FIELD = "cl"
@@ -24,7 +24,7 @@ FIELD = "cl"
 
 @dataclass
 class Run:
-    result: dict[str, Any]
+    result: RunResult
     outputs: list[StepOutput]
     loop: RunLoop
 
@@ -75,44 +75,46 @@ def lockstep_run(method: str, params: dict[str, float], vut: str | DriverModel =
 
 
 @pytest.fixture(scope="module")
-def baseline() -> dict[str, Any]:
+def baseline() -> RunResult:
     return lockstep_run("baseline", {}).result
 
 
 def _realised(psi_target: float) -> Run:
     run = lockstep_run("troublemaker", {"target_pet_s": psi_target})
     r = run.result
-    assert r["valid"], r
-    assert r["target_pet_s"] == psi_target
-    assert abs(r["signed_pet_s"] - psi_target) <= 0.25, r
-    assert r["first"] == ("vut" if psi_target > 0 else "target")
+    assert r.valid, r
+    assert r.target_pet_s == psi_target
+    assert r.signed_pet_s is not None and abs(r.signed_pet_s - psi_target) <= 0.25, r
+    assert r.first == ("vut" if psi_target > 0 else "target")
     return run
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("psi_target", [-2.0, 2.0, 3.0])
 def test_troublemaker_realises_the_requested_pet_far_better_than_the_baseline(
-    baseline: dict[str, Any], psi_target: float
+    baseline: RunResult, psi_target: float
 ) -> None:
     # The baseline's PET is whatever its trigger gives (about -3.5 s here); the game aims at ψ*.
     # ψ* near -1.5 s is not reachable against this VUT: it yields unless the target clears its
     # path at least 1.5 s before it arrives, and then restarts (docs/method.md §8).
     run = _realised(psi_target)
     r = run.result
-    error = abs(r["signed_pet_s"] - psi_target)
-    baseline_error = abs(baseline["signed_pet_s"] - psi_target)
+    assert r.signed_pet_s is not None and baseline.signed_pet_s is not None
+    error = abs(r.signed_pet_s - psi_target)
+    baseline_error = abs(baseline.signed_pet_s - psi_target)
     assert baseline_error > 1.0, baseline  # else this is no comparison: pick another ψ*
     assert error < baseline_error / 4.0, (error, baseline_error)
-    planner = r["planner"]
-    assert planner["failed_solves"] == 0 and planner["fallbacks"] == 0, planner
-    assert planner["cycles"] == len(run.outputs)
-    assert planner["final_strategy"] == ("yield" if psi_target > 0 else "rush")
+    planner = r.planner
+    assert planner is not None
+    assert planner.failed_solves == 0 and planner.fallbacks == 0, planner
+    assert planner.cycles == len(run.outputs)
+    assert planner.final_strategy == ("yield" if psi_target > 0 else "rush")
     # Every cycle sent a trajectory for the target and said what the game decided.
     assert all(
         "t1" in out.trajectories and out.strategy in ("rush", "yield") for out in run.outputs
     )
     assert all(out.predicted_signed_pet_s is not None for out in run.outputs)
-    assert not r["rationality_check_fired"]
+    assert not r.rationality_check_fired
 
 
 @pytest.mark.slow
@@ -120,8 +122,8 @@ def test_a_deep_rush_is_realised_too() -> None:
     """ψ* = -4 s: the target passes well before the VUT (no baseline comparison here: its
     trigger happens to land near -3.5 s)."""
     r = _realised(-4.0).result
-    assert r["planner"]["final_strategy"] == "rush"
-    assert not r["rationality_check_fired"]
+    assert r.planner is not None and r.planner.final_strategy == "rush"
+    assert not r.rationality_check_fired
 
 
 class _NeverEnters:
@@ -156,13 +158,13 @@ def test_rationality_check_ends_a_deadlock_and_the_target_drives_on() -> None:
     # stops, the target returns to its reference speed and passes.
     run = lockstep_run("troublemaker", {"target_pet_s": 2.0}, vut=_NeverEnters())
     r = run.result
-    assert r["rationality_check_fired"], r
+    assert r.rationality_check_fired, r
     assert run.loop.passage_of("t1").t_out_s is not None  # the target went through
     assert run.loop.passage_of("vut").t_in_s is None
     assert run.outputs[-1].done_reason is not None and "time limit" in run.outputs[-1].done_reason
-    assert not r["valid"]
-    assert r["standoff"] is None
-    assert r["planner"]["failed_solves"] == 0
+    assert not r.valid
+    assert r.standoff is None
+    assert r.planner is not None and r.planner.failed_solves == 0
 
 
 def test_an_unknown_method_is_refused() -> None:
@@ -175,7 +177,7 @@ def test_a_troublemaker_loop_without_states_sends_nothing() -> None:
     loop = RunLoop(catalog.get("left-turn").concrete({}), method="troublemaker", t_start_s=0.0)
     out = loop.step(0.5)
     assert out.trajectories == {} and out.strategy is None and not out.done
-    assert loop.result()["planner"]["cycles"] == 0  # type: ignore[index]
+    assert loop.result().planner.cycles == 0  # type: ignore[union-attr]
 
 
 def _observe_at(loop: RunLoop, t_s: float, arcs: dict[str, tuple[float, float]]) -> None:
@@ -217,4 +219,4 @@ def test_a_target_standing_in_the_area_creeps_out_and_stops_if_the_vut_comes(
         "standoff at the conflict area: target t1 stopped clearing, the VUT moved towards its"
         " path; run stopped"
     )
-    assert loop.result()["invalid_reason"] == "standoff at the conflict area (t1 clear, unresolved)"
+    assert loop.result().invalid_reason == "standoff at the conflict area (t1 clear, unresolved)"

@@ -658,6 +658,13 @@ export interface paths {
 export type webhooks = Record<string, never>;
 export interface components {
     schemas: {
+        /** AlarmOut */
+        AlarmOut: {
+            /** Alarm */
+            alarm: string;
+            /** At */
+            at: number;
+        };
         /** AuditOut */
         AuditOut: {
             /** Actor */
@@ -758,6 +765,56 @@ export interface components {
             status: "active" | "finished";
             summary: components["schemas"]["CampaignSummary"] | null;
         };
+        /** CampaignFile */
+        CampaignFile: {
+            /** Calibration */
+            calibration?: {
+                [key: string]: unknown;
+            } | null;
+            /**
+             * Campaign Id
+             * @default campaign
+             */
+            campaign_id: string;
+            /** Clock */
+            clock?: string | null;
+            /** Created */
+            created?: string | null;
+            /** @default {} */
+            exposure: components["schemas"]["Exposure"];
+            /** Method */
+            method?: string | null;
+            /** Mode */
+            mode?: string | null;
+            /**
+             * @default {
+             *       "m_s": 6,
+             *       "n_s": 6
+             *     }
+             */
+            risk: components["schemas"]["RiskShape"];
+            /** Runs */
+            runs: components["schemas"]["CampaignRun"][];
+            /** Scenario */
+            scenario?: string | null;
+            /** Seed */
+            seed?: number | null;
+            /** Start Spread M */
+            start_spread_m?: number | null;
+            /** Summary */
+            summary?: {
+                [key: string]: unknown;
+            } | null;
+            /**
+             * Synthetic Runs
+             * @default false
+             */
+            synthetic_runs: boolean;
+            /** Vut */
+            vut?: string | null;
+            /** Wall Time S */
+            wall_time_s?: number | null;
+        };
         /** CampaignOut */
         CampaignOut: {
             /** Created At */
@@ -797,6 +854,57 @@ export interface components {
             running: number;
             /** Total */
             total: number;
+        };
+        /**
+         * CampaignRun
+         * @description One run: its ψ*, what it measured, its curves, and (once measured with the others) its
+         *     metrics (``solver.metrics.RunMetrics`` as plain JSON).
+         */
+        CampaignRun: {
+            /** Attempt */
+            attempt?: number | null;
+            /**
+             * Delta Reached
+             * @default false
+             */
+            delta_reached: boolean;
+            /** Draw */
+            draw?: number | null;
+            /** Metrics */
+            metrics?: {
+                [key: string]: unknown;
+            } | null;
+            outcome?: components["schemas"]["RunEnd"] | null;
+            predicted_pet?: components["schemas"]["PredictedPet"] | null;
+            /** Psi Command S */
+            psi_command_s?: number | null;
+            /** Psi Target S */
+            psi_target_s?: number | null;
+            /** Result */
+            result?: {
+                [key: string]: unknown;
+            } | null;
+            /** Run Id */
+            run_id: string;
+            sample?: components["schemas"]["RunSample"] | null;
+            /** Signed Pet S */
+            signed_pet_s?: number | null;
+            /**
+             * Standoff
+             * @default false
+             */
+            standoff: boolean;
+            /** T S */
+            t_s: number[];
+            /** Targets */
+            targets: {
+                [key: string]: components["schemas"]["VehicleTrack"];
+            };
+            vut: components["schemas"]["VehicleTrack"];
+            /** Vut Entered Conflict */
+            vut_entered_conflict: boolean;
+            /** Weight */
+            weight?: number | null;
         };
         /**
          * CampaignRunOut
@@ -1018,6 +1126,14 @@ export interface components {
              */
             sent_at: number;
         };
+        /** Exposure */
+        Exposure: {
+            naturalistic?: components["schemas"]["Naturalistic"] | null;
+            /** Proposal */
+            proposal?: {
+                [key: string]: unknown;
+            } | null;
+        };
         /** FieldStatus */
         FieldStatus: {
             /** Active Run Id */
@@ -1110,6 +1226,21 @@ export interface components {
                 [key: string]: components["schemas"]["VehicleOut"];
             };
         };
+        /** Naturalistic */
+        Naturalistic: {
+            /**
+             * Provenance
+             * @default unspecified
+             */
+            provenance: string;
+            /** Signed Pet S */
+            signed_pet_s?: number[] | null;
+            /**
+             * Source
+             * @default ?
+             */
+            source: string;
+        };
         /** OwnPasswordRequest */
         OwnPasswordRequest: {
             /** New Password */
@@ -1194,10 +1325,58 @@ export interface components {
             /** T */
             t: number[];
         };
+        /**
+         * PlannerSummary
+         * @description How the troublemaker loop's planner did over the run.
+         */
+        PlannerSummary: {
+            cycle_ms: components["schemas"]["Spread"];
+            /** Cycles */
+            cycles: number;
+            /** Failed Solves */
+            failed_solves: number;
+            /** Fallbacks */
+            fallbacks: number;
+            /** Final Strategy */
+            final_strategy: string | null;
+            /** Last Failure */
+            last_failure: string | null;
+            solve_ms: components["schemas"]["Spread"];
+            /** Strategies */
+            strategies: {
+                [key: string]: number;
+            };
+        };
+        /**
+         * PredictedPet
+         * @description The planner's live predicted PET over the run (t on the run's clock, s).
+         */
+        PredictedPet: {
+            /** Pet S */
+            pet_s: number[];
+            /** T S */
+            t_s: number[];
+        };
         /** QueueOrder */
         QueueOrder: {
             /** Run Ids */
             run_ids: number[];
+        };
+        /**
+         * RiskShape
+         * @description The risk value's style knobs m and n (s; solver.risk).
+         */
+        RiskShape: {
+            /**
+             * M S
+             * @default 6
+             */
+            m_s: number;
+            /**
+             * N S
+             * @default 6
+             */
+            n_s: number;
         };
         /** RoleRequest */
         RoleRequest: {
@@ -1252,10 +1431,7 @@ export interface components {
             psi_target_s: number | null;
             /** Queue Position */
             queue_position: number | null;
-            /** Result */
-            result: {
-                [key: string]: unknown;
-            } | null;
+            result: components["schemas"]["RunResultOut"] | null;
             /** Scenario Key */
             scenario_key: string;
             /** Started At */
@@ -1264,6 +1440,13 @@ export interface components {
             state: string;
             /** Weight */
             weight: number | null;
+        };
+        /** RunEnd */
+        RunEnd: {
+            /** Reason */
+            reason: string | null;
+            /** State */
+            state: string;
         };
         /** RunEventOut */
         RunEventOut: {
@@ -1306,10 +1489,7 @@ export interface components {
             psi_target_s: number | null;
             /** Queue Position */
             queue_position: number | null;
-            /** Result */
-            result: {
-                [key: string]: unknown;
-            } | null;
+            result: components["schemas"]["RunResultOut"] | null;
             /** Scenario Key */
             scenario_key: string;
             /** Started At */
@@ -1318,6 +1498,66 @@ export interface components {
             state: string;
             /** Weight */
             weight: number | null;
+        };
+        /**
+         * RunResultOut
+         * @description A run's outcome as the worker stored it: ``solver.result.RunResult`` (whose parts are
+         *     used as they are) with the worker's ``end_reason`` and ``alarms``.  Every field may be
+         *     missing from an older or partial record, and then reads as None.
+         */
+        RunResultOut: {
+            /** Alarms */
+            alarms?: components["schemas"]["AlarmOut"][] | null;
+            /** End Reason */
+            end_reason?: string | null;
+            /** First */
+            first?: string | null;
+            /** Interaction Start S */
+            interaction_start_s?: number | null;
+            /** Invalid Reason */
+            invalid_reason?: string | null;
+            /** Min Pet S */
+            min_pet_s?: number | null;
+            /** Min Predicted Pet S */
+            min_predicted_pet_s?: number | null;
+            /** Pet Error S */
+            pet_error_s?: number | null;
+            planner?: components["schemas"]["PlannerSummary"] | null;
+            /** Psi Command S */
+            psi_command_s?: number | null;
+            /** Rationality Check Fired */
+            rationality_check_fired?: boolean | null;
+            /** Rationality Check T S */
+            rationality_check_t_s?: number | null;
+            /** Samples */
+            samples?: {
+                [key: string]: number;
+            } | null;
+            /** Signed Pet S */
+            signed_pet_s?: number | null;
+            /** Standoff */
+            standoff?: {
+                [key: string]: components["schemas"]["StandoffSummary"];
+            } | null;
+            /** Standoff Resolved At S */
+            standoff_resolved_at_s?: number | null;
+            /** Target Pet S */
+            target_pet_s?: number | null;
+            /** Trigger T S */
+            trigger_t_s?: number | null;
+            /** Valid */
+            valid?: boolean | null;
+        };
+        /**
+         * RunSample
+         * @description The run's draw (solver.exposure.sampling ``SampledScenario.to_dict``); the report reads
+         *     the start offset, the rest is kept as drawn.
+         */
+        RunSample: {
+            /** Start Offset M */
+            start_offset_m?: number | null;
+        } & {
+            [key: string]: unknown;
         };
         /** RunTelemetry */
         RunTelemetry: {
@@ -1386,6 +1626,37 @@ export interface components {
             /** T */
             t: number;
         };
+        /**
+         * Spread
+         * @description Median, 99th percentile and maximum of a duration (ms); None without a sample.
+         */
+        Spread: {
+            /** Max */
+            max?: number | null;
+            /** Median */
+            median?: number | null;
+            /** P99 */
+            p99?: number | null;
+        };
+        /**
+         * StandoffSummary
+         * @description A standoff at the conflict area (solver.standoff): its action, and its times in s since
+         *     the run's start (None: did not happen).
+         */
+        StandoffSummary: {
+            /** Action */
+            action: string;
+            /** Began At S */
+            began_at_s: number | null;
+            /** Decided At S */
+            decided_at_s: number | null;
+            /** Released At S */
+            released_at_s: number | null;
+            /** Resolved At S */
+            resolved_at_s: number | null;
+            /** Unresolved At S */
+            unresolved_at_s: number | null;
+        };
         /** StopRequest */
         StopRequest: {
             /** Reason */
@@ -1438,6 +1709,26 @@ export interface components {
             length_m: number;
             /** Role */
             role: string;
+            /** Width M */
+            width_m: number;
+        };
+        /**
+         * VehicleTrack
+         * @description One vehicle's record on the run's clock (``CampaignRun.t_s``).
+         */
+        VehicleTrack: {
+            /** Lateral Offset M */
+            lateral_offset_m?: number[] | null;
+            /** Length M */
+            length_m: number;
+            /** Pose */
+            pose: [
+                number,
+                number,
+                number
+            ][];
+            /** Speed Mps */
+            speed_mps: number[];
             /** Width M */
             width_m: number;
         };
@@ -1686,9 +1977,7 @@ export interface operations {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": {
-                        [key: string]: unknown;
-                    };
+                    "application/json": components["schemas"]["CampaignFile"];
                 };
             };
             /** @description Validation Error */
