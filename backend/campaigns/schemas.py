@@ -165,10 +165,19 @@ class CampaignSummary(BaseModel):
     """Completed runs left out because their telemetry is missing or incomplete."""
 
 
+class RiskShapeOut(BaseModel):
+    """The risk value's style knobs (s; solver/risk.py): r(ψ) = 0 at ψ = -m and at ψ = +n."""
+
+    m_s: float
+    n_s: float
+
+
 class CampaignDetail(CampaignOut):
     runs: list[CampaignRunOut]
     summary: CampaignSummary | None
     """None until a run has completed with telemetry."""
+    risk: RiskShapeOut
+    """The m and n the campaign's risk values and severe band are measured with."""
 
 
 class CampaignCancelled(BaseModel):

@@ -28,6 +28,7 @@ from backend.campaigns.schemas import (
     CampaignRunOut,
     CampaignSpec,
     CampaignSummary,
+    RiskShapeOut,
 )
 from backend.errors import Conflict, Invalid, NotFound
 from backend.live.hub import LiveHub
@@ -58,6 +59,7 @@ from solver.exposure.io import load_pet_csv
 from solver.exposure.proposal import ProposalError, TwoSidedNormalProposal
 from solver.metrics import CampaignMetrics, RunMetrics, campaign_metrics
 from solver.result import RunResult
+from solver.risk import RISK_M_S, RISK_N_S
 
 STATES = ("queued", "armed", "running", "completed", "aborted", "cancelled")
 _DEFAULT_PROPOSAL = TwoSidedNormalProposal()
@@ -263,6 +265,7 @@ def detail(session: Session, campaign_id: int) -> CampaignDetail:
         **overview(campaign, progress).model_dump(),
         runs=[CampaignRunOut(**row) for row in run_rows(campaign, campaign_runs, measured)],
         summary=None if measured.summary is None else CampaignSummary(**measured.summary),
+        risk=RiskShapeOut(m_s=RISK_M_S, n_s=RISK_N_S),
     )
 
 

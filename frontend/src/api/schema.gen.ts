@@ -755,6 +755,7 @@ export interface components {
             /** Id */
             id: number;
             progress: components["schemas"]["CampaignProgress"];
+            risk: components["schemas"]["RiskShapeOut"];
             /** Runs */
             runs: components["schemas"]["CampaignRunOut"][];
             spec: components["schemas"]["CampaignSpec"];
@@ -1376,6 +1377,16 @@ export interface components {
              * N S
              * @default 6
              */
+            n_s: number;
+        };
+        /**
+         * RiskShapeOut
+         * @description The risk value's style knobs (s; solver/risk.py): r(ψ) = 0 at ψ = -m and at ψ = +n.
+         */
+        RiskShapeOut: {
+            /** M S */
+            m_s: number;
+            /** N S */
             n_s: number;
         };
         /** RoleRequest */

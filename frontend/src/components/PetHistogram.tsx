@@ -1,26 +1,28 @@
 import { type Bin, histogram } from "../lib/histogram";
 import { symmetricPetRange } from "../lib/psi";
-import { riskBand, SEVERE_FILL, SEVERE_RISK } from "../lib/risk";
+import { type RiskShape, riskBand, SEVERE_FILL, SEVERE_RISK } from "../lib/risk";
 
 interface Props {
   /** ψ* of every run of the campaign (s). */
   requested: number[];
   /** Measured signed PET of every valid measured run (s). */
   measured: number[];
+  /** The m and n of the campaign's risk value (the API's), for the severe band. */
+  risk: RiskShape;
   binS?: number;
 }
 
 const W = 560;
 const H = 170;
 const PAD = { left: 34, right: 8, top: 8, bottom: 28 };
-const [SEVERE_LO, SEVERE_HI] = riskBand(SEVERE_RISK);
 
 /**
  * Requested ψ* against measured ψ of a campaign's runs, binned, with the severe band
  * (r(ψ) > 0.85) shaded: the campaign page's version of the report's PET figure. The sign says
  * who passed first (> 0: the VUT).
  */
-export function PetHistogram({ requested, measured, binS = 0.5 }: Props) {
+export function PetHistogram({ requested, measured, risk, binS = 0.5 }: Props) {
+  const [severeLo, severeHi] = riskBand(SEVERE_RISK, risk.m_s, risk.n_s);
   const [lo, hi] = symmetricPetRange([...requested, ...measured]);
   const req = histogram(requested, lo, hi, binS);
   const got = histogram(measured, lo, hi, binS);
@@ -47,7 +49,7 @@ export function PetHistogram({ requested, measured, binS = 0.5 }: Props) {
           fill={fill}
         />
       ));
-  const severeInBand = measured.filter((v) => v > SEVERE_LO && v < SEVERE_HI).length;
+  const severeInBand = measured.filter((v) => v > severeLo && v < severeHi).length;
   return (
     <figure className="pet-histogram" data-testid="pet-histogram">
       <svg
@@ -56,9 +58,9 @@ export function PetHistogram({ requested, measured, binS = 0.5 }: Props) {
         aria-label={`ψ* of ${requested.length} runs and measured ψ of ${measured.length}, ${severeInBand} of them severe`}
       >
         <rect
-          x={x(SEVERE_LO)}
+          x={x(severeLo)}
           y={PAD.top}
-          width={x(SEVERE_HI) - x(SEVERE_LO)}
+          width={x(severeHi) - x(severeLo)}
           height={H - PAD.top - PAD.bottom}
           fill={SEVERE_FILL}
         />

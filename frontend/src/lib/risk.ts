@@ -4,7 +4,15 @@
  * VUT passes first); r is 1 at ψ = (n − m)/2 and 0 at ψ = −m, ψ = n and beyond.
  */
 
-/** Style knobs m and n of the paper's Table I, s. */
+import type { components } from "../api/schema.gen";
+
+/** The style knobs m and n (s) as the API gives them (solver/risk.py is their one home). */
+export type RiskShape = components["schemas"]["RiskShapeOut"];
+
+/**
+ * Table I's m and n, s: the default of the live view, whose responses do not carry them yet;
+ * a campaign's page uses the {@link RiskShape} of its detail.
+ */
 export const RISK_M_S = 6;
 export const RISK_N_S = 6;
 

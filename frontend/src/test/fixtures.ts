@@ -145,6 +145,7 @@ export function makeCampaignDetail(overrides: Partial<CampaignDetail> = {}): Cam
     },
     runs: [makeCampaignRun(), makeCampaignRun({ id: 11, index: 2, queue_position: 2 })],
     summary: null,
+    risk: { m_s: 6, n_s: 6 },
     ...overrides,
   };
 }

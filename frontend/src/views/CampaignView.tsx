@@ -291,6 +291,7 @@ export function CampaignView({
               measured={campaign.runs.flatMap((r) =>
                 r.measured && r.valid && r.signed_pet_s !== null ? [r.signed_pet_s] : [],
               )}
+              risk={campaign.risk}
             />
             {campaign.summary === null ? (
               <p className="muted" data-testid="campaign-summary-none">
