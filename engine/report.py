@@ -1,9 +1,10 @@
 """A campaign's report: one self-contained HTML file with its charts embedded as PNG.
 
-``write_campaign_report(campaign, out_dir)`` reads a campaign record (the JSON document described
-in docs/metrics.md, "The campaign file"), computes every metric with ``solver.metrics`` and the
-importance-sampling estimates with ``solver.exposure.estimate`` (so the report and the metrics
-cannot disagree), and writes ``<campaign_id>.html``: the provenance of the naturalistic data,
+``write_campaign_report(campaign, out_dir)`` reads a campaign file (engine.campaign_file, the
+document docs/metrics.md describes in "The campaign file"), computes every metric with
+``solver.metrics`` and the importance-sampling estimates with ``solver.exposure.estimate`` (so the
+report and the metrics cannot disagree), and writes ``<campaign_id>.html`` from the template
+templates/campaign_report.html (every value escaped): the provenance of the naturalistic data,
 the summary table, the invalid runs with their reasons, the per-run table, and the charts (ψ
 densities, the risk histogram naturalistic vs proposal vs measured as in the paper's figure,
 PET over time and speed curves per run).  It opens in any browser, without the app.
@@ -32,13 +33,6 @@ from solver.exposure.estimate import Estimate, EstimateError, expected_risk, sev
 from solver.exposure.kde import NaturalisticDensity
 from solver.metrics import CampaignMetrics, Mean, Rate, RunRecord, campaign_metrics
 from solver.risk import SEVERE_RISK, risk_value
-
-__all__ = [
-    "CampaignFileError",
-    "render_campaign_report",
-    "runs_from_campaign",
-    "write_campaign_report",
-]
 
 _TEMPLATES = jinja2.Environment(
     loader=jinja2.PackageLoader("engine", "templates"),

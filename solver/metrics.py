@@ -439,7 +439,8 @@ class RunRecord:
 
     ``signed_pet_s`` is the measured conflict-area PET of solver/pet.py (None when a vehicle
     never passed through the area); ``vut_entered_conflict`` whether the VUT ever entered it;
-    ``delta_reached`` whether the game's rationality check fired; ``standoff`` whether a
+    ``delta_reached`` whether the game's rationality check fired (the run result's
+    ``rationality_check_fired``, solver/result.py); ``standoff`` whether a
     standoff at the conflict area happened (the run's result has a ``standoff``).
     """
 
