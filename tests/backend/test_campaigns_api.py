@@ -373,3 +373,23 @@ def test_summary_and_report_from_persisted_telemetry(
         assert run["metrics"]["signed_pet_s"] == entry["metrics"]["signed_pet_s"]
         assert run["metrics"]["validity"] == entry["metrics"]["validity"]
         assert len(run["targets"]["t1"]["speed_mps"]) == len(run["t_s"])
+
+
+def test_the_live_clients_hear_of_a_campaign_once_its_runs_are_committed(
+    client: TestClient, settings: Settings, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The route does not commit: the request's session does, and the queue frame follows."""
+    assert settings.database_url
+    url = settings.database_url
+    seen: list[tuple[dict[str, Any], int]] = []
+
+    def broadcast(frame: dict[str, Any]) -> None:
+        with session_scope(url) as session:  # another connection: sees only what is committed
+            seen.append((frame, session.query(Run).filter(Run.campaign_id.isnot(None)).count()))
+
+    monkeypatch.setattr(client.app.state.ctx.hub, "broadcast", broadcast)  # type: ignore[attr-defined]
+    headers = login(client)
+    campaign = _create(client, headers, sampling="naturalistic", runs=2).json()
+    assert seen == [({"type": "queue"}, 2)]
+    client.post(f"/api/campaigns/{campaign['id']}/cancel", headers=headers)
+    assert len(seen) == 2 and seen[1][0] == {"type": "queue"}
