@@ -12,7 +12,8 @@ function since(t: number | null | undefined, t0: number | null): string {
 }
 
 function spread(s: Spread): string {
-  const ms = (v: number | null) => (v === null ? DASH : v.toFixed(1));
+  const ms = (v: number | null | undefined) =>
+    v === null || v === undefined ? DASH : v.toFixed(1);
   return `${ms(s.median)} / ${ms(s.p99)} / ${ms(s.max)} ms`;
 }
 
@@ -51,7 +52,7 @@ function troublemakerRows(result: RunResult): Array<[string, string, string?]> {
 }
 
 function standoffText(target: string, s: StandoffSummary): string {
-  const at = (t: number) => `${t.toFixed(1)} s`;
+  const at = (t: number | null) => (t === null ? DASH : `${t.toFixed(1)} s`);
   const head = `standoff at the conflict area: both at rest from ${at(s.began_at_s)}, target ${target} chose to ${s.action} at ${at(s.decided_at_s)}`;
   if (s.unresolved_at_s !== null)
     return `${head}; unresolved at ${at(s.unresolved_at_s)}, run stopped`;
