@@ -179,10 +179,11 @@ def measure_run(
         s = samples[pid]
         values = np.asarray(s[key], dtype=float)
         if key != "yaw_rad":
-            return np.interp(t, np.asarray(s["t"]), values)
+            return np.asarray(np.interp(t, np.asarray(s["t"]), values))
         # Across ±π a plain interpolation would swing the heading through 0.
         yaw = np.interp(t, np.asarray(s["t"]), np.unwrap(values))
-        return np.where(np.abs(yaw) <= np.pi, yaw, (yaw + np.pi) % (2 * np.pi) - np.pi)
+        wrapped = (yaw + np.pi) % (2 * np.pi) - np.pi
+        return np.asarray(np.where(np.abs(yaw) <= np.pi, yaw, wrapped))
 
     def pose(pid: str) -> np.ndarray:
         return np.column_stack([on_vut_clock(pid, k) for k in ("x", "y", "yaw_rad")])

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Literal
+from typing import Final, Literal
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION: Final = 1
 ROOT = f"tm/v{PROTOCOL_VERSION}"
 _ID = re.compile(r"^[a-z0-9][a-z0-9_-]{0,31}$")
 

@@ -9,7 +9,7 @@ to the left of the direction of travel), as in the paper (Sec. III-B).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -63,9 +63,9 @@ class IntersectionMap:
             raise GeometryError("the map needs exactly the arms north, east, south and west")
 
     @classmethod
-    def from_dict(cls, data: dict) -> IntersectionMap:
+    def from_dict(cls, data: dict[str, Any]) -> IntersectionMap:
         arms = {
-            name: Arm(name=name, inbound=tuple(spec["inbound"]), outbound=int(spec["outbound"]))  # type: ignore[arg-type]
+            name: Arm(name=name, inbound=tuple(spec["inbound"]), outbound=int(spec["outbound"]))
             for name, spec in data["arms"].items()
         }
         return cls(
@@ -221,10 +221,10 @@ class ReferencePath:
         )
 
     def yaw_at(self, s: float | FloatArray) -> FloatArray:
-        return np.interp(np.clip(s, 0.0, self.length_m), self.s, self.yaw)
+        return np.asarray(np.interp(np.clip(s, 0.0, self.length_m), self.s, self.yaw))
 
     def curvature_at(self, s: float | FloatArray) -> FloatArray:
-        return np.interp(np.clip(s, 0.0, self.length_m), self.s, self.curvature)
+        return np.asarray(np.interp(np.clip(s, 0.0, self.length_m), self.s, self.curvature))
 
     def to_cartesian(self, s: float | FloatArray, l: float | FloatArray) -> FloatArray:
         """Frenet (s, l) to (x, y); beyond the ends the path is extended along its end tangents."""
@@ -234,7 +234,8 @@ class ReferencePath:
         over = np.maximum(s_arr - self.length_m, 0.0) + np.minimum(s_arr, 0.0)
         tangent = np.stack([np.cos(yaw), np.sin(yaw)], axis=-1)
         normal = np.stack([-np.sin(yaw), np.cos(yaw)], axis=-1)
-        return base + tangent * over[..., None] + normal * np.asarray(l, dtype=float)[..., None]
+        lateral = normal * np.asarray(l, dtype=float)[..., None]
+        return np.asarray(base + tangent * over[..., None] + lateral)
 
     def to_frenet(
         self, x: float | FloatArray, y: float | FloatArray
@@ -268,4 +269,4 @@ class ReferencePath:
 
 def wrap_angle(angle: float | FloatArray) -> FloatArray:
     """Angle(s) wrapped into [-pi, pi)."""
-    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+    return np.asarray((np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi)

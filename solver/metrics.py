@@ -280,7 +280,7 @@ def footprint_overlap(
     d = b[:, :2] - a[:, :2]
 
     def dot(u: FloatArray, w: FloatArray) -> FloatArray:
-        return np.abs(np.einsum("ij,ij->i", u, w))
+        return np.asarray(np.abs(np.einsum("ij,ij->i", u, w)))
 
     separated = np.zeros(len(a), dtype=bool)
     for axis in (ua, va, ub, vb):

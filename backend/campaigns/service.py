@@ -14,7 +14,7 @@ import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, cast
 
 from sqlalchemy import event, func, select
 from sqlalchemy.orm import Session
@@ -213,12 +213,13 @@ def progress_of(session: Session, campaign_ids: list[int]) -> dict[int, dict[str
         .group_by(Run.campaign_id, Run.state)
     )
     for cid, state, n in rows:
+        assert cid is not None  # selected by campaign id
         counts[cid][state] = n
         counts[cid]["total"] += n
     return counts
 
 
-def status_of(progress: dict[str, int]) -> str:
+def status_of(progress: dict[str, int]) -> Literal["active", "finished"]:
     return "active" if any(progress[s] for s in ACTIVE) else "finished"
 
 
@@ -237,7 +238,7 @@ def overview(campaign: Campaign, progress: dict[str, int]) -> CampaignOut:
         spec=CampaignSpec(
             scenario_key=campaign.scenario_key,
             method=campaign.method,
-            sampling=campaign.sampling,
+            sampling=cast(Sampling, campaign.sampling),
             runs=campaign.n_runs,
             seed=campaign.seed,
             pet_s=campaign.pet_s,
@@ -424,7 +425,8 @@ class _Summaries:
     def get(self, session: Session, campaign: Campaign, campaign_runs: list[Run]) -> Measured:
         done = [r for r in campaign_runs if r.state == "completed"]
         fingerprint = tuple((r.id, r.ended_at) for r in done)
-        key = (str(session.get_bind().url), campaign.id)
+        bind = session.get_bind()
+        key = (str(bind.engine.url), campaign.id)
         with self._lock:
             cached = self._items.get(key)
             if cached is not None and cached[0] == fingerprint:

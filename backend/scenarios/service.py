@@ -9,7 +9,14 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from backend.errors import NotFound
-from backend.scenarios.schemas import LaneMarking, MapOut, ParameterOut, ScenarioOut, VehicleOut
+from backend.scenarios.schemas import (
+    LaneMarking,
+    MapBounds,
+    MapOut,
+    ParameterOut,
+    ScenarioOut,
+    VehicleOut,
+)
 from db.models import ScenarioRow
 from solver import catalog
 from solver.scenario import Scenario, ScenarioError
@@ -60,12 +67,14 @@ def map_of(scenario: Scenario) -> MapOut:
     first_target = scenario.targets[0].id
     conflict = scenario.conflict(first_target)
     return MapOut(
-        bounds={
-            "xmin": float(allpts[:, 0].min()),
-            "xmax": float(allpts[:, 0].max()),
-            "ymin": float(allpts[:, 1].min()),
-            "ymax": float(allpts[:, 1].max()),
-        },
+        bounds=MapBounds(
+            **{
+                "xmin": float(allpts[:, 0].min()),
+                "xmax": float(allpts[:, 0].max()),
+                "ymin": float(allpts[:, 1].min()),
+                "ymax": float(allpts[:, 1].max()),
+            }
+        ),
         road_polygons=[_xy(p) for p in roads],
         lane_markings=[
             LaneMarking(points=_xy(p), style=s) for p, s in scenario.map.lane_markings()

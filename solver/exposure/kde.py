@@ -41,7 +41,7 @@ def paper_bandwidth(data_s: FloatArray) -> float:
     q1, q3 = np.percentile(x, [25.0, 75.0])
     iqr = float(q3 - q1)
     spread = min(sigma, iqr / 1.34) if iqr > 0.0 else sigma
-    return 0.9 * spread * x.size ** (-0.2)
+    return float(0.9 * spread * x.size ** (-0.2))
 
 
 @dataclass(frozen=True)

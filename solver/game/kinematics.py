@@ -85,4 +85,4 @@ def plan_crossing_time(
         return inside
     if v[-1] <= 1e-9:
         return float("inf")
-    return (len(s) - 1) * dt_s + (theta_m - s[-1]) / v[-1]
+    return float((len(s) - 1) * dt_s + (theta_m - s[-1]) / v[-1])

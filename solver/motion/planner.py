@@ -81,7 +81,7 @@ def game_track(game: GamePlan, t_rel: FloatArray, column: int) -> FloatArray:
     x = game.leader_states[k, column]
     xd = game.leader_states[k, column + 1]
     u = game.leader_controls[k, column // 2]
-    return x + xd * tau + 0.5 * u * tau * tau
+    return np.asarray(x + xd * tau + 0.5 * u * tau * tau)
 
 
 def _game_profile(game: GamePlan, t_rel: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
