@@ -99,6 +99,7 @@ def running_stack(
     field_id: str,
     workdir: Path,
     extra_env: dict[str, str] | None = None,
+    up_args: list[str] | None = None,
 ) -> Iterator[Stack]:
     """``mqtt_url=None``: `up` starts its embedded, authenticated broker on a free port."""
     port = free_port()
@@ -119,7 +120,7 @@ def running_stack(
     log = workdir / "stack.log"
     with log.open("wb") as out:
         process = subprocess.Popen(
-            [sys.executable, "-m", "troublemaker.cli", "up"],
+            [sys.executable, "-m", "troublemaker.cli", "up", *(up_args or [])],
             env=env,
             cwd=ROOT,
             stdout=out,

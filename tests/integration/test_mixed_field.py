@@ -1,0 +1,120 @@
+"""A mixed field end to end (issue 15): the VUT is a real device's stream through a gateway —
+GNSS solutions of a vehicle that waits at its start pose until the run starts, then drives its
+route — and the target is simulated.  The run arms, runs, is recorded, and is measured, as on
+the simulated field."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gateways.fix import GnssFix
+from gateways.runtime import Gateway
+from mqtt_bridge.client import MqttLink
+from mqtt_bridge.participant import offline_will
+from solver import catalog
+from solver.site import Site
+from solver.tracking import PathProjector
+from tests.stack import running_stack
+
+pytestmark = [pytest.mark.database, pytest.mark.broker, pytest.mark.slow]
+
+SITE = Site.from_dict(
+    {"name": "it", "origin": {"lat_deg": 42.3005, "lon_deg": -83.6985, "alt_m": 260.0},
+     "x_axis_bearing_deg": 90.0}
+)  # fmt: skip
+DEVICE_HZ = 100.0
+CRUISE_MPS = 8.0
+ACCEL_MPS2 = 2.0
+
+
+class VboxInTheVut:
+    """The VUT as its VBOX reports it: at its start pose until the field starts it (the VUT's
+    own driver goes on the start signal), then along its route."""
+
+    def __init__(self, gateway: Gateway) -> None:
+        scenario = catalog.get("left-turn")
+        self.route = scenario.path("vut")
+        start = scenario.concrete({}).start_pose("vut")
+        self.s0, _ = PathProjector(self.route).project(start.x_m, start.y_m)
+        self.gateway = gateway
+        self.stop = threading.Event()
+        self.started_at: float | None = None
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _pose(self, now: float) -> tuple[float, float, float, float, float]:
+        if self.started_at is None:
+            s, v, a = self.s0, 0.0, 0.0
+        else:
+            t = now - self.started_at
+            t_acc = CRUISE_MPS / ACCEL_MPS2
+            if t < t_acc:
+                s, v, a = self.s0 + 0.5 * ACCEL_MPS2 * t * t, ACCEL_MPS2 * t, ACCEL_MPS2
+            else:
+                s = self.s0 + 0.5 * CRUISE_MPS * t_acc + CRUISE_MPS * (t - t_acc)
+                v, a = CRUISE_MPS, 0.0
+        x, y = (float(c) for c in self.route.point_at(s))
+        return x, y, float(self.route.yaw_at(s)), v, a
+
+    def _run(self) -> None:
+        next_t = time.monotonic()
+        while not self.stop.is_set():
+            now = time.time()
+            if self.started_at is None and self.gateway.status().mode == "running":
+                self.started_at = now
+            x, y, yaw, v, a = self._pose(now)
+            lat, lon, alt = SITE.to_wgs84(x, y, 0.0)
+            self.gateway.feed(
+                GnssFix(t=now, lat_deg=float(lat), lon_deg=float(lon), alt_m=float(alt),
+                        speed_mps=v, heading_deg=float(SITE.heading_from_yaw(yaw)),
+                        accel_mps2=a, quality="rtk_fixed", satellites=14, where="vbox")
+            )  # fmt: skip
+            next_t += 1.0 / DEVICE_HZ
+            self.stop.wait(max(0.0, next_t - time.monotonic()))
+
+
+def test_a_run_with_a_real_vut_and_a_simulated_target(
+    database_url: str, mqtt_url: str, field_id: str, tmp_path: Path
+) -> None:
+    with running_stack(
+        database_url=database_url, mqtt_url=mqtt_url, field_id=field_id, workdir=tmp_path,
+        up_args=["--sim-participants", "t1"],
+    ) as stack:  # fmt: skip
+        link = MqttLink(
+            mqtt_url,
+            client_id=f"gw-{field_id}-vut",
+            will=offline_will(field_id, "vut", "vut: the gateway lost its connection"),
+        ).connect()
+        gateway = Gateway(field_id=field_id, participant="vut", site=SITE, link=link,
+                          clock=time.time)  # fmt: skip
+        vbox = VboxInTheVut(gateway)
+        vbox.thread.start()
+        try:
+            run_id = stack.schedule("baseline")
+            stack.wait_armed(run_id, timeout_s=90)
+            field = stack.get("/api/field")
+            vut = next(p for p in field["participants"] if p["id"] == "vut")
+            assert vut["fix"] == "rtk_fixed" and vut["mode"] == "ready"
+            started = stack.post(f"/api/runs/{run_id}/start")
+            assert started["state"] == "running"
+            done = stack.wait_run_end(run_id, timeout_s=90)
+        finally:
+            vbox.stop.set()
+            vbox.thread.join(timeout=5)
+            gateway.publish_status(online=False)
+            link.close()
+        assert done["state"] == "completed", (done["abort_reason"], stack.tail())
+        assert vbox.started_at is not None  # the VUT went on the field's start
+        result = done["result"]
+        assert result["min_pet_s"] is not None and math.isfinite(result["min_pet_s"])
+        # Recorded as any run: the VUT's states from the gateway, the target's from the sim.
+        telemetry = stack.get(f"/api/runs/{run_id}/telemetry")
+        assert {"vut", "t1"} <= set(telemetry["participants"])
+        vut_speed = np.asarray(telemetry["participants"]["vut"]["speed_mps"])
+        assert vut_speed.max() == pytest.approx(CRUISE_MPS, abs=0.05)
+        assert len(vut_speed) > 20 * 3  # 20 Hz for more than 3 s
