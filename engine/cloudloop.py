@@ -26,6 +26,7 @@ from mqtt_bridge.topics import Topic, all_participants, field_topic
 from solver.clocksync import ClockBook
 from solver.closedloop import RunLoop
 from solver.geometry import ReferencePath
+from solver.site import Site
 from solver.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
@@ -34,6 +35,9 @@ CYCLE_S = 0.1
 STALE_S = 0.5
 # Participants need a moment to act on "start" before their silence means anything.
 START_GRACE_S = 1.0
+RTK_LOSS_S = 1.0
+"""A participant without an RTK fix for longer than this while running e-stops the run (s):
+its position is then off by decimetres or more, too much to keep a conflict within a lane."""
 
 
 @dataclass(frozen=True)
@@ -73,6 +77,8 @@ class CloudLoop:
         run_id: int,
         clock: Callable[[], float],
         cycle_ms: Callable[[], float] | None = None,
+        site: Site | None = None,
+        rtk_loss_s: float = RTK_LOSS_S,
     ) -> None:
         self.loop = loop
         self.link = link
@@ -88,6 +94,13 @@ class CloudLoop:
         self._stop: Outcome | None = None
         self._t_start: float | None = None
         self._cycle_ms = cycle_ms
+        self.site = site
+        self.rtk_loss_s = rtk_loss_s
+        self._where: dict[str, tuple[float, float]] = {}
+        self._rtk_since: dict[str, float] = {}
+        """When each participant's states stopped being RTK-fixed (our clock, s)."""
+        self._fenced: set[str] = set()
+        """Targets stopped because a plan would have left their area."""
         self.alarms: list[tuple[float, str]] = []
         """Each distinct alarm the run raised, with when it first appeared (our clock, s): for
         the run's record after the run (no database write inside the 10 Hz loop)."""
@@ -110,6 +123,11 @@ class CloudLoop:
             # The send time, not the receive time: a state held up in a queue or a burst after
             # an outage is as old as it is, not as fresh as its arrival.
             self._last_seen[pid] = max(t_s, self._last_seen.get(pid, t_s))
+            self._where[pid] = (message.x_m, message.y_m)
+            if message.fix == "rtk_fixed":
+                self._rtk_since.pop(pid, None)
+            else:
+                self._rtk_since.setdefault(pid, t_s)
 
     def _on_status(self, topic: Topic, message: Message, received: float) -> None:
         """A participant of this run that reports an e-stop ends the run, whoever stopped it
@@ -157,13 +175,28 @@ class CloudLoop:
                         return Outcome(
                             "aborted", f"{pid}: no state for {age * 1000:.0f} ms, run aborted"
                         )
+            fenced = self._geofence_breach(now)
+            if fenced is not None:
+                return fenced
             out = self.loop.step(now)
         if out.alarm is not None and (not self.alarms or self.alarms[-1][1] != out.alarm):
             self.alarms.append((now, out.alarm))
             log.warning("run %s: %s", self.run_id, out.alarm)
         scenario = self.loop.scenario
         for pid, trajectory in out.trajectories.items():
+            if pid in self._fenced:
+                continue
             points = trajectory_points(trajectory, scenario.path(pid))
+            if self.site is not None and not self.site.path_inside(
+                pid, [p.x_m for p in points], [p.y_m for p in points]
+            ):
+                # Never sent: the target stops instead, and stays stopped for this run.
+                self._fenced.add(pid)
+                self.commander.control(pid, "stop", run_id=self.run_id)
+                alarm = f"{pid}: its plan would leave its area; stopped instead"
+                self.alarms.append((now, alarm))
+                log.warning("run %s: %s", self.run_id, alarm)
+                continue
             self.commander.trajectory(
                 pid,
                 run_id=self.run_id,
@@ -181,6 +214,22 @@ class CloudLoop:
                 alarm=out.alarm,
             )
         return Outcome("completed", out.done_reason) if out.done else None
+
+    def _geofence_breach(self, now: float) -> Outcome | None:
+        """An emergency when a participant is outside its area (the site's geofences) or has
+        been without an RTK fix for longer than ``rtk_loss_s``."""
+        if self.site is not None:
+            for pid, (x, y) in self._where.items():
+                if pid in self.participants and not self.site.inside(pid, x, y):
+                    return Outcome(
+                        "aborted", f"{pid} is outside its area at ({x:.1f}, {y:.1f}) m", True
+                    )
+        for pid, since in self._rtk_since.items():
+            if pid in self.participants and now - since > self.rtk_loss_s:
+                return Outcome(
+                    "aborted", f"{pid}: no RTK fix for {now - since:.1f} s while running", True
+                )
+        return None
 
     def finish(self, outcome: Outcome) -> None:
         """Stop every participant: e-stop after an emergency, a controlled stop otherwise."""

@@ -14,6 +14,7 @@ from sim.transport import Impairment
 from solver.closedloop import RunLoop
 from solver.result import RunResult
 from solver.scenario import ConcreteScenario
+from solver.site import Site
 
 FIELD = "lockstep"
 SETTLE_BEFORE_START_S = 0.3
@@ -28,6 +29,8 @@ class LockstepRun:
     """The live predicted PET of every cycle that had one: [(t, s)] on the simulated clock."""
     samples: dict[str, dict[str, list[float]]]
     """Per participant: t, x, y, yaw_rad, speed_mps, accel_mps2 as the field published them."""
+    alarms: tuple[tuple[float, str], ...] = ()
+    """What the cloud loop raised, with when (simulated clock)."""
 
 
 def run_lockstep(
@@ -39,6 +42,7 @@ def run_lockstep(
     seed: int = 0,
     run_id: int = 1,
     psi_command_s: float | None = None,
+    site: Site | None = None,
 ) -> LockstepRun:
     field = Lockstep(
         scenario_key=concrete.scenario.key,
@@ -71,7 +75,9 @@ def run_lockstep(
     link.subscribe(all_participants(FIELD, "state"), record)
     field.run_for(SETTLE_BEFORE_START_S)
     loop = RunLoop(concrete, method=method, t_start_s=field.t_s, psi_command_s=psi_command_s)
-    cloud = CloudLoop(loop=loop, link=link, field_id=FIELD, run_id=run_id, clock=lambda: field.t_s)
+    cloud = CloudLoop(
+        loop=loop, link=link, field_id=FIELD, run_id=run_id, clock=lambda: field.t_s, site=site
+    )
     cloud.attach()
     cloud.start(cruise_speed_mps=concrete.params.get("vut_cruise_speed_mps"))
     finished: list[Outcome] = []
@@ -97,4 +103,5 @@ def run_lockstep(
         vut_entered_conflict=loop.passage_of(concrete.scenario.vut.id).t_in_s is not None,
         predicted_pets=list(loop.predicted_pets),
         samples=samples,
+        alarms=tuple(cloud.alarms),
     )
