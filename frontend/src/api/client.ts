@@ -22,6 +22,7 @@ import type {
   ErrorBody,
   Estop,
   FieldStatus,
+  LinkSummary,
   LoginRequest,
   LoginResponse,
   Run,
@@ -177,6 +178,14 @@ export class ApiClient {
 
   run(id: number): Promise<RunDetail> {
     return this.refined(this.http.GET("/api/runs/{run_id}", { params: { path: { run_id: id } } }));
+  }
+
+  /** What the bridge measured of each participant's link during the run. */
+  async links(id: number): Promise<LinkSummary[]> {
+    const reply = await this.call(
+      this.http.GET("/api/runs/{run_id}/links", { params: { path: { run_id: id } } }),
+    );
+    return reply.links;
   }
 
   /** Refined: openapi-fetch widens the planner's [x, y] points to number[]. */

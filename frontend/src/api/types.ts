@@ -82,6 +82,8 @@ export interface CampaignFilters {
 }
 
 export type TelemetrySeries = Schemas["Series"];
+/** One participant's link over a run, as the bridge measured it (backend/runs/links.py). */
+export type LinkSummary = Schemas["LinkSummary"];
 export type RunTelemetry = Schemas["RunTelemetry"];
 /** One target's persisted planner output over a run. */
 export type PlannerSeries = Schemas["PlannerSeries"];

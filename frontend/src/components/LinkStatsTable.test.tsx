@@ -1,6 +1,7 @@
 import { render, screen } from "@testing-library/react";
 import { describe, expect, it } from "vitest";
-import { LinkStatsTable, type LinkSummary } from "./LinkStatsTable";
+import type { LinkSummary } from "../api/types";
+import { LinkStatsTable } from "./LinkStatsTable";
 
 function link(overrides: Partial<LinkSummary>): LinkSummary {
   return {

@@ -1,8 +1,5 @@
-import type { components } from "../api/schema.gen";
+import type { LinkSummary } from "../api/types";
 import { formatValue } from "../lib/format";
-
-/** One participant's link over a run (backend/runs/links.py). */
-export type LinkSummary = components["schemas"]["LinkSummary"];
 
 interface Props {
   /** The run's links (`GET /api/runs/{id}/links`); null while they load. */

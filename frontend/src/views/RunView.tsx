@@ -1,7 +1,8 @@
 import { useCallback, useEffect, useMemo, useState } from "react";
 import { type ApiClient, errorText } from "../api/client";
-import type { RunTelemetry } from "../api/types";
+import type { LinkSummary, RunTelemetry } from "../api/types";
 import { Downloads } from "../components/Downloads";
+import { LinkStatsTable } from "../components/LinkStatsTable";
 import { Replay } from "../components/Replay";
 import { RunDetailPanel } from "../components/RunDetailPanel";
 import { usePolling } from "../lib/hooks";
@@ -44,6 +45,19 @@ export function RunView({ api, runId }: Props) {
     };
   }, [api, runId, telemetryKey]);
 
+  const [links, setLinks] = useState<LinkSummary[] | null>(null);
+  useEffect(() => {
+    if (telemetryKey === null) return;
+    let alive = true;
+    api.links(runId).then(
+      (l) => alive && setLinks(l),
+      () => alive && setLinks([]), // the table says there is nothing; the run page stays usable
+    );
+    return () => {
+      alive = false;
+    };
+  }, [api, runId, telemetryKey]);
+
   const { map } = useScenarioMap(api, run?.scenario_key ?? null);
   const colours = useMemo(() => new ParticipantColours(), []);
 
@@ -64,6 +78,7 @@ export function RunView({ api, runId }: Props) {
           <div className="run-col">
             <RunDetailPanel run={run} />
             <Downloads api={api} runId={runId} started={started} />
+            {started && <LinkStatsTable links={links} />}
           </div>
           <section className="panel run-replay" aria-label="Replay">
             <h2>Replay</h2>
