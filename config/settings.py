@@ -50,6 +50,12 @@ class Settings(BaseSettings):
     mqtt_credentials: Path | None = None
     embedded_mqtt_port: int = EMBEDDED_MQTT_PORT
     field_id: str = "field1"
+    # The test site (docs/site.md): where the map frame lies on Earth, and its geofences.  None:
+    # the map frame is the simulated field's own.
+    site: Path | None = None
+    # While running, a participant without an RTK fix for longer than this ends the run as an
+    # emergency (s).
+    rtk_loss_s: float = Field(default=1.0, gt=0.0)
     api_host: str = "127.0.0.1"
     api_port: int = 8000
     secret_key: str = DEV_SECRET

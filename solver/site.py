@@ -18,6 +18,7 @@ measures it against the geodesic direct problem).
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -240,6 +241,15 @@ class Site:
                 pid: polygon(p) for pid, p in self.participant_areas.items()
             }
         return out
+
+
+def read_site(text: str) -> Site:
+    """A site from its file's text; ``SiteError`` says what is wrong (bad JSON included)."""
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SiteError(f"not JSON: {exc}") from None
+    return Site.from_dict(data)
 
 
 def _number(

@@ -18,7 +18,7 @@ from typing import Annotated, Any, cast
 
 import typer
 
-from config.settings import EMBEDDED_MQTT_PORT, get_settings
+from config.settings import EMBEDDED_MQTT_PORT, Settings, get_settings
 from troublemaker.gateway import app as gateway_app
 from troublemaker.services import resolved_settings
 
@@ -49,6 +49,18 @@ def _logging(name: str) -> None:
         "transitions",
     ):
         logging.getLogger(noisy).setLevel(logging.WARNING)
+
+
+def _check_site(settings: Settings) -> None:
+    """A site file that cannot be used stops the process at its start, with the reason."""
+    from backend.field.site import field_site
+    from solver.site import SiteError
+
+    try:
+        field_site(settings)
+    except SiteError as exc:
+        typer.echo(f"TM_SITE: {exc}", err=True)
+        raise typer.Exit(2) from None
 
 
 def _stop_event() -> threading.Event:
@@ -87,6 +99,7 @@ def api() -> None:
 
     _logging("api")
     settings = resolved_settings()
+    _check_site(settings)
     uvicorn.run(
         create_app(settings), host=settings.api_host, port=settings.api_port, log_level="warning"
     )

@@ -11,7 +11,6 @@ the device sent it.  Whatever it cannot read is skipped, counted, and reported w
 from __future__ import annotations
 
 import datetime as dt
-import json
 import logging
 import socket
 import sys
@@ -53,13 +52,13 @@ DateOpt = Annotated[
 
 
 def load_site(path: Path) -> Site:
-    from solver.site import Site, SiteError
+    from solver.site import SiteError, read_site
 
     try:
-        return Site.from_dict(json.loads(path.read_text()))
+        return read_site(path.read_text())
     except OSError as exc:
         raise typer.BadParameter(f"{path}: {exc.strerror}", param_hint="--site") from None
-    except (json.JSONDecodeError, SiteError) as exc:
+    except SiteError as exc:
         raise typer.BadParameter(f"{path}: {exc}", param_hint="--site") from None
 
 

@@ -2,7 +2,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 
 from solver.scenario import Role
 
@@ -43,7 +43,24 @@ class MapBounds(BaseModel):
     ymax: float
 
 
+class SiteOut(BaseModel):
+    """Where the map frame lies on Earth (docs/site.md), and the site's geofences in it."""
+
+    name: str
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    x_axis_bearing_deg: float = Field(description="bearing of +x, degrees clockwise from north")
+    utm_epsg: int
+    north_yaw_rad: float = Field(description="map-frame direction of true north at the origin")
+    drivable_area: list[tuple[float, float]] | None
+    participant_areas: dict[str, list[tuple[float, float]]]
+
+
 class MapOut(BaseModel):
+    site: SiteOut | None = Field(
+        default=None, description="The field's site (TM_SITE), or none for a simulated field"
+    )
     bounds: MapBounds
     road_polygons: list[list[tuple[float, float]]]
     lane_markings: list[LaneMarking]

@@ -550,7 +550,10 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** Get Map */
+        /**
+         * Get Map
+         * @description The scenario's map in the map frame, with the field's site (north, geofences) if any.
+         */
         get: operations["get_map_api_scenarios__key__map_get"];
         put?: never;
         post?: never;
@@ -1343,6 +1346,8 @@ export interface components {
                     number
                 ][];
             };
+            /** @description The field's site (TM_SITE), or none for a simulated field */
+            site?: components["schemas"]["SiteOut"] | null;
             /** Vehicles */
             vehicles: {
                 [key: string]: components["schemas"]["VehicleOut"];
@@ -1847,6 +1852,44 @@ export interface components {
             online: boolean;
             /** T */
             t: number;
+        };
+        /**
+         * SiteOut
+         * @description Where the map frame lies on Earth (docs/site.md), and the site's geofences in it.
+         */
+        SiteOut: {
+            /** Alt M */
+            alt_m: number;
+            /** Drivable Area */
+            drivable_area: [
+                number,
+                number
+            ][] | null;
+            /** Lat Deg */
+            lat_deg: number;
+            /** Lon Deg */
+            lon_deg: number;
+            /** Name */
+            name: string;
+            /**
+             * North Yaw Rad
+             * @description map-frame direction of true north at the origin
+             */
+            north_yaw_rad: number;
+            /** Participant Areas */
+            participant_areas: {
+                [key: string]: [
+                    number,
+                    number
+                ][];
+            };
+            /** Utm Epsg */
+            utm_epsg: number;
+            /**
+             * X Axis Bearing Deg
+             * @description bearing of +x, degrees clockwise from north
+             */
+            x_axis_bearing_deg: number;
         };
         /**
          * Spread

@@ -117,6 +117,60 @@ export function drawStatic(
     ctx.stroke();
   }
   ctx.setLineDash([]);
+  if (map.site) drawSite(ctx, view, map.site, widthPx, colours, map);
+}
+
+/**
+ * The site's geofences (the drivable area in grey, each participant's area in its colour, both
+ * dotted) and a north arrow in the top-right corner: on a real track the map frame's x axis is
+ * wherever the survey put it, so "up" is not north.
+ */
+export function drawSite(
+  ctx: CanvasRenderingContext2D,
+  view: MapView,
+  site: NonNullable<ScenarioMap["site"]>,
+  widthPx: number,
+  colours: ParticipantColours,
+  map: ScenarioMap,
+): void {
+  ctx.lineWidth = 2;
+  ctx.setLineDash([2, 3]);
+  if (site.drivable_area) {
+    ctx.strokeStyle = "#868e96";
+    tracePath(ctx, view, site.drivable_area, true);
+    ctx.stroke();
+  }
+  for (const [id, area] of Object.entries(site.participant_areas)) {
+    ctx.strokeStyle = colours.of(id, map.vehicles[id]?.role ?? "target");
+    tracePath(ctx, view, area, true);
+    ctx.stroke();
+  }
+  ctx.setLineDash([]);
+  // The canvas y axis points down: a map yaw θ is the screen direction (cos θ, -sin θ).
+  const cx = widthPx - 28;
+  const cy = 30;
+  const dx = Math.cos(site.north_yaw_rad);
+  const dy = -Math.sin(site.north_yaw_rad);
+  ctx.strokeStyle = "#212529";
+  ctx.fillStyle = "#212529";
+  ctx.lineWidth = 2;
+  ctx.beginPath();
+  ctx.moveTo(cx - 14 * dx, cy - 14 * dy);
+  ctx.lineTo(cx + 14 * dx, cy + 14 * dy);
+  ctx.stroke();
+  ctx.beginPath();
+  ctx.moveTo(cx + 18 * dx, cy + 18 * dy);
+  ctx.lineTo(cx + 8 * dx - 5 * dy, cy + 8 * dy + 5 * dx);
+  ctx.lineTo(cx + 8 * dx + 5 * dy, cy + 8 * dy - 5 * dx);
+  ctx.closePath();
+  ctx.fill();
+  ctx.font = "bold 12px sans-serif";
+  ctx.textAlign = "center";
+  ctx.textBaseline = "middle";
+  ctx.fillText("N", cx + 26 * dx, cy + 26 * dy);
+  ctx.font = "11px sans-serif";
+  ctx.textAlign = "right";
+  ctx.fillText(`${site.name} · x ${site.x_axis_bearing_deg.toFixed(1)}° from N`, widthPx - 6, 62);
 }
 
 let hatch: CanvasPattern | null = null;
