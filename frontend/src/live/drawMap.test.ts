@@ -65,6 +65,7 @@ describe("the site", () => {
     expect(x).toBeCloseTo(400 - 28);
     expect(y).toBeLessThan(30); // above the arrow's centre: up on the screen
     expect(texts.some(([t]) => t.startsWith("millbrook · x 90.0° from N"))).toBe(true);
+    expect(texts.some(([t]) => t === "origin 52.00000° N, 0.50000° W")).toBe(true);
   });
 
   it("turns the arrow with the bearing: north to the right when +x points north", () => {

@@ -171,6 +171,9 @@ export function drawSite(
   ctx.font = "11px sans-serif";
   ctx.textAlign = "right";
   ctx.fillText(`${site.name} · x ${site.x_axis_bearing_deg.toFixed(1)}° from N`, widthPx - 6, 62);
+  const lat = `${Math.abs(site.lat_deg).toFixed(5)}° ${site.lat_deg >= 0 ? "N" : "S"}`;
+  const lon = `${Math.abs(site.lon_deg).toFixed(5)}° ${site.lon_deg >= 0 ? "E" : "W"}`;
+  ctx.fillText(`origin ${lat}, ${lon}`, widthPx - 6, 76);
 }
 
 let hatch: CanvasPattern | null = null;
