@@ -44,6 +44,7 @@ from backend.live.hub import LiveHub
 from backend.live.router import router as live_router
 from backend.outbox import open_outbox
 from backend.queue import make_queue
+from backend.runs.events import RunEventListener
 from backend.runs.router import router as runs_router
 from backend.scenarios import service as scenario_service
 from backend.scenarios.router import router as scenarios_router
@@ -109,6 +110,11 @@ def create_app(settings: Settings) -> FastAPI:
             password=mqtt_password,
         )
         await asyncio.to_thread(feed.start)
+        # Every run change, whichever process made it, reaches the browsers through this.
+        run_events = app.state.run_events = RunEventListener(
+            database_url=database_url, field_id=settings.field_id, hub=hub
+        )
+        run_events.start()
         commander = Commander(link, settings.field_id)
         # The e-stop has a connection of its own: nothing queued on the other one can delay it.
         estop_link = MqttLink(
@@ -183,6 +189,7 @@ def create_app(settings: Settings) -> FastAPI:
                     await asyncio.to_thread(
                         _release_field, database_url, settings.field_id, instance
                     )
+                await asyncio.to_thread(run_events.stop)
                 feed.stop()
                 estop_link.close()
                 link.close()

@@ -99,6 +99,6 @@ class RunOutcome(Record, frozen=True, kw_only=True):
                 record_key=self.key,
             )
         except Conflict:
-            runs.get_run(session, self.run_id, lock=True).result = self.result
+            runs.set_result(session, self.run_id, self.result)
             return
         runs.record_metrics(session, self.run_id, [msgspec.to_builtins(m) for m in self.metrics])

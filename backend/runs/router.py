@@ -5,11 +5,9 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Path, Query, Response
 from fastapi.responses import FileResponse
 
-from backend.campaigns import service as campaigns
 from backend.context import ContextDep
 from backend.deps import CallerDep, InstructorDep, OperatorDep, SessionDep, SettingsDep
-from backend.queue import EXECUTE_RUN, RUN_QUEUE
-from backend.runs import service
+from backend.runs import service, workflows
 from backend.runs.recording import recording_of
 from backend.runs.schemas import QueueOrder, RunCreate, RunDetail, RunEventOut, RunOut, StopRequest
 from backend.runs.states import RunState
@@ -31,7 +29,6 @@ def create_run(
     body: RunCreate,
     session: SessionDep,
     settings: SettingsDep,
-    ctx: ContextDep,
     caller: OperatorDep,
 ) -> RunOut:
     run = service.create_run(
@@ -42,12 +39,7 @@ def create_run(
         params=body.params,
         actor=caller.username,
     )
-    # Committed before the live hub tells the browsers (and the session dependency commits
-    # before any reply), so whoever hears of the run can read it.
-    session.commit()
-    out = _out(run)
-    ctx.hub.broadcast({"type": "run", "run": out.model_dump()})
-    return out
+    return _out(run)
 
 
 @router.get("/runs")
@@ -126,41 +118,18 @@ def reorder_queue(
     body: QueueOrder,
     session: SessionDep,
     settings: SettingsDep,
-    ctx: ContextDep,
     caller: OperatorDep,
 ) -> list[RunOut]:
     """Put the queued runs in the given order (all of them, so a concurrent change is noticed)."""
     runs = service.reorder(
         session, field_id=settings.field_id, run_ids=body.run_ids, actor=caller.username
     )
-    session.commit()
-    ctx.hub.broadcast({"type": "queue"})
     return [_out(r) for r in runs]
 
 
 @router.post("/runs/{run_id}/start")
 def start_run(run_id: RunId, session: SessionDep, ctx: ContextDep, caller: InstructorDep) -> RunOut:
-    run = service.get_run(session, run_id)
-    if run.state != "armed":
-        from backend.errors import Conflict
-
-        raise Conflict(f"run {run_id} is {run.state}: only an armed run can start")
-    ctx.supervisor.check_ready(run)
-    run = service.transition(
-        session,
-        run_id,
-        "running",
-        actor=caller.username,
-        reason=f"started by {caller.username}",
-        expect=("armed",),
-    )
-    # Decided here, under the run's lock, so that the live view shows what the worker aims at.
-    run.psi_command_s = campaigns.psi_command(session, run)
-    session.commit()
-    ctx.queue.configure_task(EXECUTE_RUN, queue=RUN_QUEUE).defer(run_id=run_id)
-    out = _out(run)
-    ctx.hub.broadcast({"type": "run", "run": out.model_dump()})
-    return out
+    return _out(workflows.start(session, ctx, run_id, actor=caller.username))
 
 
 @router.post("/runs/{run_id}/stop")
@@ -172,34 +141,10 @@ def stop_run(
     body: StopRequest | None = None,
 ) -> RunOut:
     """Controlled stop of every participant, then the run is aborted (the worker lets go)."""
-    run = service.get_run(session, run_id)
-    reason = f"stopped by {caller.username}" + (f": {body.reason}" if body and body.reason else "")
-    if run.state == "running":
-        ctx.supervisor.stop_participants(list(ctx.supervisor.start_poses(run)), run_id)
-        ctx.commander.run_control(run_id, "stop", reason=reason)
-    run = service.transition(
-        session, run_id, "aborted", actor=caller.username, reason=reason, expect=("running",)
-    )
-    # Should this commit fail (the database gone since the read above), the reply is a 503 and
-    # the abort is not lost: the worker heard the stop and records the run aborted with this
-    # reason through its outbox (backend/worker/executor.py).
-    session.commit()
-    out = _out(run)
-    ctx.hub.broadcast({"type": "run", "run": out.model_dump()})
-    return out
+    why = body.reason if body else None
+    return _out(workflows.stop(session, ctx, run_id, actor=caller.username, why=why))
 
 
 @router.post("/runs/{run_id}/cancel")
-def cancel_run(run_id: RunId, session: SessionDep, ctx: ContextDep, caller: OperatorDep) -> RunOut:
-    run = service.transition(
-        session,
-        run_id,
-        "cancelled",
-        actor=caller.username,
-        reason=f"cancelled by {caller.username}",
-        expect=("queued", "armed"),
-    )
-    session.commit()
-    out = _out(run)
-    ctx.hub.broadcast({"type": "run", "run": out.model_dump()})
-    return out
+def cancel_run(run_id: RunId, session: SessionDep, caller: OperatorDep) -> RunOut:
+    return _out(workflows.cancel(session, run_id, actor=caller.username))

@@ -1,4 +1,8 @@
-"""Runs: scheduling, the queue order, and every state transition (with its RunEvent)."""
+"""Runs: scheduling, the queue order, and every state transition (with its RunEvent).
+
+Every change written here is announced to the live hub (``backend/runs/events.py``) in the
+same transaction: whoever writes a run through these functions cannot forget to tell.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +13,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.errors import Conflict, Invalid, NotFound
+from backend.runs.events import announce
 from backend.runs.states import ACTIVE, STAMPS, TERMINAL, allowed
 from backend.scenarios.service import get_scenario
 from db.models import Metric, Run, RunEvent
@@ -71,6 +76,7 @@ def create_run(
             reason=reason,
         )
     )
+    announce(session, field_id=field_id, run_id=run.id)
     return run
 
 
@@ -123,6 +129,7 @@ def reorder(session: Session, *, field_id: str, run_ids: list[int], actor: str) 
     for offset, run_id in enumerate(run_ids):
         queued[run_id].queue_position = base + offset
     session.flush()
+    announce(session, field_id=field_id, run_id=None)
     return queue(session, field_id=field_id)
 
 
@@ -177,7 +184,15 @@ def transition(
     if result is not None:
         run.result = result
     session.flush()
+    announce(session, field_id=run.field_id, run_id=run.id)
     return run
+
+
+def set_result(session: Session, run_id: int, result: dict[str, Any]) -> None:
+    """Give a run its worker's result without moving it (it was aborted meanwhile)."""
+    run = get_run(session, run_id, lock=True)
+    run.result = result
+    announce(session, field_id=run.field_id, run_id=run.id, queue=False)
 
 
 def record_metrics(session: Session, run_id: int, metrics: list[dict[str, Any]]) -> None:
