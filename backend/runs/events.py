@@ -25,6 +25,7 @@ import json
 import logging
 import threading
 import time
+from collections import OrderedDict
 from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
 
@@ -52,6 +53,8 @@ RETRY_MIN_S, RETRY_MAX_S = 0.2, 5.0
 # A change committed after the listener lost its connection may have been decided (its run
 # event's time) a little before: an outbox record of the worker waits out the same outage.
 REFRESH_SLACK_S = 60.0
+# Runs whose last frame is remembered, so that a run read twice unchanged is told once.
+SENT_MAX = 1000
 
 
 def announce(session: Session, *, field_id: str, run_id: int | None, queue: bool = True) -> None:
@@ -84,6 +87,8 @@ class RunEventListener:
         """Set while LISTEN is in place: what commits from then on reaches the hub."""
         self._stopping = threading.Event()
         self._thread = threading.Thread(target=self._run, name="run-events", daemon=True)
+        self._sent: OrderedDict[int, dict[str, Any]] = OrderedDict()
+        """The last run frame sent of each run (the newest ``SENT_MAX``)."""
 
     def start(self) -> None:
         self._thread.start()
@@ -158,5 +163,15 @@ class RunEventListener:
             self._broadcast(frames(runs, queue=True))
 
     def _broadcast(self, out: list[dict[str, Any]]) -> None:
+        # A run is read when its notification arrives, so two changes committed in quick
+        # succession may both be read in their final state: the second reading is not news.
         for frame in out:
+            if frame["type"] == "run":
+                run_id = frame["run"]["id"]
+                if self._sent.get(run_id) == frame:
+                    continue
+                self._sent[run_id] = frame
+                self._sent.move_to_end(run_id)
+                if len(self._sent) > SENT_MAX:
+                    self._sent.popitem(last=False)
             self.hub.broadcast(frame)
