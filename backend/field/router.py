@@ -30,12 +30,10 @@ async def estop(ctx: ContextDep, caller: EstopCallerDep) -> EstopOut:
 def reset(ctx: ContextDep, caller: InstructorDep) -> FieldStatus:
     """Clear a latched emergency stop; the supervisor then returns everyone to the start poses,
     and nothing arms until an instructor confirms the go (``/confirm``)."""
-    service.reset_estop(ctx, actor=caller.username)
-    return service.status(ctx)
+    return service.reset_estop(ctx, actor=caller.username)
 
 
 @router.post("/confirm")
 def confirm(ctx: ContextDep, caller: InstructorDep) -> FieldStatus:
     """The instructor's go after an e-stop or a restart: the field may arm runs again."""
-    service.confirm_go(ctx, actor=caller.username)
-    return service.status(ctx)
+    return service.confirm_go(ctx, actor=caller.username)

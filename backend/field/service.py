@@ -132,9 +132,10 @@ def record_estop(records: RecordFeeder, field_id: str) -> Callable[[Estop], None
     return on_record
 
 
-def reset_estop(ctx: AppContext, *, actor: str) -> None:
+def reset_estop(ctx: AppContext, *, actor: str) -> FieldStatus:
     """Clear the latch (written to the database first): participants may be brought back to
-    their start poses; nothing arms until an instructor confirms (``confirm_go``)."""
+    their start poses; nothing arms until an instructor confirms (``confirm_go``).  The field
+    as it is then."""
     supervisor = ctx.supervisor
     if not supervisor.safety.latched:
         raise Conflict("no emergency stop is latched")
@@ -144,10 +145,12 @@ def reset_estop(ctx: AppContext, *, actor: str) -> None:
     supervisor.safety = new
     ctx.estops.release()
     log.warning("emergency stop latch cleared by %s; re-arm needs an instructor's go", actor)
+    return status(ctx)
 
 
-def confirm_go(ctx: AppContext, *, actor: str) -> None:
-    """The instructor's go/no-go: lift the hold, so the field may arm (and reset) again."""
+def confirm_go(ctx: AppContext, *, actor: str) -> FieldStatus:
+    """The instructor's go/no-go: lift the hold, so the field may arm (and reset) again.  The
+    field as it is then."""
     supervisor = ctx.supervisor
     if supervisor.safety.latched:
         raise Conflict("emergency stop latched: reset it first")
@@ -158,6 +161,7 @@ def confirm_go(ctx: AppContext, *, actor: str) -> None:
         safety.save(session, supervisor.field_id, new)
     supervisor.safety = new
     log.warning("field hold lifted by %s", actor)
+    return status(ctx)
 
 
 def roles_of_all_scenarios(keys: list[str]) -> dict[str, str]:

@@ -64,7 +64,7 @@ def execute(run_id: int, settings: Settings, *, outbox: Outbox) -> None:
             log.warning("run %s is %s, not running: nothing to do", run_id, run.state)
             return
         scenario_key, method, params = run.scenario_key, run.method, dict(run.params)
-        command = run.psi_command_s  # decided when the run was started (backend/runs/router.py)
+        command = run.psi_command_s  # decided when the run was started (backend/runs/workflows.py)
     concrete = catalog.get(scenario_key).concrete(params)
     loop = RunLoop(concrete, method=method, t_start_s=time.time(), psi_command_s=command)
     mqtt_user, mqtt_password = settings.mqtt_account("cloud-worker")
