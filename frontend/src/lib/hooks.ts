@@ -20,10 +20,11 @@ export interface Polled<T> {
 
 /**
  * Fetches with `fetcher` at mount and then every `intervalMs` (never two requests at
- * once). `fetcher` must be stable (wrap it in useCallback); changing it fetches at once and
- * restarts polling, and an answer still in flight from the previous fetcher is dropped.
+ * once); with `intervalMs` null, at mount and on `refresh` only (for data that an event says
+ * has changed). `fetcher` must be stable (wrap it in useCallback); changing it fetches at once
+ * and restarts polling, and an answer still in flight from the previous fetcher is dropped.
  */
-export function usePolling<T>(fetcher: () => Promise<T>, intervalMs: number): Polled<T> {
+export function usePolling<T>(fetcher: () => Promise<T>, intervalMs: number | null): Polled<T> {
   const [data, setData] = useState<T | null>(null);
   const [error, setError] = useState<string | null>(null);
   const inFlight = useRef(false);
@@ -68,7 +69,7 @@ export function usePolling<T>(fetcher: () => Promise<T>, intervalMs: number): Po
   useEffect(() => {
     alive.current = true;
     void run();
-    const id = setInterval(() => void run(), intervalMs);
+    const id = intervalMs === null ? undefined : setInterval(() => void run(), intervalMs);
     return () => {
       alive.current = false;
       clearInterval(id);

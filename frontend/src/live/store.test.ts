@@ -146,6 +146,22 @@ describe("LiveStore planner output", () => {
     store.ingest({ type: "queue" });
     expect(l).toHaveBeenCalledTimes(1);
   });
+
+  it("tells open listeners each time the socket opens, so they refetch what it missed", () => {
+    const store = new LiveStore(() => 1);
+    const l = vi.fn();
+    const off = store.onOpen(l);
+    store.setSocketState("connecting");
+    store.setSocketState("open");
+    store.setSocketState("open");
+    store.setSocketState("closed");
+    store.setSocketState("open");
+    expect(l).toHaveBeenCalledTimes(2);
+    off();
+    store.setSocketState("closed");
+    store.setSocketState("open");
+    expect(l).toHaveBeenCalledTimes(2);
+  });
 });
 
 describe("LiveStore, participants no scenario names", () => {

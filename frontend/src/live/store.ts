@@ -74,6 +74,7 @@ export class LiveStore {
   private readonly changeListeners = new Set<() => void>();
   private readonly runListeners = new Set<RunListener>();
   private readonly queueListeners = new Set<QueueListener>();
+  private readonly openListeners = new Set<() => void>();
 
   constructor(clock: () => number = () => Date.now() / 1000) {
     this.clock = clock;
@@ -97,6 +98,16 @@ export class LiveStore {
     this.socket = state;
     if (state === "open") this.openedAt = this.clock();
     this.changed();
+    if (state === "open") for (const l of this.openListeners) l();
+  }
+
+  /**
+   * Called each time the live socket opens: what changed while it was closed was not
+   * streamed, so whoever keeps data up to date from the stream fetches it again.
+   */
+  onOpen(listener: () => void): () => void {
+    this.openListeners.add(listener);
+    return () => this.openListeners.delete(listener);
   }
 
   /** Field status from HTTP (initial load, fallback polling) or from the stream. */
@@ -120,7 +131,7 @@ export class LiveStore {
     return () => this.runListeners.delete(listener);
   }
 
-  /** Called when the backend says the queue was reordered. */
+  /** Called when the backend says the queue changed (a run joined, left or moved in it). */
   onQueue(listener: QueueListener): () => void {
     this.queueListeners.add(listener);
     return () => this.queueListeners.delete(listener);

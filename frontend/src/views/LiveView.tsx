@@ -28,8 +28,6 @@ interface Props {
   now: number;
 }
 
-const QUEUE_POLL_MS = 1000;
-const RUNS_POLL_MS = 5000;
 const RECENT_RUNS = 20;
 
 /**
@@ -38,25 +36,25 @@ const RECENT_RUNS = 20;
  */
 export function LiveView({ api, store, probe, userRole, now }: Props) {
   const scenarios = useScenarios(api);
+  // Not polled: every change of a run comes as a run frame (and a queue frame) on the live
+  // socket, and both are fetched again whenever the socket (re)opens, for what it missed.
   const queue = usePolling(
     useCallback(() => api.queue(), [api]),
-    QUEUE_POLL_MS,
+    null,
   );
   const runs = usePolling(
     useCallback(() => api.runs({ limit: RECENT_RUNS }), [api]),
-    RUNS_POLL_MS,
+    null,
   );
   const refreshQueue = queue.refresh;
   const refreshRuns = runs.refresh;
-  useEffect(
-    () =>
-      store.onRun(() => {
-        refreshQueue();
-        refreshRuns();
-      }),
-    [store, refreshQueue, refreshRuns],
-  );
+  const refresh = useCallback(() => {
+    refreshQueue();
+    refreshRuns();
+  }, [refreshQueue, refreshRuns]);
+  useEffect(() => store.onRun(refresh), [store, refresh]);
   useEffect(() => store.onQueue(refreshQueue), [store, refreshQueue]);
+  useEffect(() => store.onOpen(refresh), [store, refresh]);
 
   const [selectedKey, setSelectedKey] = useState<string | null>(null);
   const firstKey = scenarios.data?.[0]?.key ?? null;
@@ -74,10 +72,6 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
   const commandPetS = commandedPet(activeRun, targetPetS);
   const colours = useMemo(() => new ParticipantColours(), []);
 
-  const refresh = useCallback(() => {
-    refreshQueue();
-    refreshRuns();
-  }, [refreshQueue, refreshRuns]);
   const schedule = useCallback(
     async (req: CreateRunRequest) => {
       const run = await api.createRun(req);
