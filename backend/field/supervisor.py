@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 from sqlalchemy import select
 from sqlalchemy.exc import OperationalError
+from sqlalchemy.orm import Session
 
 from backend.field.estop import EstopDispatcher
 from backend.field.readiness import Tolerances, pose_problem, presence_problem
@@ -228,7 +229,7 @@ class FieldSupervisor:
             else:
                 self._set_idle()
 
-    def _watch_running(self, session, run: Run, now: float) -> None:  # type: ignore[no-untyped-def]
+    def _watch_running(self, session: Session, run: Run, now: float) -> None:
         self._set("running", None, run.id)
         planner = self.hub.last_planner
         heard = planner is not None and planner.run_id == run.id

@@ -10,9 +10,12 @@ must travel from the writer's transaction to the API; Postgres LISTEN/NOTIFY car
   commits and never if it rolls back, so whoever hears of a change can read it;
 - the read side is :class:`RunEventListener`, a thread in the API with a connection of its own,
   which turns notifications into frames for the hub (built in :func:`frames`, the one place
-  they are made).  It reconnects with back-off when the database goes away; what was committed
-  meanwhile was announced to nobody, so after a reconnect it sends a refresh: the field's
-  active runs, those ended or created since the connection was lost, and the queue.
+  they are made).  A run is read when its notification arrives, so two changes committed in
+  quick succession may be told as one, in the later state (a live view wants the latest; the
+  history is the run's events).  It reconnects with back-off when the database goes away;
+  what was committed meanwhile was announced to nobody, so after a reconnect it sends a
+  refresh: the field's active runs, those ended or created since the connection was lost,
+  and the queue.
 
 The alternatives were worse: a broadcast after each commit in the API misses the worker's and
 the CLI's changes (the frontend polled the queue every second for those), and an MQTT message

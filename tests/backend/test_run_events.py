@@ -86,6 +86,23 @@ def _one_run_event(hub: _Hub, run_id: int, state: str) -> dict[str, Any]:
     return told[0]
 
 
+def _run_frames(ws: Any, run_id: int, until: str) -> tuple[list[dict[str, Any]], int]:
+    """The run frames of ``run_id`` up to the first in state ``until``, and the queue frames
+    among them; then whatever else comes within 0.3 s."""
+    told: list[dict[str, Any]] = []
+    queues = 0
+    deadline = time.monotonic() + 5
+    quiet_from: float | None = None
+    while time.monotonic() < (deadline if quiet_from is None else quiet_from + 0.3):
+        frame = ws.receive_json()  # a field frame comes every 0.5 s: this never blocks long
+        if frame["type"] == "run" and frame["run"]["id"] == run_id:
+            told.append(frame["run"])
+            if frame["run"]["state"] == until and quiet_from is None:
+                quiet_from = time.monotonic()
+        queues += frame["type"] == "queue"
+    return told, queues
+
+
 @pytest.mark.broker
 def test_a_route_s_change_reaches_the_websocket_as_one_run_event(client: TestClient) -> None:
     headers = login(client)
@@ -96,17 +113,11 @@ def test_a_route_s_change_reaches_the_websocket_as_one_run_event(client: TestCli
             json={"scenario_key": "left-turn", "method": "baseline", "params": {}},
             headers=headers,
         ).json()
+        told, queues = _run_frames(ws, created["id"], until="queued")
+        assert told == [created] and queues == 1
         cancelled = client.post(f"/api/runs/{created['id']}/cancel", headers=headers).json()
-        told: list[dict[str, Any]] = []
-        queues = 0
-        deadline = time.monotonic() + 5
-        while time.monotonic() < deadline and len(told) < 2:
-            frame = ws.receive_json()
-            if frame["type"] == "run" and frame["run"]["id"] == created["id"]:
-                told.append(frame["run"])
-            queues += frame["type"] == "queue"
-    assert told == [created, cancelled]
-    assert queues >= 1
+        told, queues = _run_frames(ws, created["id"], until="cancelled")
+        assert told == [cancelled] and queues == 1
 
 
 def test_a_supervisor_s_abort_reaches_the_hub_as_one_run_event(
