@@ -1,8 +1,8 @@
 """Run events: every change of a run, by whichever process made it, reaches the live hub once.
 
-Runs change in three processes: the API (its routes and its field supervisor), the worker (a
-run's outcome, through its outbox) and the CLI.  Only the API holds the live hub, so the change
-must travel from the writer's transaction to the API; Postgres LISTEN/NOTIFY carries it:
+Runs change in the API (its routes, its field supervisor, the e-stop's records) and in the
+worker (a run's outcome, through its outbox); only the API holds the live hub, so a change must
+travel from the writer's transaction to the API.  Postgres LISTEN/NOTIFY carries it:
 
 - the write side is :func:`announce`, called by ``backend/runs/service.py`` wherever a run is
   created, moved (``transition``, the one place a state is written) or reordered, so no path
@@ -17,9 +17,10 @@ must travel from the writer's transaction to the API; Postgres LISTEN/NOTIFY car
   refresh: the field's active runs, those ended or created since the connection was lost,
   and the queue.
 
-The alternatives were worse: a broadcast after each commit in the API misses the worker's and
-the CLI's changes (the frontend polled the queue every second for those), and an MQTT message
-from the writer could be heard before its commit or be lost between the commit and the send.
+The alternatives were worse: a broadcast after each commit in the API misses the worker's
+changes and those of the supervisor, which commits in its own sessions (the frontend polled the
+queue every second for them), and an MQTT message from the writer could be heard before its
+commit or be lost between the commit and the send.
 """
 
 from __future__ import annotations
