@@ -31,9 +31,7 @@ def create_campaign(
     caller: OperatorDep,
 ) -> CampaignDetail:
     """Draw the campaign's concrete scenarios and queue one run per draw."""
-    return service.schedule(
-        session, ctx.hub, body, field_id=settings.field_id, actor=caller.username
-    )
+    return service.schedule(session, body, field_id=settings.field_id, actor=caller.username)
 
 
 @router.get("/campaigns")
@@ -84,7 +82,7 @@ def campaign_file(campaign_id: CampaignId, session: SessionDep, caller: CallerDe
 
 @router.post("/campaigns/{campaign_id}/cancel")
 def cancel_campaign(
-    campaign_id: CampaignId, session: SessionDep, ctx: ContextDep, caller: OperatorDep
+    campaign_id: CampaignId, session: SessionDep, caller: OperatorDep
 ) -> CampaignCancelled:
     """Cancel the campaign's queued and armed runs; a running run is left to an instructor."""
-    return service.cancel(session, ctx.hub, campaign_id, actor=caller.username)
+    return service.cancel(session, campaign_id, actor=caller.username)

@@ -16,7 +16,7 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, Literal, cast
 
-from sqlalchemy import event, func, select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.campaigns.schemas import (
@@ -31,7 +31,6 @@ from backend.campaigns.schemas import (
     RiskShapeOut,
 )
 from backend.errors import Conflict, Invalid, NotFound
-from backend.live.hub import LiveHub
 from backend.runs import service as runs
 from backend.runs.states import ACTIVE
 from backend.runs.telemetry import predicted_pets, samples_of
@@ -226,12 +225,6 @@ def status_of(progress: dict[str, int]) -> Literal["active", "finished"]:
 # -- what the API shows ------------------------------------------------------------------------
 
 
-def _after_commit(session: Session, hub: LiveHub) -> None:
-    """Tell the live clients the queue changed once the transaction is committed (by the
-    request's session), so that a client that refetches sees what changed."""
-    event.listen(session, "after_commit", lambda _: hub.broadcast({"type": "queue"}), once=True)
-
-
 def overview(campaign: Campaign, progress: dict[str, int]) -> CampaignOut:
     return CampaignOut(
         id=campaign.id,
@@ -293,7 +286,7 @@ def overviews(
 
 
 def schedule(
-    session: Session, hub: LiveHub, body: CampaignCreate, *, field_id: str, actor: str
+    session: Session, body: CampaignCreate, *, field_id: str, actor: str
 ) -> CampaignDetail:
     """``create_campaign`` for the request ``body``; the live clients hear of the queued runs
     once they are committed."""
@@ -312,15 +305,14 @@ def schedule(
         start_spread_m=body.start_spread_m,
         actor=actor,
     )
-    _after_commit(session, hub)
     return detail(session, campaign.id)
 
 
-def cancel(session: Session, hub: LiveHub, campaign_id: int, *, actor: str) -> CampaignCancelled:
-    """``cancel_campaign``; the live clients hear of it once it is committed."""
+def cancel(session: Session, campaign_id: int, *, actor: str) -> CampaignCancelled:
+    """``cancel_campaign``; the live clients hear of it once it is committed (the run changes'
+    own events, backend/runs/events.py)."""
     campaign, cancelled, running = cancel_campaign(session, campaign_id, actor=actor)
     progress = progress_of(session, [campaign.id])[campaign.id]
-    _after_commit(session, hub)
     return CampaignCancelled(
         campaign=overview(campaign, progress),
         cancelled_run_ids=cancelled,

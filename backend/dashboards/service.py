@@ -46,8 +46,10 @@ SAMPLE_S = 0.025
 class FieldViewLike(Protocol):
     """What the follower reads of the field supervisor (``FieldSupervisor.view``)."""
 
-    state: str
-    active_run_id: int | None
+    @property
+    def state(self) -> str: ...
+    @property
+    def active_run_id(self) -> int | None: ...
 
 
 def viewer_csp(grpc_origin: str) -> str:

@@ -22,6 +22,7 @@ from backend.field.writer import RecordFeeder
 from backend.scenarios.service import get_scenario
 from db.records import EstopRow
 from db.session import session_scope
+from solver.scenario import Role
 
 log = logging.getLogger(__name__)
 
@@ -164,8 +165,8 @@ def confirm_go(ctx: AppContext, *, actor: str) -> FieldStatus:
     return status(ctx)
 
 
-def roles_of_all_scenarios(keys: list[str]) -> dict[str, str]:
-    roles: dict[str, str] = {}
+def roles_of_all_scenarios(keys: list[str]) -> dict[str, Role]:
+    roles: dict[str, Role] = {}
     for key in keys:
         for p in get_scenario(key).participants:
             roles[p.id] = p.role

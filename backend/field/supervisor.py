@@ -21,6 +21,7 @@ from sqlalchemy.orm import Session
 from backend.field.estop import EstopDispatcher
 from backend.field.readiness import Tolerances, pose_problem, presence_problem
 from backend.field.safety import SafetyState
+from backend.field.schemas import FieldState
 from backend.live.hub import LiveHub
 from backend.runs import service as runs
 from backend.runs.states import TERMINAL
@@ -46,7 +47,7 @@ RESTOP_S = 2.0
 
 @dataclass
 class FieldView:
-    state: str = "idle"
+    state: FieldState = "idle"
     reason: str | None = None
     active_run_id: int | None = None
     participants: list[str] = field(default_factory=list)
@@ -299,7 +300,7 @@ class FieldSupervisor:
         else:
             self._set("idle", "nothing scheduled")
 
-    def _set(self, state: str, reason: str | None, run_id: int | None = None) -> None:
+    def _set(self, state: FieldState, reason: str | None, run_id: int | None = None) -> None:
         self.view.state, self.view.reason, self.view.active_run_id = state, reason, run_id
 
     # -- commands from the API -------------------------------------------------------------

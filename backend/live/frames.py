@@ -76,7 +76,7 @@ class RunFrame(TypedDict):
 
 @_documented
 class QueueFrame(TypedDict):
-    """The queue was reordered: refetch it."""
+    """The queue changed (a run joined, left or moved in it): refetch it."""
 
     type: Literal["queue"]
 

@@ -31,12 +31,13 @@ import threading
 import time
 from collections import OrderedDict
 from collections.abc import Iterable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import psycopg
 from sqlalchemy import func, or_, select
 from sqlalchemy.orm import Session
 
+from backend.live.frames import QueueFrame, RunFrame
 from backend.runs.schemas import RunOut
 from backend.runs.states import ACTIVE
 from db.models import Run
@@ -68,15 +69,14 @@ def announce(session: Session, *, field_id: str, run_id: int | None, queue: bool
     session.execute(select(func.pg_notify(CHANNEL, payload)))
 
 
-def frames(runs: Iterable[Run], *, queue: bool) -> list[dict[str, Any]]:
+def frames(runs: Iterable[Run], *, queue: bool) -> list[RunFrame | QueueFrame]:
     """The live frames of changed runs: one ``run`` frame each, then one ``queue`` frame if the
     queue changed (a browser refetches the queue on it)."""
-    out: list[dict[str, Any]] = [
-        {"type": "run", "run": RunOut.model_validate(run, from_attributes=True).model_dump()}
-        for run in runs
+    out: list[RunFrame | QueueFrame] = [
+        RunFrame(type="run", run=RunOut.model_validate(run, from_attributes=True)) for run in runs
     ]
     if queue:
-        out.append({"type": "queue"})
+        out.append(QueueFrame(type="queue"))
     return out
 
 
@@ -91,8 +91,8 @@ class RunEventListener:
         """Set while LISTEN is in place: what commits from then on reaches the hub."""
         self._stopping = threading.Event()
         self._thread = threading.Thread(target=self._run, name="run-events", daemon=True)
-        self._sent: OrderedDict[int, dict[str, Any]] = OrderedDict()
-        """The last run frame sent of each run (the newest ``SENT_MAX``)."""
+        self._sent: OrderedDict[int, RunOut] = OrderedDict()
+        """The last run sent of each run (the newest ``SENT_MAX``)."""
 
     def start(self) -> None:
         self._thread.start()
@@ -166,15 +166,16 @@ class RunEventListener:
             )
             self._broadcast(frames(runs, queue=True))
 
-    def _broadcast(self, out: list[dict[str, Any]]) -> None:
+    def _broadcast(self, out: list[RunFrame | QueueFrame]) -> None:
         # A run is read when its notification arrives, so two changes committed in quick
         # succession may both be read in their final state: the second reading is not news.
         for frame in out:
             if frame["type"] == "run":
-                run_id = frame["run"]["id"]
-                if self._sent.get(run_id) == frame:
+                run = frame["run"]
+                run_id = run.id
+                if self._sent.get(run_id) == run:
                     continue
-                self._sent[run_id] = frame
+                self._sent[run_id] = run
                 self._sent.move_to_end(run_id)
                 if len(self._sent) > SENT_MAX:
                     self._sent.popitem(last=False)

@@ -14,6 +14,7 @@ from sqlalchemy.orm import Session
 
 from backend.errors import Conflict, Invalid, NotFound
 from backend.runs.events import announce
+from backend.runs.schemas import MetricOut
 from backend.runs.states import ACTIVE, STAMPS, TERMINAL, allowed
 from backend.scenarios.service import get_scenario
 from db.models import Metric, Run, RunEvent
@@ -205,11 +206,9 @@ def applied(session: Session, record_key: str) -> bool:
     return session.scalar(select(RunEvent.id).where(RunEvent.record_key == record_key)) is not None
 
 
-def metrics_of(session: Session, run_id: int) -> list[dict[str, Any]]:
+def metrics_of(session: Session, run_id: int) -> list[MetricOut]:
     rows = session.scalars(select(Metric).where(Metric.run_id == run_id).order_by(Metric.id))
-    return [
-        {"name": m.name, "value": m.value, "expected": m.expected, "units": m.units} for m in rows
-    ]
+    return [MetricOut(name=m.name, value=m.value, expected=m.expected, units=m.units) for m in rows]
 
 
 def active_run(session: Session, *, field_id: str, states: tuple[str, ...]) -> Run | None:

@@ -17,6 +17,7 @@ from db.session import session_scope
 from engine.runner import CampaignSpec, draw_samples, run_campaign
 from solver import catalog
 from tests.backend.conftest import login
+from tests.helpers import wait_for
 
 pytestmark = [pytest.mark.database, pytest.mark.broker]
 
@@ -390,6 +391,12 @@ def test_the_live_clients_hear_of_a_campaign_once_its_runs_are_committed(
     monkeypatch.setattr(client.app.state.ctx.hub, "broadcast", broadcast)  # type: ignore[attr-defined]
     headers = login(client)
     campaign = _create(client, headers, sampling="naturalistic", runs=2).json()
-    assert seen == [({"type": "queue"}, 2)]
+    wait_for("the queue frame", lambda: any(f == {"type": "queue"} for f, _ in seen), 5)
+    # Every frame, the queue's and each run's, came after both runs were committed.
+    assert seen and all(committed == 2 for _, committed in seen)
+    assert sum(frame["type"] == "run" for frame, _ in seen) == 2
+    heard = len(seen)
     client.post(f"/api/campaigns/{campaign['id']}/cancel", headers=headers)
-    assert len(seen) == 2 and seen[1][0] == {"type": "queue"}
+    wait_for("the cancel's frame", lambda: any(f == {"type": "queue"} for f, _ in seen[heard:]), 5)
+    cancelled = [f["run"]["state"] for f, _ in seen[heard:] if f["type"] == "run"]
+    assert cancelled and set(cancelled) == {"cancelled"}

@@ -84,7 +84,7 @@ def test_a_result_that_waited_through_an_outage_and_a_killed_worker_is_written_o
                 "alarms": [{"at": 12.5, "alarm": "standoff at the conflict area: t1 yields"}],
             },
         )
-        assert [m["name"] for m in runs.metrics_of(session, run_id)] == [
+        assert [m.name for m in runs.metrics_of(session, run_id)] == [
             "min_pet_s",
             "signed_pet_s",
             "min_predicted_pet_s",

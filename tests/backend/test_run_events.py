@@ -5,6 +5,7 @@ event, after its commit; a listener that lost the database refreshes what it mis
 from __future__ import annotations
 
 import ast
+import json
 import threading
 import time
 from collections.abc import Iterator
@@ -16,7 +17,8 @@ from fastapi.testclient import TestClient
 
 from backend.field.readiness import Tolerances
 from backend.field.supervisor import WORKER_CLAIM_S, FieldSupervisor
-from backend.live.hub import LiveHub
+from backend.live.frames import LiveFrame
+from backend.live.hub import LiveHub, encode_frame
 from backend.outbox import KINDS
 from backend.runs import service as runs
 from backend.runs.events import RunEventListener
@@ -40,9 +42,10 @@ class _Hub(LiveHub):
         self.frames: list[dict[str, Any]] = []
         self._frames_lock = threading.Lock()
 
-    def broadcast(self, frame: dict[str, Any]) -> None:
+    def broadcast(self, frame: LiveFrame) -> None:
+        wire = json.loads(encode_frame(frame))  # what a browser would get
         with self._frames_lock:
-            self.frames.append(frame)
+            self.frames.append(wire)
 
     def run_frames(self, run_id: int) -> list[dict[str, Any]]:
         with self._frames_lock:
@@ -150,7 +153,7 @@ def test_a_worker_s_outcome_from_its_outbox_reaches_the_hub_as_one_run_event(
         box.submit(record)
         assert box.wait_applied(record.key, 10)
     frame = _one_run_event(hub, run_id, "completed")
-    assert frame["run"]["result"] == {"min_pet_s": 1.5}
+    assert frame["run"]["result"]["min_pet_s"] == 1.5  # the typed result (RunResultOut)
 
 
 def test_a_rolled_back_change_is_not_told(
@@ -194,5 +197,4 @@ def test_no_router_commits() -> None:
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Attribute) and node.attr == "commit":
                 committing.append(f"{path.relative_to(ROOT)}:{node.lineno}")
-    # backend/campaigns/router.py is made a caller of one service each in its own change.
-    assert [c for c in committing if not c.startswith("backend/campaigns/")] == []
+    assert committing == []

@@ -1545,7 +1545,7 @@ export interface components {
         };
         /**
          * QueueFrame
-         * @description The queue was reordered: refetch it.
+         * @description The queue changed (a run joined, left or moved in it): refetch it.
          */
         QueueFrame: {
             /**
