@@ -170,6 +170,13 @@ def create_app(settings: Settings) -> FastAPI:
             queue=queue,
         )
         app.state.outbox = outbox
+        ctx = app.state.ctx
+
+        # A participant's own e-stop latches the field as the operator's does (docs/safety.md).
+        def participant_estop(pid: str, why: str) -> None:
+            field_service.emergency_stop(ctx, actor=pid, role="participant")
+
+        supervisor.on_participant_estop = participant_estop
         viewers = contextlib.AsyncExitStack()
         app.state.ctx.viewers = await viewers.enter_async_context(
             dashboards.serve(settings, hub=hub, view=supervisor.view)

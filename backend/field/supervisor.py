@@ -12,6 +12,7 @@ import asyncio
 import contextlib
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from sqlalchemy import select
@@ -64,6 +65,7 @@ class FieldSupervisor:
         tolerances: Tolerances,
         estops: EstopDispatcher | None = None,
         place_on_reset: bool = False,
+        on_participant_estop: Callable[[str, str], None] | None = None,
     ) -> None:
         self.database_url = database_url
         self.field_id = field_id
@@ -72,6 +74,10 @@ class FieldSupervisor:
         self.tol = tolerances
         self.place_on_reset = place_on_reset
         self.estops = estops
+        self.on_participant_estop = on_participant_estop
+        """Called with (participant, why) when a participant goes into ``estopped`` while the
+        field is not latched: the field then e-stops and latches as for the operator's."""
+        self._modes: dict[str, str | None] = {}
         self.view = FieldView()
         self.safety = SafetyState()
         """The latch and the hold (kept in Postgres by backend/field/service.py)."""
@@ -146,9 +152,32 @@ class FieldSupervisor:
             self._clocked[pid] = (state.seq, state.t)
             self.clocks.observe(pid, state.t, received)
 
+    def watch_modes(self) -> None:
+        """A participant that e-stopped by itself or was e-stopped by another (the worker on a
+        geofence breach, a hand-held remote at the track, the chassis's own safety) latches the
+        field: an e-stop must never be forgotten because the operator did not press it.  Only
+        the change into ``estopped`` counts, so participants still e-stopped after an
+        instructor's reset do not latch the field again."""
+        for pid, link in self.hub.links().items():
+            mode = link.status.mode if link.status is not None else None
+            before = self._modes.get(pid)
+            self._modes[pid] = mode
+            if (
+                mode == "estopped"
+                and before != "estopped"
+                and before is not None
+                and not self.safety.latched
+                and self.on_participant_estop is not None
+            ):
+                detail = link.status.detail if link.status is not None else None
+                why = f"{pid} reports an emergency stop" + (f" ({detail})" if detail else "")
+                log.warning("%s: the field latches", why)
+                self.on_participant_estop(pid, why)
+
     def tick(self) -> None:
         now = time.time()
         self.observe_clocks()
+        self.watch_modes()
         with session_scope(self.database_url) as session:
             active = runs.queue(session, field_id=self.field_id)
             running = next((r for r in active if r.state == "running"), None)

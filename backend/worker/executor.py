@@ -9,6 +9,7 @@ import logging
 import time
 from typing import Any, Literal, cast
 
+from backend.field.site import field_site
 from backend.runs import service as runs
 from backend.runs.records import MetricValue, RunOutcome
 from config.settings import Settings
@@ -83,6 +84,8 @@ def execute(run_id: int, settings: Settings, *, outbox: Outbox) -> None:
         run_id=run_id,
         clock=time.time,
         cycle_ms=lambda: timing["ms"],
+        site=field_site(settings),  # its geofences, if the field has a site
+        rtk_loss_s=settings.rtk_loss_s,
     )
     cloud.attach()
     link.connect()

@@ -3,6 +3,8 @@ logged-in role may e-stop; re-arming after an e-stop needs an instructor's go.""
 
 from __future__ import annotations
 
+import time
+
 import pytest
 from fastapi.testclient import TestClient
 
@@ -12,6 +14,8 @@ from backend.field import safety
 from config.settings import Settings
 from db.models import EstopRecord
 from db.session import session_scope
+from mqtt_bridge.protocol import StatusMsg
+from mqtt_bridge.topics import Topic
 from tests.backend.conftest import login
 from tests.helpers import wait_for
 
@@ -145,3 +149,38 @@ def test_the_estop_answered_at_the_front_is_audited_and_carries_the_security_hea
     assert sorted(wait_for("both e-stops' audit rows", audited), key=str) == sorted(
         [(401, None), (200, "admin")], key=str
     )
+
+
+def _status(client: TestClient, settings: Settings, pid: str, mode: str, detail: str) -> None:
+    """A participant's status as the live hub hears it from the broker."""
+    hub = client.app.state.ctx.hub  # type: ignore[attr-defined]
+    message = StatusMsg(
+        participant=pid,
+        seq=1,
+        t=time.time(),
+        online=True,
+        mode=mode,
+        detail=detail,  # type: ignore[arg-type]
+    )
+    hub.on_message(Topic(settings.field_id, "status", pid), message, time.time())
+
+
+def test_a_participants_own_e_stop_latches_the_field(
+    client: TestClient, settings: Settings
+) -> None:
+    """The worker e-stopping everyone on a geofence breach, a hand-held remote at the track, a
+    chassis's own safety: the field latches as for the operator's e-stop, and an instructor's
+    reset does not latch it again while the participants are still e-stopped."""
+    headers = login(client)
+    _status(client, settings, "t1", "ready", "ready")
+    wait_for("the supervisor to see t1", lambda: _field(client, headers)["state"] != "estopped")
+    _status(client, settings, "t1", "estopped", "e-stop: maximum braking")
+    field = wait_for(
+        "the latch",
+        lambda: (f := _field(client, headers))["estop_latched"] and f,
+    )
+    assert field["state"] == "estopped" and field["estop"]["actor"] == "t1"
+    assert field["estop"]["role"] == "participant"
+    assert client.post("/api/field/reset", headers=headers).status_code == 200
+    time.sleep(0.6)  # a few supervisor ticks with t1 still reporting estopped
+    assert _field(client, headers)["estop_latched"] is False
