@@ -113,6 +113,9 @@ class Run(Base):
     psi_command_s: Mapped[float | None] = mapped_column(Double)
     """The ψ the planner is told (s), decided when the run starts: ψ* corrected by its
     campaign's calibration; None when nothing corrects it (the planner then aims at ψ*)."""
+    site: Mapped[dict[str, Any] | None]
+    """The field's site when the run started (docs/site.md; areas in the map frame), None on
+    a field without one: where on Earth the run's map frame was."""
 
     events: Mapped[list[RunEvent]] = relationship(
         back_populates="run", order_by="RunEvent.id", cascade="all, delete-orphan"

@@ -7,6 +7,7 @@ from fastapi.responses import FileResponse
 
 from backend.context import ContextDep
 from backend.deps import CallerDep, InstructorDep, OperatorDep, SessionDep, SettingsDep
+from backend.field.site import field_site
 from backend.runs import service, workflows
 from backend.runs.recording import recording_of
 from backend.runs.schemas import QueueOrder, RunCreate, RunDetail, RunEventOut, RunOut, StopRequest
@@ -128,8 +129,15 @@ def reorder_queue(
 
 
 @router.post("/runs/{run_id}/start")
-def start_run(run_id: RunId, session: SessionDep, ctx: ContextDep, caller: InstructorDep) -> RunOut:
-    return _out(workflows.start(session, ctx, run_id, actor=caller.username))
+def start_run(
+    run_id: RunId,
+    session: SessionDep,
+    ctx: ContextDep,
+    settings: SettingsDep,
+    caller: InstructorDep,
+) -> RunOut:
+    site = field_site(settings)
+    return _out(workflows.start(session, ctx, run_id, actor=caller.username, site=site))
 
 
 @router.post("/runs/{run_id}/stop")

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from typing import Any
+
 from pydantic import BaseModel, Field
 
 from backend.runs.states import RunState
@@ -76,6 +78,11 @@ class RunOut(BaseModel):
     psi_command_s: float | None
     """The ψ the planner was told (s), set when the run started: ψ* corrected by the campaign's
     calibration (docs/method.md §9); None when nothing corrected it."""
+    site: dict[str, Any] | None = Field(
+        default=None,
+        description="The field's site when the run started (docs/site.md: origin, bearing, "
+        "UTM zone, geofences in the map frame); none on a field without one",
+    )
 
 
 class MetricOut(BaseModel):

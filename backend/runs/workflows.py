@@ -16,10 +16,14 @@ from backend.errors import Conflict
 from backend.queue import EXECUTE_RUN, RUN_QUEUE
 from backend.runs import service as runs
 from db.models import Run
+from solver.site import Site
 
 
-def start(session: Session, ctx: AppContext, run_id: int, *, actor: str) -> Run:
-    """An instructor's Start: readiness checked again, the run ``running``, its job deferred."""
+def start(
+    session: Session, ctx: AppContext, run_id: int, *, actor: str, site: Site | None = None
+) -> Run:
+    """An instructor's Start: readiness checked again, the run ``running`` with the field's
+    ``site`` recorded, its job deferred."""
     run = runs.get_run(session, run_id)
     if run.state != "armed":
         raise Conflict(f"run {run_id} is {run.state}: only an armed run can start")
@@ -34,6 +38,7 @@ def start(session: Session, ctx: AppContext, run_id: int, *, actor: str) -> Run:
     )
     # Decided here, under the run's lock, so that the live view shows what the worker aims at.
     run.psi_command_s = campaigns.psi_command(session, run)
+    run.site = None if site is None else site.to_dict()
     # The job's worker reads the run: it must be running before the job exists.
     session.commit()
     ctx.queue.configure_task(EXECUTE_RUN, queue=RUN_QUEUE).defer(run_id=run_id)

@@ -5,6 +5,7 @@ the simulated field."""
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
@@ -81,9 +82,11 @@ class VboxInTheVut:
 def test_a_run_with_a_real_vut_and_a_simulated_target(
     database_url: str, mqtt_url: str, field_id: str, tmp_path: Path
 ) -> None:
+    site_file = tmp_path / "site.json"
+    site_file.write_text(json.dumps(SITE.to_dict()))
     with running_stack(
         database_url=database_url, mqtt_url=mqtt_url, field_id=field_id, workdir=tmp_path,
-        up_args=["--sim-participants", "t1"],
+        up_args=["--sim-participants", "t1"], extra_env={"TM_SITE": str(site_file)},
     ) as stack:  # fmt: skip
         link = MqttLink(
             mqtt_url,
@@ -110,6 +113,8 @@ def test_a_run_with_a_real_vut_and_a_simulated_target(
             link.close()
         assert done["state"] == "completed", (done["abort_reason"], stack.tail())
         assert vbox.started_at is not None  # the VUT went on the field's start
+        # Where on Earth the run was, recorded with it.
+        assert done["site"]["name"] == "it" and done["site"]["origin"]["lat_deg"] == 42.3005
         result = done["result"]
         assert result["min_pet_s"] is not None and math.isfinite(result["min_pet_s"])
         # Recorded as any run: the VUT's states from the gateway, the target's from the sim.

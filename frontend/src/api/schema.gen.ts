@@ -1639,6 +1639,13 @@ export interface components {
             result: components["schemas"]["RunResultOut"] | null;
             /** Scenario Key */
             scenario_key: string;
+            /**
+             * Site
+             * @description The field's site when the run started (docs/site.md: origin, bearing, UTM zone, geofences in the map frame); none on a field without one
+             */
+            site?: {
+                [key: string]: unknown;
+            } | null;
             /** Started At */
             started_at: number | null;
             state: components["schemas"]["RunState"];
@@ -1713,6 +1720,13 @@ export interface components {
             result: components["schemas"]["RunResultOut"] | null;
             /** Scenario Key */
             scenario_key: string;
+            /**
+             * Site
+             * @description The field's site when the run started (docs/site.md: origin, bearing, UTM zone, geofences in the map frame); none on a field without one
+             */
+            site?: {
+                [key: string]: unknown;
+            } | null;
             /** Started At */
             started_at: number | null;
             state: components["schemas"]["RunState"];
