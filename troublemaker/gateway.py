@@ -243,25 +243,25 @@ def _stop_on_signal() -> threading.Event:
     return stop
 
 
-@app.command("vbox")
-def vbox(
-    site: SiteOpt,
-    participant: ParticipantOpt,
-    replay: ReplayOpt = None,
-    serial: SerialOpt = None,
-    baud: BaudOpt = 115200,
-    udp: UdpOpt = None,
-    out: OutOpt = None,
-    rate: RateOpt = 20.0,
-    date: DateOpt = None,
+def _nmea_device(
+    parse_log: Callable[[IO[Any], str, dt.date | None], Items],
+    *,
+    site: Path,
+    participant: str,
+    replay: Path | None,
+    serial: str | None,
+    baud: int,
+    udp: int | None,
+    out: Path | None,
+    rate: float,
+    date: str | None,
 ) -> None:
-    """A Racelogic VBOX: its .vbo log (--replay), or its live NMEA output (--serial, --udp)."""
+    """A device whose log is read by ``parse_log`` and whose live output is NMEA."""
     _one_source(replay, serial, udp)
     when, the_site, stop = _date(date), load_site(site), _stop_on_signal()
     if replay is not None:
-        from gateways.vbo import read_vbo
-
-        items = _replay(replay, lambda log: read_vbo(log, name=replay.name, date=when))
+        name = replay.name
+        items = _replay(replay, lambda log: parse_log(log, name, when))
     elif serial is not None:
         items = _nmea_live(_serial_lines(serial, baud, stop), when)
     else:
@@ -278,6 +278,45 @@ def vbox(
     )
 
 
+def _vbo_log(log: IO[Any], name: str, date: dt.date | None) -> Items:
+    from gateways.vbo import read_vbo
+
+    return read_vbo(log, name=name, date=date)
+
+
+def _nmea_log(log: IO[Any], name: str, date: dt.date | None) -> Items:
+    from gateways.nmea import read_nmea
+
+    return read_nmea(log, name=name, date=date)
+
+
+@app.command("vbox")
+def vbox(
+    site: SiteOpt,
+    participant: ParticipantOpt,
+    replay: ReplayOpt = None,
+    serial: SerialOpt = None,
+    baud: BaudOpt = 115200,
+    udp: UdpOpt = None,
+    out: OutOpt = None,
+    rate: RateOpt = 20.0,
+    date: DateOpt = None,
+) -> None:
+    """A Racelogic VBOX: its .vbo log (--replay), or its live NMEA output (--serial, --udp)."""
+    _nmea_device(
+        _vbo_log,
+        site=site,
+        participant=participant,
+        replay=replay,
+        serial=serial,
+        baud=baud,
+        udp=udp,
+        out=out,
+        rate=rate,
+        date=date,
+    )
+
+
 @app.command("nmea")
 def nmea(
     site: SiteOpt,
@@ -291,25 +330,17 @@ def nmea(
     date: DateOpt = None,
 ) -> None:
     """Any GNSS receiver's NMEA 0183 (GGA + RMC, VTG if present; checksums verified)."""
-    _one_source(replay, serial, udp)
-    when, the_site, stop = _date(date), load_site(site), _stop_on_signal()
-    if replay is not None:
-        from gateways.nmea import read_nmea
-
-        items = _replay(replay, lambda log: read_nmea(log, name=replay.name, date=when))
-    elif serial is not None:
-        items = _nmea_live(_serial_lines(serial, baud, stop), when)
-    else:
-        assert udp is not None
-        items = _nmea_udp(_udp_datagrams(udp, stop), when)
-    run_gateway(
-        items,
-        site=the_site,
+    _nmea_device(
+        _nmea_log,
+        site=site,
         participant=participant,
+        replay=replay,
+        serial=serial,
+        baud=baud,
+        udp=udp,
         out=out,
-        rate_hz=rate,
-        replay=replay is not None,
-        stop=stop,
+        rate=rate,
+        date=date,
     )
 
 

@@ -13,7 +13,7 @@ import pytest
 from gateways.fix import GnssFix, Rejected
 from gateways.ncom import NcomReader, read_ncom
 from tests.gateways.ncom_packets import channel_0, ncom_log, packet
-from tests.gateways.trajectories import SITE, left_turn, states_of
+from tests.gateways.trajectories import SITE, assert_within_bounds, left_turn, states_of
 
 # One packet laid out by hand from the published description (bytes in order, little-endian):
 HAND_PACKET = bytes.fromhex(
@@ -64,17 +64,7 @@ def test_a_known_trajectory_comes_out_within_the_bounds() -> None:
     assert all(isinstance(f, GnssFix) for f in fixes) and len(fixes) == len(truth.t)
     states = states_of(fixes)
     assert len(states) == pytest.approx(len(truth.t) / 5, abs=1)  # 100 Hz in, 20 Hz out
-    index = np.searchsorted(truth.t, [s.t for s in states])
-    # GNSS time to the millisecond, across midnight UTC.
-    assert np.abs(truth.t[index] - [s.t for s in states]).max() < 1e-3
-    position = np.hypot(
-        truth.x[index] - [s.x_m for s in states], truth.y[index] - [s.y_m for s in states]
-    )
-    assert np.percentile(position, 99) <= 0.05, position.max()
-    assert np.abs(truth.speed[index] - [s.speed_mps for s in states]).max() <= 0.05
-    moving = truth.speed[index] > 0.5
-    yaw_error = np.angle(np.exp(1j * (truth.yaw[index] - [s.yaw_rad for s in states])))
-    assert np.degrees(np.abs(yaw_error[moving])).max() <= 1.0
+    index = assert_within_bounds(truth, states)  # across midnight UTC
     # Measured, with the gravity of the 1% grade taken out of the specific force.
     assert all(s.fix == "rtk_fixed" and not s.accel_estimated for s in states)
     assert np.abs(truth.accel[index] - [s.accel_mps2 for s in states]).max() <= 0.01

@@ -11,7 +11,14 @@ import pytest
 from gateways.fix import GnssFix, Rejected
 from gateways.nmea import read_nmea
 from gateways.states import StateEstimator
-from tests.gateways.trajectories import SITE, _nmea, left_turn, nmea_lines, states_of
+from tests.gateways.trajectories import (
+    SITE,
+    _nmea,
+    assert_within_bounds,
+    left_turn,
+    nmea_lines,
+    states_of,
+)
 
 
 def test_a_known_trajectory_comes_out_within_the_bounds() -> None:
@@ -19,16 +26,7 @@ def test_a_known_trajectory_comes_out_within_the_bounds() -> None:
     fixes = list(read_nmea(nmea_lines(truth), name="turn.nmea"))
     assert all(isinstance(f, GnssFix) for f in fixes) and len(fixes) == len(truth.t)
     states = states_of(fixes)
-    index = np.searchsorted(truth.t, [s.t for s in states])
-    assert np.abs(truth.t[index] - [s.t for s in states]).max() < 1e-3  # across midnight
-    position = np.hypot(
-        truth.x[index] - [s.x_m for s in states], truth.y[index] - [s.y_m for s in states]
-    )
-    assert np.percentile(position, 99) <= 0.05, position.max()
-    assert np.abs(truth.speed[index] - [s.speed_mps for s in states]).max() <= 0.05
-    moving = truth.speed[index] > 0.5
-    yaw = np.angle(np.exp(1j * (truth.yaw[index] - [s.yaw_rad for s in states])))
-    assert np.degrees(np.abs(yaw[moving])).max() <= 1.0
+    assert_within_bounds(truth, states)  # across midnight UTC
     assert all(s.fix == "rtk_fixed" and s.accel_estimated for s in states)
     steady = [s for s in states if 1.0 < s.t - truth.t[0] < 7.5]
     assert np.abs(np.array([s.accel_mps2 for s in steady]) - 1.5).max() < 0.05

@@ -140,3 +140,20 @@ def nmea_lines(truth: Truth, *, quality: int = 4, geoid_sep_m: float = 47.1) -> 
             _nmea(f"GNVTG,{truth.heading[i]:.2f},T,,M,{knots:.3f},N,{truth.speed[i] * 3.6:.3f},K,D")
         )
     return lines
+
+
+def assert_within_bounds(truth: Truth, states: list[GatewayState]) -> np.ndarray:
+    """The issue's bounds for a device's log of ``truth``: GNSS time to the millisecond,
+    map-frame position p99 <= 5 cm, speed <= 0.05 m/s, yaw <= 1 deg while moving.  Returns the
+    sample of ``truth`` each state is."""
+    index = np.searchsorted(truth.t, [s.t for s in states])
+    assert np.abs(truth.t[index] - [s.t for s in states]).max() < 1e-3
+    position = np.hypot(
+        truth.x[index] - [s.x_m for s in states], truth.y[index] - [s.y_m for s in states]
+    )
+    assert np.percentile(position, 99) <= 0.05, position.max()
+    assert np.abs(truth.speed[index] - [s.speed_mps for s in states]).max() <= 0.05
+    moving = truth.speed[index] > 0.5
+    yaw_error = np.angle(np.exp(1j * (truth.yaw[index] - [s.yaw_rad for s in states])))
+    assert np.degrees(np.abs(yaw_error[moving])).max() <= 1.0
+    return np.asarray(index)
