@@ -11,6 +11,7 @@ from typing import Literal
 from pydantic import BaseModel, Field
 
 from backend.runs.states import RunState
+from backend.scenarios.schemas import RiskShapeOut
 from backend.types import Key
 from solver.exposure.sampling import START_SPREAD_MAX_M
 
@@ -163,13 +164,6 @@ class CampaignSummary(BaseModel):
     """Present when every valid run has a weight and there are at least two."""
     unmeasured_run_ids: list[int]
     """Completed runs left out because their telemetry is missing or incomplete."""
-
-
-class RiskShapeOut(BaseModel):
-    """The risk value's style knobs (s; solver/risk.py): r(ψ) = 0 at ψ = -m and at ψ = +n."""
-
-    m_s: float
-    n_s: float
 
 
 class CampaignDetail(CampaignOut):

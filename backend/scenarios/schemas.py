@@ -16,6 +16,13 @@ class ParameterOut(BaseModel):
     default: float | None
 
 
+class RiskShapeOut(BaseModel):
+    """The risk value's style knobs (s; solver/risk.py): r(ψ) = 0 at ψ = -m and at ψ = +n."""
+
+    m_s: float
+    n_s: float
+
+
 class ScenarioOut(BaseModel):
     key: str
     name: str
@@ -23,6 +30,9 @@ class ScenarioOut(BaseModel):
     methods: list[str]
     parameters: list[ParameterOut]
     participants: list[dict[str, str]]
+    risk: RiskShapeOut
+    """The m and n every risk value of this scenario's runs is measured with (the live view's
+    too)."""
 
 
 class LaneMarking(BaseModel):

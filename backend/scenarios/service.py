@@ -14,11 +14,13 @@ from backend.scenarios.schemas import (
     MapBounds,
     MapOut,
     ParameterOut,
+    RiskShapeOut,
     ScenarioOut,
     VehicleOut,
 )
 from db.models import ScenarioRow
 from solver import catalog
+from solver.risk import RISK_M_S, RISK_N_S
 from solver.scenario import Scenario, ScenarioError
 
 
@@ -50,6 +52,7 @@ def describe(scenario: Scenario) -> ScenarioOut:
         methods=list(scenario.methods),
         parameters=[ParameterOut(**dataclasses.asdict(p)) for p in scenario.parameters],
         participants=[{"id": p.id, "role": p.role} for p in scenario.participants],
+        risk=RiskShapeOut(m_s=RISK_M_S, n_s=RISK_N_S),
     )
 
 

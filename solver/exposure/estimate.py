@@ -34,7 +34,7 @@ from typing import Literal
 import numpy as np
 from scipy import stats
 
-from solver.risk import SEVERE_RISK, FloatArray, risk_value
+from solver.risk import RISK_M_S, RISK_N_S, SEVERE_RISK, FloatArray, risk_value
 
 Estimator = Literal["plain", "self-normalised"]
 
@@ -133,8 +133,8 @@ def severe_probability(
     signed_pet_s: FloatArray,
     weights: FloatArray,
     *,
-    m_s: float = 6.0,
-    n_s: float = 6.0,
+    m_s: float = RISK_M_S,
+    n_s: float = RISK_N_S,
     confidence: float = 0.95,
     estimator: Estimator = "plain",
 ) -> Estimate:
@@ -149,8 +149,8 @@ def expected_risk(
     signed_pet_s: FloatArray,
     weights: FloatArray,
     *,
-    m_s: float = 6.0,
-    n_s: float = 6.0,
+    m_s: float = RISK_M_S,
+    n_s: float = RISK_N_S,
     confidence: float = 0.95,
     estimator: Estimator = "plain",
 ) -> Estimate:

@@ -1836,6 +1836,7 @@ export interface components {
             participants: {
                 [key: string]: string;
             }[];
+            risk: components["schemas"]["RiskShapeOut"];
         };
         /** Series */
         Series: {

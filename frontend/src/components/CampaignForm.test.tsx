@@ -12,6 +12,7 @@ const scenario: Scenario = {
   methods: ["baseline", "troublemaker"],
   parameters: [],
   participants: [],
+  risk: { m_s: 6, n_s: 6 },
 };
 
 const inputs = (patch: Partial<CampaignInputs> = {}): CampaignInputs => ({

@@ -1,6 +1,6 @@
 import { useCallback } from "react";
 import { symmetricPetRange } from "../lib/psi";
-import { riskBand, SEVERE_FILL, SEVERE_RISK } from "../lib/risk";
+import { type RiskShape, riskBand, SEVERE_FILL, SEVERE_RISK } from "../lib/risk";
 import type { ParticipantColours } from "../live/drawMap";
 import { type LiveStore, PLANNER_WINDOW_S } from "../live/store";
 import { type ChartSeries, LiveChart } from "./LiveChart";
@@ -12,13 +12,17 @@ interface Props {
   targetPetS: number | null;
   /** The ψ the game was told, when calibration moved it off ψ* (s), drawn fainter. */
   commandPetS?: number | null;
+  /** The scenario's m and n (from the API); null until it has loaded: no severe band yet. */
+  risk: RiskShape | null;
 }
 
 /** Half the width of the ψ* line, s. */
 const PSI_LINE_HALF_S = 0.04;
 
-const [SEVERE_LO, SEVERE_HI] = riskBand(SEVERE_RISK);
-const SEVERE = { from: SEVERE_LO, to: SEVERE_HI, fill: SEVERE_FILL };
+function severeBand(risk: RiskShape) {
+  const [from, to] = riskBand(SEVERE_RISK, risk.m_s, risk.n_s);
+  return { from, to, fill: SEVERE_FILL };
+}
 const petRange = (min: number | null, max: number | null) => symmetricPetRange([min, max]);
 
 const line = (psi: number, fill: string) => ({
@@ -32,7 +36,7 @@ const line = (psi: number, fill: string) => ({
  * the severe zone (r(ψ) > 0.85) shaded, the requested ψ* as a line and, fainter, the ψ the game
  * was told when a campaign's calibration moved it. Breaks where the planner had no prediction.
  */
-export function PetChart({ store, colours, targetPetS, commandPetS = null }: Props) {
+export function PetChart({ store, colours, targetPetS, commandPetS = null, risk }: Props) {
   const series = useCallback(
     (): ChartSeries[] =>
       [...store.planners.values()].map((p) => ({
@@ -51,7 +55,7 @@ export function PetChart({ store, colours, targetPetS, commandPetS = null }: Pro
       yLabel="predicted PET (s)"
       yRange={petRange}
       bands={[
-        SEVERE,
+        ...(risk === null ? [] : [severeBand(risk)]),
         ...(commandPetS === null ? [] : [line(commandPetS, "rgba(25, 113, 194, 0.35)")]),
         ...(targetPetS === null ? [] : [line(targetPetS, "rgba(25, 113, 194, 0.8)")]),
       ]}

@@ -4,6 +4,9 @@ import type { PlannerMessage } from "../api/types";
 import { LiveStore } from "../live/store";
 import { PlannerReadout } from "./PlannerReadout";
 
+/** Table I's m = n = 6 s, as the API gives them for the left turn. */
+const TABLE_I = { m_s: 6, n_s: 6 };
+
 function storeWith(frames: Partial<PlannerMessage>[], now = 1000) {
   const store = new LiveStore(() => now);
   frames.forEach((f, i) => {
@@ -25,7 +28,9 @@ function storeWith(frames: Partial<PlannerMessage>[], now = 1000) {
 
 describe("PlannerReadout", () => {
   it("turns the predicted PET into a risk, severe above 0.85", () => {
-    render(<PlannerReadout store={storeWith([{ predicted_pet_s: 1.2 }])} now={1000} />);
+    render(
+      <PlannerReadout risk={TABLE_I} store={storeWith([{ predicted_pet_s: 1.2 }])} now={1000} />,
+    );
     const gauge = screen.getByTestId("risk-gauge");
     // r(1.2) = 1 − 1.44/36 = 0.96
     expect(gauge.dataset.risk).toBe("0.960");
@@ -37,17 +42,25 @@ describe("PlannerReadout", () => {
 
   it("shows the requested ψ* next to the prediction, for the game only", () => {
     const { unmount } = render(
-      <PlannerReadout store={storeWith([{ predicted_pet_s: 1.8 }])} now={1000} targetPetS={2} />,
+      <PlannerReadout
+        risk={TABLE_I}
+        store={storeWith([{ predicted_pet_s: 1.8 }])}
+        now={1000}
+        targetPetS={2}
+      />,
     );
     expect(screen.getByTestId("requested-pet").textContent).toBe(" (ψ* 2.00 s)");
     unmount();
-    render(<PlannerReadout store={storeWith([{ predicted_pet_s: 1.8 }])} now={1000} />);
+    render(
+      <PlannerReadout risk={TABLE_I} store={storeWith([{ predicted_pet_s: 1.8 }])} now={1000} />,
+    );
     expect(screen.queryByTestId("requested-pet")).toBeNull();
   });
 
   it("says what the game was told when a campaign's calibration moved it off ψ*", () => {
     render(
       <PlannerReadout
+        risk={TABLE_I}
         store={storeWith([{ predicted_pet_s: -1.8 }])}
         now={1000}
         targetPetS={-1.5}
@@ -59,18 +72,20 @@ describe("PlannerReadout", () => {
 
   it("is not severe for a comfortable PET, and empty without a prediction", () => {
     const { unmount } = render(
-      <PlannerReadout store={storeWith([{ predicted_pet_s: -5 }])} now={1000} />,
+      <PlannerReadout risk={TABLE_I} store={storeWith([{ predicted_pet_s: -5 }])} now={1000} />,
     );
     expect(screen.getByTestId("risk-gauge").dataset.level).toBe("low");
     unmount();
-    render(<PlannerReadout store={storeWith([{ predicted_pet_s: null }])} now={1000} />);
+    render(
+      <PlannerReadout risk={TABLE_I} store={storeWith([{ predicted_pet_s: null }])} now={1000} />,
+    );
     expect(screen.getByTestId("risk-gauge").dataset.risk).toBe("");
     expect(screen.getByTestId("predicted-pet").textContent).toBe("—");
   });
 
   it("summarises the planner's cycle times against the 100 ms budget", () => {
     const store = storeWith([{ cycle_ms: 10 }, { cycle_ms: 30 }, { cycle_ms: 140 }]);
-    render(<PlannerReadout store={store} now={1000} />);
+    render(<PlannerReadout risk={TABLE_I} store={store} now={1000} />);
     const timing = screen.getByTestId("planner-timing");
     expect(timing.textContent).toContain("cycle 140 ms");
     expect(timing.textContent).toContain("max 140 / 100 ms");
@@ -81,27 +96,33 @@ describe("PlannerReadout", () => {
   it("shows the planner's alarm as an alert, and nothing once it is gone", () => {
     const text = "standoff at the conflict area: target t1 yields";
     const { unmount } = render(
-      <PlannerReadout store={storeWith([{}, { alarm: text }])} now={1000} />,
+      <PlannerReadout risk={TABLE_I} store={storeWith([{}, { alarm: text }])} now={1000} />,
     );
     const alert = screen.getByRole("alert");
     expect(alert.textContent).toBe(text);
     expect(alert.dataset.testid).toBe("planner-alarm");
     unmount();
-    render(<PlannerReadout store={storeWith([{ alarm: text }, { alarm: null }])} now={1000} />);
+    render(
+      <PlannerReadout
+        risk={TABLE_I}
+        store={storeWith([{ alarm: text }, { alarm: null }])}
+        now={1000}
+      />,
+    );
     expect(screen.queryByRole("alert")).toBeNull();
   });
 
   it("keeps the alarm of a run the standoff ended in view after the planner went quiet", () => {
     const text =
       "standoff at the conflict area: target t1 yielded, the VUT did not take the way; run stopped";
-    render(<PlannerReadout store={storeWith([{ alarm: text }], 1000)} now={1010} />);
+    render(<PlannerReadout risk={TABLE_I} store={storeWith([{ alarm: text }], 1000)} now={1010} />);
     expect(screen.getByTestId("planner").className).toContain("stale");
     expect(screen.getByRole("alert").textContent).toBe(text);
   });
 
   it("greys out with its age when the planner goes quiet", () => {
     const store = storeWith([{}], 1000);
-    render(<PlannerReadout store={store} now={1003} />);
+    render(<PlannerReadout risk={TABLE_I} store={store} now={1003} />);
     expect(screen.getByTestId("planner").className).toContain("stale");
     expect(screen.getByTestId("planner").textContent).toContain("stale 3.0 s");
     expect(screen.getByTestId("risk-gauge").dataset.level).toBe("none");

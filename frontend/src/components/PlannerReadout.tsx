@@ -1,5 +1,5 @@
 import { formatSeconds } from "../lib/format";
-import { riskLevel, riskValue, SEVERE_RISK } from "../lib/risk";
+import { type RiskShape, riskLevel, riskValue, SEVERE_RISK } from "../lib/risk";
 import { VEHICLE_STALE_AFTER_S } from "../lib/staleness";
 import { percentile } from "../lib/stats";
 import type { LiveStore } from "../live/store";
@@ -12,6 +12,8 @@ interface Props {
   targetPetS?: number | null;
   /** The ψ the game was told, when a campaign's calibration moved it off ψ* (s). */
   commandPetS?: number | null;
+  /** The scenario's m and n (from the API); null until it has loaded: no risk shown yet. */
+  risk: RiskShape | null;
 }
 
 /** The worker's cycle (backend/worker/executor.py CYCLE_S): a planner slower than this overruns. */
@@ -64,7 +66,13 @@ function PlannerAlarms({ store }: { store: LiveStore }) {
  * The planner, now: predicted PET and the risk it means, the game's strategy per target, and
  * how long its cycles take. Greyed with its age once the planner goes quiet.
  */
-export function PlannerReadout({ store, now, targetPetS = null, commandPetS = null }: Props) {
+export function PlannerReadout({
+  store,
+  now,
+  targetPetS = null,
+  commandPetS = null,
+  risk: shape,
+}: Props) {
   const planner = store.planner;
   if (!planner) {
     return (
@@ -77,7 +85,10 @@ export function PlannerReadout({ store, now, targetPetS = null, commandPetS = nu
   const stale = age > VEHICLE_STALE_AFTER_S;
   const p = planner.value;
   const pet = p.predicted_pet_s;
-  const risk = pet === null || !Number.isFinite(pet) ? null : riskValue(pet);
+  const risk =
+    pet === null || !Number.isFinite(pet) || shape === null
+      ? null
+      : riskValue(pet, shape.m_s, shape.n_s);
 
   // The last TIMING_WINDOW_S of the planner's own output (its clock), so the summary does not
   // depend on the clock offset estimated from the vehicles' states.

@@ -14,6 +14,7 @@ const scenario: Scenario = {
     { name: "vut_speed_mps", label: "VUT speed", unit: "m/s", min: 2, max: 10, default: null },
   ],
   participants: [{ id: "vut", role: "vut" }],
+  risk: { m_s: 6, n_s: 6 },
 };
 
 describe("collectParams", () => {

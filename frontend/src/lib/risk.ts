@@ -9,27 +9,21 @@ import type { components } from "../api/schema.gen";
 /** The style knobs m and n (s) as the API gives them (solver/risk.py is their one home). */
 export type RiskShape = components["schemas"]["RiskShapeOut"];
 
-/**
- * Table I's m and n, s: the default of the live view, whose responses do not carry them yet;
- * a campaign's page uses the {@link RiskShape} of its detail.
- */
-export const RISK_M_S = 6;
-export const RISK_N_S = 6;
-
 /** Risk above which a conflict counts as severe (paper Sec. V: r = 0.85 at |ψ| = 2.32 s). */
 export const SEVERE_RISK = 0.85;
 
 /** How charts shade the severe band of ψ. */
 export const SEVERE_FILL = "rgba(224, 49, 49, 0.12)";
 
-export function riskValue(psiS: number, mS = RISK_M_S, nS = RISK_N_S): number {
+/** m and n come from the API (a scenario's or a campaign's {@link RiskShape}), never a copy. */
+export function riskValue(psiS: number, mS: number, nS: number): number {
   if (!(mS > 0 && nS > 0)) throw new RangeError(`risk knobs must be positive: m=${mS}, n=${nS}`);
   const r = 1 - (psiS * psiS + (mS - nS) * psiS) / (mS * nS);
   return Math.min(1, Math.max(0, r));
 }
 
 /** The ψ interval (s) in which r(ψ) > `risk`: the roots of r(ψ) = risk. */
-export function riskBand(risk: number, mS = RISK_M_S, nS = RISK_N_S): [number, number] {
+export function riskBand(risk: number, mS: number, nS: number): [number, number] {
   // ψ² + (m − n)ψ − (1 − risk)·m n = 0
   const b = mS - nS;
   const c = -(1 - risk) * mS * nS;

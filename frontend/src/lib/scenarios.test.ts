@@ -9,6 +9,7 @@ const scenario = (key: string, name: string, methods: string[]): Scenario => ({
   methods,
   parameters: [],
   participants: [],
+  risk: { m_s: 6, n_s: 6 },
 });
 
 const scenarios = [

@@ -69,6 +69,8 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
   const { map, error: mapError } = useScenarioMap(api, mapKey);
   const activeScenario = scenarios.data?.find((s) => s.key === activeRun?.scenario_key) ?? null;
   const targetPetS = requestedPet(activeRun, activeScenario);
+  // The running run's scenario, else the one picked: its m and n give the risk shown.
+  const shownScenario = scenarios.data?.find((s) => s.key === mapKey) ?? null;
   const commandPetS = commandedPet(activeRun, targetPetS);
   const colours = useMemo(() => new ParticipantColours(), []);
 
@@ -130,7 +132,13 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
           onReset={() => api.resetField()}
           onConfirm={() => api.confirmGo()}
         />
-        <PlannerReadout store={store} now={now} targetPetS={targetPetS} commandPetS={commandPetS} />
+        <PlannerReadout
+          store={store}
+          now={now}
+          targetPetS={targetPetS}
+          commandPetS={commandPetS}
+          risk={shownScenario?.risk ?? null}
+        />
         {mapError && <p className="error">Map not loaded: {mapError}</p>}
         <LiveMap store={store} map={map} colours={colours} probe={probe} />
         <div className="charts">
@@ -140,6 +148,7 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
             colours={colours}
             targetPetS={targetPetS}
             commandPetS={commandPetS}
+            risk={shownScenario?.risk ?? null}
           />
         </div>
       </section>
