@@ -3,6 +3,7 @@ cancelling, and Table II and the report over completed runs' persisted telemetry
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from typing import Any
@@ -11,6 +12,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from backend.auth.service import ensure_user
+from backend.live.frames import LiveFrame
+from backend.live.hub import encode_frame
 from config.settings import Settings
 from db.models import CommandRecord, Run, TelemetrySample
 from db.session import session_scope
@@ -384,9 +387,10 @@ def test_the_live_clients_hear_of_a_campaign_once_its_runs_are_committed(
     url = settings.database_url
     seen: list[tuple[dict[str, Any], int]] = []
 
-    def broadcast(frame: dict[str, Any]) -> None:
+    def broadcast(frame: LiveFrame) -> None:
+        wire = json.loads(encode_frame(frame))  # what a browser would get
         with session_scope(url) as session:  # another connection: sees only what is committed
-            seen.append((frame, session.query(Run).filter(Run.campaign_id.isnot(None)).count()))
+            seen.append((wire, session.query(Run).filter(Run.campaign_id.isnot(None)).count()))
 
     monkeypatch.setattr(client.app.state.ctx.hub, "broadcast", broadcast)  # type: ignore[attr-defined]
     headers = login(client)
