@@ -8,6 +8,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
@@ -17,6 +18,7 @@ from sqlalchemy.orm import Session
 
 from db.models import CommandRecord, Run, TelemetrySample
 from recorder.recorder import TELEMETRY_COLUMNS
+from solver.site import Site
 
 
 class Series(BaseModel):
@@ -98,9 +100,25 @@ def _planner_series(frames: list[dict[str, Any]]) -> dict[str, PlannerSeries]:
 
 
 def export_table(session: Session, run: Run) -> pa.Table:
-    """The run's telemetry as one table (columns EXPORT_COLUMNS), for CSV and Parquet."""
+    """The run's telemetry as one table (columns EXPORT_COLUMNS), for CSV and Parquet; a run
+    on a site (``runs.site``) also gets every sample's WGS84 position and its UTM easting and
+    northing in the site's zone (``utm_epsg`` in the table's metadata), as track surveys use."""
     rows = _rows(session, run, EXPORT_COLUMNS)
-    return pa.table({c: [r[i] for r in rows] for i, c in enumerate(EXPORT_COLUMNS)})
+    columns = {c: [r[i] for r in rows] for i, c in enumerate(EXPORT_COLUMNS)}
+    if run.site is None:
+        return pa.table(columns)
+    site = Site.from_dict(run.site)
+    x, y = np.asarray(columns["x_m"], dtype=float), np.asarray(columns["y_m"], dtype=float)
+    lat, lon, _ = site.to_wgs84(x, y)
+    easting, northing = site.to_utm(x, y)
+    columns |= {
+        "lat_deg": lat.tolist(),
+        "lon_deg": lon.tolist(),
+        "utm_easting_m": easting.tolist(),
+        "utm_northing_m": northing.tolist(),
+    }
+    epsg = str(site.utm_crs().to_epsg())
+    return pa.table(columns, metadata={"utm_epsg": epsg, "site": site.name})
 
 
 def as_csv(table: pa.Table) -> bytes:

@@ -5,12 +5,15 @@ the simulated field."""
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 import threading
 import time
 from pathlib import Path
 
+import httpx
 import numpy as np
 import pytest
 
@@ -123,3 +126,15 @@ def test_a_run_with_a_real_vut_and_a_simulated_target(
         vut_speed = np.asarray(telemetry["participants"]["vut"]["speed_mps"])
         assert vut_speed.max() == pytest.approx(CRUISE_MPS, abs=0.05)
         assert len(vut_speed) > 20 * 3  # 20 Hz for more than 3 s
+        # Exported with WGS84 and UTM positions (zone 17 N at Ann Arbor), as surveys use them.
+        csv_text = httpx.get(
+            f"{stack.url}/api/runs/{run_id}/telemetry.csv", headers=stack.headers, timeout=30
+        ).text
+        rows = list(csv.DictReader(io.StringIO(csv_text)))
+        vut_rows = [r for r in rows if r["participant"].strip('"') == "vut"]
+        assert vut_rows
+        for r in vut_rows[:: max(1, len(vut_rows) // 10)]:
+            assert abs(float(r["lat_deg"]) - 42.3005) < 0.01
+            assert abs(float(r["lon_deg"]) + 83.6985) < 0.01
+            assert 250_000 < float(r["utm_easting_m"]) < 300_000
+            assert 4_680_000 < float(r["utm_northing_m"]) < 4_690_000
