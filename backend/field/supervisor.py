@@ -77,7 +77,8 @@ class FieldSupervisor:
         self.on_participant_estop = on_participant_estop
         """Called with (participant, why) when a participant goes into ``estopped`` while the
         field is not latched: the field then e-stops and latches as for the operator's."""
-        self._modes: dict[str, str | None] = {}
+        self.seen_modes: dict[str, str | None] = {}
+        """The mode each participant was in at the last tick."""
         self.view = FieldView()
         self.safety = SafetyState()
         """The latch and the hold (kept in Postgres by backend/field/service.py)."""
@@ -160,8 +161,8 @@ class FieldSupervisor:
         instructor's reset do not latch the field again."""
         for pid, link in self.hub.links().items():
             mode = link.status.mode if link.status is not None else None
-            before = self._modes.get(pid)
-            self._modes[pid] = mode
+            before = self.seen_modes.get(pid)
+            self.seen_modes[pid] = mode
             if (
                 mode == "estopped"
                 and before != "estopped"

@@ -173,7 +173,8 @@ def test_a_participants_own_e_stop_latches_the_field(
     reset does not latch it again while the participants are still e-stopped."""
     headers = login(client)
     _status(client, settings, "t1", "ready", "ready")
-    wait_for("the supervisor to see t1", lambda: _field(client, headers)["state"] != "estopped")
+    supervisor = client.app.state.ctx.supervisor  # type: ignore[attr-defined]
+    wait_for("the supervisor to see t1 ready", lambda: supervisor.seen_modes.get("t1") == "ready")
     _status(client, settings, "t1", "estopped", "e-stop: maximum braking")
     field = wait_for(
         "the latch",
