@@ -3,11 +3,14 @@ UDP input from a device, and bad input answered without a traceback."""
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
+import os
 import socket
 import threading
 import time
+import tty
 from pathlib import Path
 
 import numpy as np
@@ -161,3 +164,39 @@ def test_a_replay_publishes_on_the_field_at_the_logs_pace(
     assert 1.7 < spread < 3.0, spread
     statuses = [m for _, m in seen if isinstance(m, StatusMsg)]
     assert statuses[-1].online is False and any(s.mode == "idle" for s in statuses)
+
+
+def test_nmea_from_a_serial_port(site_file: Path, tmp_path: Path) -> None:
+    """A receiver on a serial line: a pseudo-terminal stands in for /dev/ttyUSB0 (pyserial
+    opens it as it opens a USB serial adapter)."""
+    master, slave = os.openpty()
+    tty.setraw(slave)  # a serial line: no echo, no line editing
+    stop = threading.Event()
+    out = tmp_path / "serial.jsonl"
+    items = cli_gateway._nmea_live(cli_gateway._serial_lines(os.ttyname(slave), 115200, stop), None)
+    err = io.StringIO()
+    worker = threading.Thread(
+        target=cli_gateway.run_gateway,
+        kwargs=dict(items=items, site=SITE, participant="t1", out=out, rate_hz=20.0,
+                    replay=False, stop=stop, err=err),
+    )  # fmt: skip
+    worker.start()
+    try:
+        # As a receiver does, it keeps sending (a port being opened drops what came before):
+        # one second of epochs per pass, each pass later than the last, and a broken sentence.
+        truth = left_turn(duration_s=1.0)
+        for k in range(20):
+            later = dataclasses.replace(truth, t=truth.t + 2.0 * k)
+            for line in nmea_lines(later):
+                os.write(master, (line + "\r\n").encode())
+            os.write(master, b"$GNRMC,bad*00\r\n")
+            time.sleep(0.2)
+            if err.getvalue().count("does not match") >= 2:  # a whole pass read between two
+                break
+        wait_until(lambda: err.getvalue().count("does not match") >= 2, timeout_s=5)
+    finally:
+        stop.set()
+        worker.join(timeout=5)
+        os.close(master)
+        os.close(slave)
+    assert len(_states(out)) >= 20, err.getvalue()[-2000:]  # a whole second: 100 Hz in, 20 out
