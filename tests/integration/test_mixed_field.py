@@ -1,11 +1,12 @@
-"""A mixed field end to end (issue 15): the VUT is a real device's stream through a gateway —
-GNSS solutions of a vehicle that waits at its start pose until the run starts, then drives its
-route — and the target is simulated.  The run arms, runs, is recorded, and is measured, as on
-the simulated field."""
+"""A mixed field end to end (issue 15): the VUT is a VBOX through a gateway — live GNSS
+solutions while it waits at its start pose until the run starts, then a .vbo log of its drive
+along its route, replayed through the VBO reader — and the target is simulated.  The run
+arms, runs, is recorded, and is measured, as on the simulated field."""
 
 from __future__ import annotations
 
 import csv
+import datetime as dt
 import io
 import json
 import math
@@ -19,11 +20,13 @@ import pytest
 
 from gateways.fix import GnssFix
 from gateways.runtime import Gateway
+from gateways.vbo import read_vbo
 from mqtt_bridge.client import MqttLink
 from mqtt_bridge.participant import offline_will
 from solver import catalog
 from solver.site import Site
 from solver.tracking import PathProjector
+from tests.gateways.trajectories import START, Truth, vbo_text
 from tests.stack import running_stack
 
 pytestmark = [pytest.mark.database, pytest.mark.broker, pytest.mark.slow]
@@ -38,8 +41,9 @@ ACCEL_MPS2 = 2.0
 
 
 class VboxInTheVut:
-    """The VUT as its VBOX reports it: at its start pose until the field starts it (the VUT's
-    own driver goes on the start signal), then along its route."""
+    """The VUT as its VBOX reports it: live at its start pose until the field starts it (the
+    VUT's own driver goes on the start signal), then the replay of a .vbo log of the drive
+    along its route, at the log's pace, through the VBO reader."""
 
     def __init__(self, gateway: Gateway) -> None:
         scenario = catalog.get("left-turn")
@@ -51,35 +55,53 @@ class VboxInTheVut:
         self.started_at: float | None = None
         self.thread = threading.Thread(target=self._run, daemon=True)
 
-    def _pose(self, now: float) -> tuple[float, float, float, float, float]:
-        if self.started_at is None:
-            s, v, a = self.s0, 0.0, 0.0
-        else:
-            t = now - self.started_at
-            t_acc = CRUISE_MPS / ACCEL_MPS2
-            if t < t_acc:
-                s, v, a = self.s0 + 0.5 * ACCEL_MPS2 * t * t, ACCEL_MPS2 * t, ACCEL_MPS2
-            else:
-                s = self.s0 + 0.5 * CRUISE_MPS * t_acc + CRUISE_MPS * (t - t_acc)
-                v, a = CRUISE_MPS, 0.0
+    def _fix(self, t: float, s: float, v: float, a: float) -> GnssFix:
         x, y = (float(c) for c in self.route.point_at(s))
-        return x, y, float(self.route.yaw_at(s)), v, a
+        lat, lon, alt = SITE.to_wgs84(x, y, 0.0)
+        heading = float(SITE.heading_from_yaw(float(self.route.yaw_at(s))))
+        return GnssFix(t=t, lat_deg=float(lat), lon_deg=float(lon), alt_m=float(alt),
+                       speed_mps=v, heading_deg=heading, accel_mps2=a, quality="rtk_fixed",
+                       satellites=14, where="vbox")  # fmt: skip
+
+    def _drive_log(self, t0: float) -> list[GnssFix]:
+        """A .vbo log of the drive from ``t0``, read back by the gateway's reader."""
+        t = np.arange(0.0, 15.0, 1.0 / DEVICE_HZ)
+        t_acc = CRUISE_MPS / ACCEL_MPS2
+        v = np.minimum(ACCEL_MPS2 * t, CRUISE_MPS)
+        a = np.where(t < t_acc, ACCEL_MPS2, 0.0)
+        s = self.s0 + np.where(
+            t < t_acc, 0.5 * ACCEL_MPS2 * t * t, 0.5 * CRUISE_MPS * t_acc + CRUISE_MPS * (t - t_acc)
+        )
+        xy = self.route.point_at(s)
+        lat, lon, alt = SITE.to_wgs84(xy[:, 0], xy[:, 1], np.zeros_like(s))
+        yaw = self.route.yaw_at(s)
+        truth = Truth(t0 + t, xy[:, 0], xy[:, 1], yaw, v, a, lat, lon, alt,
+                      SITE.heading_from_yaw(yaw))  # fmt: skip
+        created = dt.datetime.fromtimestamp(t0, tz=dt.UTC)
+        text = vbo_text(truth).replace(
+            f"File created on {START:%d/%m/%Y} @ {START:%H:%M}",
+            f"File created on {created:%d/%m/%Y} @ {created:%H:%M}",
+        )
+        fixes = [f for f in read_vbo(text.splitlines(), name="vut.vbo") if isinstance(f, GnssFix)]
+        assert len(fixes) == len(t)
+        return fixes
 
     def _run(self) -> None:
         next_t = time.monotonic()
-        while not self.stop.is_set():
+        while not self.stop.is_set() and self.started_at is None:
             now = time.time()
-            if self.started_at is None and self.gateway.status().mode == "running":
+            if self.gateway.status().mode == "running":
                 self.started_at = now
-            x, y, yaw, v, a = self._pose(now)
-            lat, lon, alt = SITE.to_wgs84(x, y, 0.0)
-            self.gateway.feed(
-                GnssFix(t=now, lat_deg=float(lat), lon_deg=float(lon), alt_m=float(alt),
-                        speed_mps=v, heading_deg=float(SITE.heading_from_yaw(yaw)),
-                        accel_mps2=a, quality="rtk_fixed", satellites=14, where="vbox")
-            )  # fmt: skip
+                break
+            self.gateway.feed(self._fix(now, self.s0, 0.0, 0.0))
             next_t += 1.0 / DEVICE_HZ
             self.stop.wait(max(0.0, next_t - time.monotonic()))
+        if self.started_at is None:
+            return
+        for fix in self._drive_log(self.started_at):  # replayed at the log's own pace
+            if self.stop.wait(max(0.0, fix.t - time.time())):
+                return
+            self.gateway.feed(fix)
 
 
 def test_a_run_with_a_real_vut_and_a_simulated_target(
