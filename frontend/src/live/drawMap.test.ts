@@ -57,7 +57,7 @@ describe("the site", () => {
   const view = { scale: 4, cx: 0, cy: 0, widthPx: 400, heightPx: 300 };
 
   it("points the north arrow up when +x is east, and names the site", () => {
-    const { ctx, texts } = recorder();
+    const { ctx, calls, texts } = recorder();
     drawSite(ctx, view as never, site, 400, new ParticipantColours(), { vehicles: {} } as never);
     const north = texts.find(([t]) => t === "N");
     expect(north).toBeDefined();
@@ -66,6 +66,10 @@ describe("the site", () => {
     expect(y).toBeLessThan(30); // above the arrow's centre: up on the screen
     expect(texts.some(([t]) => t.startsWith("millbrook · x 90.0° from N"))).toBe(true);
     expect(texts.some(([t]) => t === "origin 52.00000° N, 0.50000° W")).toBe(true);
+    // t1's area is traced as a closed outline through its three corners.
+    const traced = calls.filter(([name]) => name === "moveTo" || name === "lineTo");
+    expect(traced.length).toBeGreaterThanOrEqual(3);
+    expect(calls.some(([name]) => name === "closePath")).toBe(true);
   });
 
   it("turns the arrow with the bearing: north to the right when +x points north", () => {
