@@ -66,10 +66,17 @@ describe("the site", () => {
     expect(y).toBeLessThan(30); // above the arrow's centre: up on the screen
     expect(texts.some(([t]) => t.startsWith("millbrook · x 90.0° from N"))).toBe(true);
     expect(texts.some(([t]) => t === "origin 52.00000° N, 0.50000° W")).toBe(true);
-    // t1's area is traced as a closed outline through its three corners.
-    const traced = calls.filter(([name]) => name === "moveTo" || name === "lineTo");
-    expect(traced.length).toBeGreaterThanOrEqual(3);
-    expect(calls.some(([name]) => name === "closePath")).toBe(true);
+    // t1's area is traced as a closed outline through its three corners: three more points
+    // and one more closed path than the same site without it.
+    const bare = recorder();
+    const noAreas = { ...site, participant_areas: {} };
+    drawSite(bare.ctx, view as never, noAreas, 400, new ParticipantColours(), {
+      vehicles: {},
+    } as never);
+    const count = (log: Array<[string, number[]]>, ...names: string[]) =>
+      log.filter(([name]) => names.includes(name)).length;
+    expect(count(calls, "moveTo", "lineTo") - count(bare.calls, "moveTo", "lineTo")).toBe(3);
+    expect(count(calls, "closePath") - count(bare.calls, "closePath")).toBe(1);
   });
 
   it("turns the arrow with the bearing: north to the right when +x points north", () => {
