@@ -28,7 +28,7 @@ import numpy as np
 import shapely
 from pyproj import CRS, Transformer
 from pyproj.enums import TransformDirection
-from shapely.geometry import Point, Polygon
+from shapely.geometry import MultiPolygon, Point, Polygon
 
 
 class SiteError(ValueError):
@@ -52,6 +52,9 @@ class Site:
     drivable_area: Polygon | None = None
     participant_areas: Mapping[str, Polygon] = field(default_factory=dict)
     _enu: Transformer = field(init=False, repr=False, compare=False)
+    # Each participant's area within the drivable one, computed once: the geofence is checked
+    # at 10 Hz per participant, and a polygon intersection costs more than the check itself.
+    _allowed: dict[str, Polygon | MultiPolygon] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         o = self.origin
@@ -69,6 +72,21 @@ class Site:
             if not area.is_valid or area.area <= 0.0:
                 raise SiteError(f"{what}: not a simple polygon with an area")
             shapely.prepare(area)
+        object.__setattr__(self, "_allowed", self._intersect_areas())
+
+    def _intersect_areas(self) -> dict[str, Polygon | MultiPolygon]:
+        allowed: dict[str, Polygon | MultiPolygon] = {}
+        for pid, own in self.participant_areas.items():
+            if self.drivable_area is None:
+                allowed[pid] = own
+                continue
+            inter = own.intersection(self.drivable_area)
+            if not isinstance(inter, Polygon | MultiPolygon) or inter.area <= 0.0:
+                # A participant that may be nowhere cannot be armed; say so when the site loads.
+                raise SiteError(f"participant_areas.{pid} does not overlap the drivable_area")
+            shapely.prepare(inter)
+            allowed[pid] = inter
+        return allowed
 
     # -- frames ----------------------------------------------------------------------------
     def to_map(
@@ -137,16 +155,10 @@ class Site:
             found["drivable_area"] = self.drivable_area
         return found
 
-    def allowed_area(self, participant: str) -> Polygon | None:
+    def allowed_area(self, participant: str) -> Polygon | MultiPolygon | None:
         """Where ``participant`` may be: its own area within the drivable one (either may be
         missing; None when the site sets neither)."""
-        own = self.participant_areas.get(participant)
-        if own is None:
-            return self.drivable_area
-        if self.drivable_area is None:
-            return own
-        allowed = own.intersection(self.drivable_area)
-        return allowed if isinstance(allowed, Polygon) else Polygon(own.exterior)
+        return self._allowed.get(participant, self.drivable_area)
 
     def inside(self, participant: str, x_m: float, y_m: float) -> bool:
         """Whether the point is in ``participant``'s allowed area (true where none is set)."""

@@ -128,6 +128,39 @@ def test_geofences_in_either_frame() -> None:
     assert Site.from_dict(SITES[0]).inside("anyone", 1e5, 1e5)  # no fence, no limit
 
 
+def test_a_participant_area_is_cut_to_the_drivable_area_even_in_two_pieces() -> None:
+    # A U-shaped drivable area and a bar across both arms: the allowed area is two pieces,
+    # and the gap between the arms stays forbidden.
+    site = Site.from_dict(
+        {
+            **SITES[0],
+            "drivable_area": {
+                "frame": "map",
+                "points": [
+                    [0, 0],
+                    [30, 0],
+                    [30, 30],
+                    [20, 30],
+                    [20, 10],
+                    [10, 10],
+                    [10, 30],
+                    [0, 30],
+                ],
+            },
+            "participant_areas": {
+                "t1": {"frame": "map", "points": [[-5, 15], [35, 15], [35, 25], [-5, 25]]}
+            },
+        }
+    )
+    area = site.allowed_area("t1")
+    assert area is not None and area.geom_type == "MultiPolygon"
+    assert area.area == pytest.approx(200.0)
+    assert site.inside("t1", 5.0, 20.0) and site.inside("t1", 25.0, 20.0)
+    assert not site.inside("t1", 15.0, 20.0)  # between the arms: outside the drivable area
+    assert not site.inside("t1", 5.0, 5.0)  # drivable, but not in t1's own area
+    assert site.allowed_area("t1") is area  # computed once, not per check
+
+
 def _latlon(raw: dict, x: float, y: float) -> tuple[float, float]:
     lat, lon, _ = Site.from_dict(raw).to_wgs84(x, y)
     return float(lat), float(lon)
@@ -148,6 +181,15 @@ def _latlon(raw: dict, x: float, y: float) -> tuple[float, float]:
             "not a simple polygon",
         ),
         ({"participant_areas": []}, "participant_areas"),
+        (
+            {
+                "drivable_area": {"frame": "map", "points": [[0, 0], [10, 0], [10, 10], [0, 10]]},
+                "participant_areas": {
+                    "t1": {"frame": "map", "points": [[20, 0], [30, 0], [30, 10], [20, 10]]}
+                },
+            },
+            "participant_areas.t1 does not overlap the drivable_area",
+        ),
     ],
 )
 def test_a_wrong_site_file_says_what_is_wrong(change: dict, says: str) -> None:
