@@ -15,6 +15,7 @@ from solver.closedloop import RunLoop
 from solver.result import RunResult
 from solver.scenario import ConcreteScenario
 from solver.site import Site
+from solver.vut_fit import FollowerParams
 
 FIELD = "lockstep"
 SETTLE_BEFORE_START_S = 0.3
@@ -43,6 +44,7 @@ def run_lockstep(
     run_id: int = 1,
     psi_command_s: float | None = None,
     site: Site | None = None,
+    vut_model: FollowerParams | None = None,
 ) -> LockstepRun:
     field = Lockstep(
         scenario_key=concrete.scenario.key,
@@ -74,7 +76,13 @@ def run_lockstep(
 
     link.subscribe(all_participants(FIELD, "state"), record)
     field.run_for(SETTLE_BEFORE_START_S)
-    loop = RunLoop(concrete, method=method, t_start_s=field.t_s, psi_command_s=psi_command_s)
+    loop = RunLoop(
+        concrete,
+        method=method,
+        t_start_s=field.t_s,
+        psi_command_s=psi_command_s,
+        vut_model=vut_model,
+    )
     cloud = CloudLoop(
         loop=loop, link=link, field_id=FIELD, run_id=run_id, clock=lambda: field.t_s, site=site
     )

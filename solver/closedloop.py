@@ -35,6 +35,7 @@ from solver.result import PlannerSummary, RunResult, Spread, StandoffSummary
 from solver.scenario import ConcreteScenario, ParticipantSpec
 from solver.standoff import CLEAR_ACCEL_MPS2, CLEAR_SPEED_MPS, Approach, Standoff, StandoffMonitor
 from solver.trajectory import Trajectory, TrajectoryLimits, speed_profile
+from solver.vut_fit import FollowerParams
 
 METHODS = ("baseline", "troublemaker")
 HORIZON_S = 3.0
@@ -134,7 +135,7 @@ class _TargetGame:
         self.output = SafeOutput(MotionPlanner(self.limits, output_dt_s=TRAJECTORY_DT_S))
         path = scenario.path(scenario.vut.id)
         self.route = RouteSpeed.build(
-            path.s, path.curvature, cruise_mps=loop.vut_cruise_mps, config=config
+            path.s, path.curvature, cruise_mps=loop.model_cruise_mps, config=config
         )
         self.last: Trajectory | None = None
         self.last_plan: GamePlan | None = None
@@ -149,9 +150,12 @@ class RunLoop:
         t_start_s: float,
         game_config: GameConfig | None = None,
         psi_command_s: float | None = None,
+        vut_model: FollowerParams | None = None,
     ) -> None:
         """``psi_command_s``: the ψ the game aims at when it is not the run's ψ* (a campaign's
-        run-to-run calibration, solver.calibration); the PET error is always against ψ*."""
+        run-to-run calibration, solver.calibration); the PET error is always against ψ*.
+        ``vut_model``: what a campaign has learnt of this VUT (solver.vut_fit); the game's
+        follower is built from it instead of the paper's driver."""
         if method not in METHODS:
             raise ValueError(f"method {method!r} is not one of {', '.join(METHODS)}")
         self.concrete = concrete
@@ -174,11 +178,19 @@ class RunLoop:
         if not np.isfinite(self.psi_command_s):
             raise ValueError(f"psi_command_s must be finite, got {psi_command_s}")
         self.vut_cruise_mps = float(params.get("vut_cruise_speed_mps", DEFAULT_VUT_CRUISE_MPS))
+        """The set speed the VUT is sent."""
+        self.vut_model = vut_model
+        self.model_cruise_mps = self.vut_cruise_mps * (
+            1.0 if vut_model is None else vut_model.cruise_scale
+        )
+        """The speed the game expects the VUT to drive at (its own, where it was learnt)."""
         self._games: dict[str, _TargetGame] = {}
         self._log = _PlannerLog()
         self._standoffs = {t.id: StandoffMonitor(t.id) for t in self.scenario.targets}
         if method == "troublemaker":
             config = game_config or GameConfig()
+            if vut_model is not None:
+                config = vut_model.config(config)
             self._games = {t.id: _TargetGame(self, t, config) for t in self.scenario.targets}
 
     # -- input -----------------------------------------------------------------------------
@@ -276,7 +288,7 @@ class RunLoop:
                     psi_target_s=self.psi_command_s,
                     t_s=t_s,
                     interaction_elapsed_s=elapsed,
-                    follower_v_ref_mps=self.vut_cruise_mps,
+                    follower_v_ref_mps=self.model_cruise_mps,
                     follower_route=game.route,
                     follower_accel_mps2=self.tracks[self.scenario.vut.id].accel(),
                 )

@@ -76,15 +76,14 @@ class FollowerParams:
     """The VUT's own speed over the set speed."""
     lat_accel_mps2: float = 2.0
 
-    def pet_s(self, strategy: Strategy) -> float:
-        return self.pet_behind_s if strategy == "rush" else self.pet_front_s
-
-    def config(self, base: GameConfig, strategy: Strategy) -> GameConfig:
-        """The game's configuration with these parameters for one passing order."""
+    def config(self, base: GameConfig) -> GameConfig:
+        """The game's configuration with this VUT model (its speed is the caller's: the
+        planner's follower reference is the set speed times ``cruise_scale``)."""
         return replace(
             base,
             follower_reaction_s=self.reaction_s,
-            follower_pet_s=self.pet_s(strategy),
+            follower_pet_s=self.pet_behind_s,
+            follower_pet_front_s=self.pet_front_s,
             follower_lat_accel_mps2=self.lat_accel_mps2,
         )
 
@@ -208,9 +207,8 @@ class _Replayer:
             if strategy is None or leader_crossing_s is None:
                 response = free
             else:
-                gate = gate_time(
-                    strategy, leader_crossing_s - t, replace(cfg, follower_pet_s=pet_s)
-                )
+                tau = replace(cfg, follower_pet_s=pet_s, follower_pet_front_s=pet_s)
+                gate = gate_time(strategy, leader_crossing_s - t, tau)
                 response = self.qp.respond(
                     strategy, sit, gate_s=gate, geometry=tr.geometry, free=free
                 )

@@ -430,5 +430,5 @@ class FollowerQP:
 def gate_time(strategy: Strategy, leader_crossing_s: float, config: GameConfig) -> float:
     """The follower's gate time from the leader's crossing time of its strategy threshold."""
     if strategy == "rush":
-        return leader_crossing_s + config.follower_pet_s
-    return leader_crossing_s - config.follower_pet_s
+        return leader_crossing_s + config.follower_pet("rush")
+    return leader_crossing_s - config.follower_pet("yield")

@@ -213,7 +213,7 @@ class _Strategy:
     def free_boundary(self) -> float:
         """The crossing time T at which the follower's gate starts to bind its free response
         (rush: it binds for later T; yield: for earlier T)."""
-        fq, tau = self.p._follower, self.p.config.follower_pet_s
+        fq, tau = self.p._follower, self.p.config.follower_pet(self.strategy)
         limit = fq.gate_limit(self.strategy, self.free, self.geometry, self.sit)
         if self.rush:
             # Beyond the horizon the model does not enter before the gate either.

@@ -194,6 +194,9 @@ class GameConfig:
     """τ, the minimum post-encroachment time the VUT model keeps with the target (s): in rush it
     does not enter the area until τ after the target has left it; in yield it must have left
     the area τ before the target enters (docs/method.md §3)."""
+    follower_pet_front_s: float | None = None
+    """τ in yield only, where a learnt VUT keeps another margin ahead of a target than behind
+    one (solver/vut_fit.py); None: ``follower_pet_s``."""
     gate_speed_mps: float = 20.0
     """V, the speed at which the follower's safety bound moves when its gate opens (rush) or
     closes (yield) (m/s): faster than the VUT, so the gate acts at its time."""
@@ -210,6 +213,12 @@ class GameConfig:
     """Relative cost advantage the other strategy needs to replace the previous cycle's one."""
     solver: SolverOptions = field(default_factory=SolverOptions)
 
+    def follower_pet(self, strategy: Strategy) -> float:
+        """τ of one strategy (s)."""
+        if strategy == "yield" and self.follower_pet_front_s is not None:
+            return self.follower_pet_front_s
+        return self.follower_pet_s
+
     def __post_init__(self) -> None:
         if not (2 <= self.horizon <= 200):
             raise GameError(f"game config: horizon N = {self.horizon} outside [2, 200]")
@@ -217,6 +226,10 @@ class GameConfig:
             raise GameError(f"game config: dt = {self.dt_s} s outside [0.01, 1]")
         if self.s_safe_m < 0.0 or self.follower_pet_s < 0.0 or self.delta_s <= 0.0:
             raise GameError("game config: need s_safe >= 0, follower_pet_s >= 0, delta > 0")
+        if self.follower_pet_front_s is not None and not self.follower_pet_front_s >= 0.0:
+            raise GameError(
+                f"game config: follower_pet_front_s = {self.follower_pet_front_s} must be >= 0"
+            )
         if self.gate_speed_mps <= self.follower.v_max_mps:
             raise GameError(
                 f"game config: gate speed {self.gate_speed_mps} m/s must exceed the VUT model's "

@@ -37,7 +37,7 @@ def _model_vut(
 ) -> RunTrace:
     """A VUT that is the follower model: every 0.2 s it solves the model's QP and carries out the
     first acceleration it is free to choose after its reaction time, as a driver would."""
-    cfg = params.config(GameConfig(), strategy)
+    cfg = params.config(GameConfig())
     qp = FollowerQP(cfg)
     cruise = params.cruise_scale * SET_SPEED
     route = RouteSpeed.build(ROUTE_S, STRAIGHT, cruise_mps=cruise, config=cfg)
@@ -172,3 +172,20 @@ def test_a_broken_trace_says_what_is_wrong() -> None:
         replace(good, t_s=good.t_s[::-1].copy())
     with pytest.raises(VutFitError, match="too short"):
         fit_run(good, until_s=float(good.t_s[0]) + 0.4)
+
+
+def test_the_closed_loop_builds_its_follower_from_a_learnt_model() -> None:
+    from solver import catalog
+    from solver.closedloop import RunLoop
+
+    concrete = catalog.get("left-turn").concrete({"vut_cruise_speed_mps": 8.0})
+    learnt = FollowerParams(reaction_s=1.0, pet_behind_s=3.0, pet_front_s=2.0, cruise_scale=0.75)
+    loop = RunLoop(concrete, method="troublemaker", t_start_s=0.0, vut_model=learnt)
+    plain = RunLoop(concrete, method="troublemaker", t_start_s=0.0)
+    config = next(iter(loop._games.values())).planner.config
+    assert (config.follower_pet("rush"), config.follower_pet("yield")) == (3.0, 2.0)
+    assert config.follower_reaction_s == 1.0
+    assert loop.vut_cruise_mps == plain.vut_cruise_mps == 8.0  # the VUT is still sent its speed
+    assert loop.model_cruise_mps == 6.0 and plain.model_cruise_mps == 8.0
+    default = next(iter(plain._games.values())).planner.config
+    assert default.follower_pet("rush") == default.follower_pet("yield") == 1.0
