@@ -40,6 +40,7 @@ its prior.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -190,13 +191,16 @@ class _Replayer:
         cruise_mps: float,
         strategy: Strategy | None,
         leader_crossing_s: float | None,
-        pet_s: float = 1.0,
+        pets_s: Sequence[float] = (1.0,),
     ) -> FloatArray:
-        """Mean squared prediction error (m²) at each replay time: the model without the safety
-        rows when ``strategy`` is None, else its response to the realised gate with margin
-        ``pet_s`` (τ enters only the gate time, so one QP serves every τ)."""
+        """Mean squared prediction error (m²) at each replay time (rows) for each margin τ
+        (columns): the model without the safety rows when ``strategy`` is None, else its
+        response to the realised gate.  τ enters only the gate time, so each cycle's reference,
+        situation and free response serve every τ."""
         tr, cfg = self.trace, self.config
-        out = np.empty(len(times))
+        taus = [replace(cfg, follower_pet_s=p, follower_pet_front_s=p) for p in pets_s]
+        t_cmp = self.t_pred[self.compare]
+        out = np.empty((len(times), len(taus)))
         for i, t in enumerate(times):
             s, v, a = _state_at(tr, t)
             reference = FollowerReference.build(
@@ -204,18 +208,17 @@ class _Replayer:
             )
             sit = self.qp.situation(s_m=s, v_mps=v, accel_mps2=a, reference=reference)
             free = self.qp.free(sit)
-            if strategy is None or leader_crossing_s is None:
-                response = free
-            else:
-                tau = replace(cfg, follower_pet_s=pet_s, follower_pet_front_s=pet_s)
-                gate = gate_time(strategy, leader_crossing_s - t, tau)
-                response = self.qp.respond(
-                    strategy, sit, gate_s=gate, geometry=tr.geometry, free=free
-                )
-            predicted = response.states[1:, 0][self.compare]
-            t_cmp = t + self.t_pred[self.compare]
-            recorded = np.interp(t_cmp, tr.t_s, tr.vut_s_m)
-            out[i] = float(np.mean((predicted - recorded) ** 2))
+            recorded = np.interp(t + t_cmp, tr.t_s, tr.vut_s_m)
+            for j, tau in enumerate(taus):
+                if strategy is None or leader_crossing_s is None:
+                    response = free
+                else:
+                    gate = gate_time(strategy, leader_crossing_s - t, tau)
+                    response = self.qp.respond(
+                        strategy, sit, gate_s=gate, geometry=tr.geometry, free=free
+                    )
+                predicted = response.states[1:, 0][self.compare]
+                out[i, j] = float(np.mean((predicted - recorded) ** 2))
         return out
 
 
@@ -287,27 +290,28 @@ def _fit_speed(
     crossing: float | None,
     pet_s: float,
 ) -> tuple[float, float]:
-    """The cruise scale and lateral acceleration that best explain the run (least squares)."""
+    """The cruise scale and lateral acceleration that best explain the run (least squares):
+    the speed at the paper's lateral acceleration, then the lateral acceleration at that speed
+    (one grid each rather than their product: a sixth of the replays, and the two act on
+    different parts of the route, the straight approach and the turn)."""
     replayer = _Replayer(trace, config, settings)
-    best = (math.inf, 1.0, config.follower_lat_accel_mps2)
-    for scale in CRUISE_SCALE_GRID:
+
+    def error(scale: float, lat: float) -> float:
         cruise = scale * trace.set_speed_mps
-        for lat in LAT_ACCEL_GRID_MPS2:
-            err = float(
-                np.mean(
-                    replayer.errors(
-                        times,
-                        route=replayer.route(lat, cruise),
-                        cruise_mps=cruise,
-                        strategy=strategy,
-                        leader_crossing_s=crossing,
-                        pet_s=pet_s,
-                    )
-                )
-            )
-            if err < best[0] - 1e-9:
-                best = (err, scale, lat)
-    return best[1], best[2]
+        squared = replayer.errors(
+            times,
+            route=replayer.route(lat, cruise),
+            cruise_mps=cruise,
+            strategy=strategy,
+            leader_crossing_s=crossing,
+            pets_s=(pet_s,),
+        )
+        return float(np.mean(squared))
+
+    lat0 = config.follower_lat_accel_mps2
+    scale = min(CRUISE_SCALE_GRID, key=lambda c: (error(c, lat0), abs(c - 1.0)))
+    lat = min(LAT_ACCEL_GRID_MPS2, key=lambda a: (error(scale, a), abs(a - lat0)))
+    return scale, lat
 
 
 def _grid(
@@ -329,17 +333,15 @@ def _grid(
             replace(base, follower_reaction_s=reaction, follower_lat_accel_mps2=lat),
             settings,
         )
-        route = rp.route(lat, cruise)
-        for j, pet in enumerate(PET_GRID_S):
-            squared = rp.errors(
-                times,
-                route=route,
-                cruise_mps=cruise,
-                strategy=strategy,
-                leader_crossing_s=crossing,
-                pet_s=pet,
-            )
-            loglik[i, j] = -float(np.sum(squared)) / (2.0 * settings.sigma_m**2)
+        squared = rp.errors(
+            times,
+            route=rp.route(lat, cruise),
+            cruise_mps=cruise,
+            strategy=strategy,
+            leader_crossing_s=crossing,
+            pets_s=PET_GRID_S,
+        )
+        loglik[i] = -np.sum(squared, axis=0) / (2.0 * settings.sigma_m**2)
     return loglik
 
 
