@@ -14,6 +14,7 @@ COPY sim sim
 COPY gateways gateways
 COPY mqtt_bridge mqtt_bridge
 COPY engine engine
+COPY exchange exchange
 COPY recorder recorder
 COPY viewers viewers
 COPY db db

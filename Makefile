@@ -4,6 +4,10 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# The ASAM quality checker's OpenDRIVE bundle pins numpy < 2: a tool environment of its own,
+# which the tests run it from (tests/exchange/qc.py, docs/exports.md).
+QC_VENV := .venv-qc
+QC_OPENDRIVE := asam-qc-opendrive==1.0.0
 
 .PHONY: run test setup frontend lint bench clean system-deps
 
@@ -33,6 +37,8 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[dev]'
+	test -x $(QC_VENV)/bin/python || $(PYTHON) -m venv $(QC_VENV)
+	$(QC_VENV)/bin/pip install --quiet '$(QC_OPENDRIVE)'
 	touch $(STAMP)
 
 frontend: frontend/dist/index.html
@@ -54,4 +60,4 @@ lint: setup
 	$(BIN)/mypy
 
 clean:
-	rm -rf $(VENV) frontend/node_modules frontend/dist .troublemaker
+	rm -rf $(VENV) $(QC_VENV) frontend/node_modules frontend/dist .troublemaker
