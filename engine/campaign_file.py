@@ -84,6 +84,8 @@ class CampaignRun(_Model):
     vut: VehicleTrack
     targets: dict[str, VehicleTrack]
     sample: RunSample | None = None
+    params: dict[str, Finite] | None = None
+    """The run's concrete parameter values (solver.scenario.Scenario.validate_params)."""
     result: dict[str, Any] | None = None
     """The run's result as stored (solver.result.RunResult.to_json and the runner's keys)."""
     predicted_pet: PredictedPet | None = None

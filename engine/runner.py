@@ -306,7 +306,9 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> Cam
             )
             run_id = f"r{i + 1:03d}" + (f"-{attempt + 1}" if attempt else "")
             record, entry = _record(run_id, sample, run, spec.scenario)
-            entry = entry.model_copy(update={"draw": i + 1, "attempt": attempt + 1})
+            entry = entry.model_copy(
+                update={"draw": i + 1, "attempt": attempt + 1, "params": concrete.params}
+            )
             records.append(record)
             entries.append(entry)
             if run_metrics(record).valid:

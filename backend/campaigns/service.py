@@ -394,7 +394,7 @@ def measure(session: Session, campaign: Campaign, campaign_runs: list[Run]) -> M
             unmeasured.append(run.id)
             continue
         records.append(record)
-        entries.append(entry)
+        entries.append(entry.model_copy(update={"params": run.params}))
         ids.append(run.id)
     if not records:
         return Measured([], {}, unmeasured, None, None)
