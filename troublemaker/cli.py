@@ -409,6 +409,13 @@ def campaign(
         int, typer.Option(min=0, max=10, help="Rerun an invalid run's draw up to N times.")
     ] = 0,
     report: Annotated[Path | None, typer.Option(help="Also write the HTML report here.")] = None,
+    xosc: Annotated[
+        Path | None,
+        typer.Option(
+            help="Also write each run as OpenSCENARIO 1.2 with its OpenDRIVE map and an "
+            "index.json into this directory (docs/exports.md)."
+        ),
+    ] = None,
     realtime: Annotated[
         bool,
         typer.Option(
@@ -484,6 +491,10 @@ def campaign(
         from engine.report import write_campaign_report
 
         typer.echo(f"report: {write_campaign_report(result, report)}")
+    if xosc is not None:
+        from exchange.campaign import write_campaign
+
+        typer.echo(f"openscenario: {write_campaign(result, xosc)}")
 
 
 def _realtime_campaign(body: dict[str, Any], api: str | None) -> dict[str, Any]:
