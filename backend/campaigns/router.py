@@ -3,7 +3,7 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Path, Query
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, Response
 
 from backend.campaigns import service
 from backend.campaigns.schemas import (
@@ -78,6 +78,28 @@ def campaign_file(campaign_id: CampaignId, session: SessionDep, caller: CallerDe
     and the summary, as `troublemaker campaign --json` writes it; 409 while no run has
     completed with telemetry."""
     return service.campaign_file(session, campaign_id)
+
+
+@router.get(
+    "/campaigns/{campaign_id}/openscenario.zip",
+    response_class=Response,
+    responses={200: {"content": {"application/zip": {}}}},
+)
+def campaign_openscenario(
+    campaign_id: CampaignId, session: SessionDep, caller: CallerDep
+) -> Response:
+    """Every executed run of the campaign as OpenSCENARIO 1.2 with its OpenDRIVE map, and
+    `index.json` (each run's file, parameters, ψ*, weight, measured ψ; the runs that could not
+    be exported, with why), zipped (docs/exports.md); 409 while no run has ended."""
+    return Response(
+        service.openscenario_zip(session, campaign_id),
+        media_type="application/zip",
+        headers={
+            "Content-Disposition": (
+                f'attachment; filename="campaign-{campaign_id}-openscenario.zip"'
+            )
+        },
+    )
 
 
 @router.post("/campaigns/{campaign_id}/cancel")

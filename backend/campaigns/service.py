@@ -32,6 +32,7 @@ from backend.campaigns.schemas import (
 )
 from backend.errors import Conflict, Invalid, NotFound
 from backend.runs import service as runs
+from backend.runs.exports import add_to
 from backend.runs.states import ACTIVE
 from backend.runs.telemetry import predicted_pets, samples_of
 from db.models import Campaign, Run
@@ -52,6 +53,7 @@ from engine.runner import (
     measure_run,
     run_params,
 )
+from exchange.bundle import Bundle
 from solver import catalog
 from solver.calibration import PetCalibration
 from solver.exposure.io import load_pet_csv
@@ -478,6 +480,22 @@ def run_rows(
             }
         )
     return rows
+
+
+def openscenario_zip(session: Session, campaign_id: int) -> bytes:
+    """Every executed run of the campaign as OpenSCENARIO with its map, and an index with
+    each run's parameters, ψ* and weight (docs/exports.md), zipped; a run that cannot be
+    exported is in the index with why.  Conflict while no run has ended."""
+    campaign = get_campaign(session, campaign_id)
+    bundle = Bundle(f"campaign-{campaign.id}")
+    for run in runs_of(session, campaign.id):
+        if run.started_at is not None:  # queued, armed or cancelled runs were not executed
+            add_to(bundle, session, run)
+    if not bundle.index.runs:
+        raise Conflict(
+            f"campaign {campaign.id} has no ended run with telemetry yet: nothing to export"
+        )
+    return bundle.zip()
 
 
 def report_html(session: Session, campaign_id: int) -> str:

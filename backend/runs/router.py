@@ -9,6 +9,7 @@ from backend.context import ContextDep
 from backend.deps import CallerDep, InstructorDep, OperatorDep, SessionDep, SettingsDep
 from backend.field.site import field_site
 from backend.runs import service, workflows
+from backend.runs.exports import openscenario_zip
 from backend.runs.recording import recording_of
 from backend.runs.schemas import QueueOrder, RunCreate, RunDetail, RunEventOut, RunOut, StopRequest
 from backend.runs.states import RunState
@@ -112,6 +113,23 @@ def download_recording(
     run = service.get_run(session, run_id)
     path = recording_of(session, run, directory=settings.data_dir / "recordings")
     return FileResponse(path, media_type="application/octet-stream", filename=f"run-{run_id}.rrd")
+
+
+@router.get(
+    "/runs/{run_id}/openscenario.zip",
+    response_class=Response,
+    responses={200: {"content": {"application/zip": {}}}},
+)
+def download_openscenario(run_id: RunId, session: SessionDep, caller: CallerDep) -> Response:
+    """The ended run as OpenSCENARIO 1.2 (`run-N.xosc`: every participant's recorded
+    trajectory, the concrete parameters) with its OpenDRIVE map and `index.json`, zipped
+    (docs/exports.md); 409 while it has not ended or lacks a participant's telemetry."""
+    body = openscenario_zip(session, service.get_run(session, run_id))
+    return Response(
+        body,
+        media_type="application/zip",
+        headers={"Content-Disposition": f'attachment; filename="run-{run_id}-openscenario.zip"'},
+    )
 
 
 @router.post("/queue/order")
