@@ -217,6 +217,17 @@ export class ApiClient {
     );
   }
 
+  /** The ended run as OpenSCENARIO with its OpenDRIVE map and an index, zipped. */
+  downloadOpenScenario(id: number): Promise<Download> {
+    return this.file(
+      this.http.GET("/api/runs/{run_id}/openscenario.zip", {
+        params: { path: { run_id: id } },
+        parseAs: "blob",
+      }),
+      `run-${id}-openscenario.zip`,
+    );
+  }
+
   /** Where the viser and Rerun viewers are (null where one is not running). */
   dashboards(): Promise<Dashboards> {
     return this.call(this.http.GET("/api/dashboards"));
@@ -257,6 +268,17 @@ export class ApiClient {
         parseAs: "blob",
       }),
       `campaign-${id}.html`,
+    );
+  }
+
+  /** Every executed run of the campaign as OpenSCENARIO, its maps and an index, zipped. */
+  campaignOpenScenario(id: number): Promise<Download> {
+    return this.file(
+      this.http.GET("/api/campaigns/{campaign_id}/openscenario.zip", {
+        params: { path: { campaign_id: id } },
+        parseAs: "blob",
+      }),
+      `campaign-${id}-openscenario.zip`,
     );
   }
 

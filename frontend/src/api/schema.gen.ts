@@ -163,6 +163,28 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/campaigns/{campaign_id}/openscenario.zip": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Campaign Openscenario
+         * @description Every executed run of the campaign as OpenSCENARIO 1.2 with its OpenDRIVE map, and
+         *     `index.json` (each run's file, parameters, ψ*, weight, measured ψ; the runs that could not
+         *     be exported, with why), zipped (docs/exports.md); 409 while no run has ended.
+         */
+        get: operations["campaign_openscenario_api_campaigns__campaign_id__openscenario_zip_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/campaigns/{campaign_id}/report.html": {
         parameters: {
             query?: never;
@@ -407,6 +429,28 @@ export interface paths {
          * @description What the bridge measured of each participant's link during the run.
          */
         get: operations["get_links_api_runs__run_id__links_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/runs/{run_id}/openscenario.zip": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Download Openscenario
+         * @description The ended run as OpenSCENARIO 1.2 (`run-N.xosc`: every participant's recorded
+         *     trajectory, the concrete parameters) with its OpenDRIVE map and `index.json`, zipped
+         *     (docs/exports.md); 409 while it has not ended or lacks a participant's telemetry.
+         */
+        get: operations["download_openscenario_api_runs__run_id__openscenario_zip_get"];
         put?: never;
         post?: never;
         delete?: never;
@@ -912,6 +956,10 @@ export interface components {
                 [key: string]: unknown;
             } | null;
             outcome?: components["schemas"]["RunEnd"] | null;
+            /** Params */
+            params?: {
+                [key: string]: number;
+            } | null;
             predicted_pet?: components["schemas"]["PredictedPet"] | null;
             /** Psi Command S */
             psi_command_s?: number | null;
@@ -2340,6 +2388,37 @@ export interface operations {
             };
         };
     };
+    campaign_openscenario_api_campaigns__campaign_id__openscenario_zip_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                campaign_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/zip": unknown;
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
     campaign_report_api_campaigns__campaign_id__report_html_get: {
         parameters: {
             query?: never;
@@ -2695,6 +2774,37 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["RunLinks"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    download_openscenario_api_runs__run_id__openscenario_zip_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/zip": unknown;
                 };
             };
             /** @description Validation Error */

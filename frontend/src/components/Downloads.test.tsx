@@ -28,19 +28,32 @@ describe("Downloads", () => {
     expect((await screen.findByRole("alert")).textContent).toBe("Parquet: run 3 not found");
   });
 
-  it("offers the Rerun recording and marks the OpenSCENARIO file as not served yet", async () => {
+  it("offers the Rerun recording", async () => {
     const file = { blob: new Blob(["rrd"]), filename: "run-3.rrd" };
     const api = { downloadRecording: vi.fn().mockResolvedValue(file) };
     const save = vi.fn();
     render(<Downloads api={api as unknown as ApiClient} runId={3} started save={save} />);
-    expect(button("download-xosc").disabled).toBe(true);
     fireEvent.click(button("download-rrd"));
     await waitFor(() => expect(save).toHaveBeenCalledWith(file));
     expect(api.downloadRecording).toHaveBeenCalledWith(3);
   });
 
+  it("offers the run as OpenSCENARIO", async () => {
+    const file = { blob: new Blob(["PK"]), filename: "run-3-openscenario.zip" };
+    const api = { downloadOpenScenario: vi.fn().mockResolvedValue(file) };
+    const save = vi.fn();
+    render(<Downloads api={api as unknown as ApiClient} runId={3} started save={save} />);
+    fireEvent.click(button("download-xosc"));
+    await waitFor(() => expect(save).toHaveBeenCalledWith(file));
+    expect(api.downloadOpenScenario).toHaveBeenCalledWith(3);
+    expect(screen.getByTestId("download-status").textContent).toBe(
+      "OpenSCENARIO: saved run-3-openscenario.zip (2 B)",
+    );
+  });
+
   it("has nothing to offer before the run started", () => {
     render(<Downloads api={{} as ApiClient} runId={3} started={false} save={vi.fn()} />);
     expect(button("download-csv").disabled).toBe(true);
+    expect(button("download-xosc").disabled).toBe(true);
   });
 });

@@ -17,8 +17,7 @@ function size(bytes: number): string {
 
 /**
  * The run's files. The API needs the bearer token, so each is fetched and handed to the
- * browser as a blob rather than linked. Files the backend does not serve yet are listed as
- * such, so nobody goes looking for them.
+ * browser as a blob rather than linked.
  */
 export function Downloads({ api, runId, started, save = saveDownload }: Props) {
   const [status, setStatus] = useState<Status | null>(null);
@@ -66,8 +65,14 @@ export function Downloads({ api, runId, started, save = saveDownload }: Props) {
         >
           Rerun recording
         </button>
-        <button type="button" disabled data-testid="download-xosc" title="not available yet">
-          OpenSCENARIO (not available yet)
+        <button
+          type="button"
+          data-testid="download-xosc"
+          disabled={busy || !started}
+          title="the run as OpenSCENARIO 1.2 with its OpenDRIVE map, zipped (once it has ended)"
+          onClick={() => get("OpenSCENARIO", () => api.downloadOpenScenario(runId))}
+        >
+          OpenSCENARIO
         </button>
       </div>
       {status && (

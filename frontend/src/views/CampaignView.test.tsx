@@ -17,6 +17,10 @@ function fakeApi(detail: CampaignDetail) {
       blob: new Blob(["<html></html>"], { type: "text/html" }),
       filename: "campaign-3.html",
     }),
+    campaignOpenScenario: vi.fn().mockResolvedValue({
+      blob: new Blob(["PK"], { type: "application/zip" }),
+      filename: "campaign-3-openscenario.zip",
+    }),
   };
   return api as unknown as ApiClient & typeof api;
 }
@@ -163,5 +167,24 @@ describe("CampaignView", () => {
     expect((await screen.findByTestId("campaign-report-status")).textContent).toBe(
       "Report: nothing to report",
     );
+  });
+
+  it("downloads every run as OpenSCENARIO once a run has ended", async () => {
+    const api = fakeApi(completed);
+    const save = vi.fn();
+    render(<CampaignView api={api} campaignId={3} userRole="viewer" save={save} />);
+    fireEvent.click(await screen.findByTestId("campaign-xosc-download"));
+    await waitFor(() => expect(save).toHaveBeenCalledTimes(1));
+    expect(api.campaignOpenScenario).toHaveBeenCalledWith(3);
+    expect(screen.getByTestId("campaign-report-status").textContent).toBe(
+      "OpenSCENARIO: saved campaign-3-openscenario.zip",
+    );
+  });
+
+  it("offers no OpenSCENARIO file before a run has ended", async () => {
+    const api = fakeApi(makeCampaignDetail());
+    render(<CampaignView api={api} campaignId={3} userRole="viewer" save={vi.fn()} />);
+    const button = (await screen.findByTestId("campaign-xosc-download")) as HTMLButtonElement;
+    expect(button.disabled).toBe(true);
   });
 });

@@ -128,6 +128,21 @@ function Report({
   const [status, setStatus] = useState<Status | null>(null);
   const [busy, setBusy] = useState(false);
   const ready = campaign.summary !== null;
+  const executed = campaign.progress.completed + campaign.progress.aborted > 0;
+
+  async function getOpenScenario() {
+    setBusy(true);
+    setStatus({ ok: true, text: "OpenSCENARIO: preparing…" });
+    try {
+      const file = await api.campaignOpenScenario(campaign.id);
+      save(file);
+      setStatus({ ok: true, text: `OpenSCENARIO: saved ${file.filename}` });
+    } catch (e) {
+      setStatus({ ok: false, text: `OpenSCENARIO: ${errorText(e)}` });
+    } finally {
+      setBusy(false);
+    }
+  }
 
   async function get(tab: Window | null) {
     setBusy(true);
@@ -177,6 +192,19 @@ function Report({
         onClick={() => void get(null)}
       >
         Download report
+      </button>
+      <button
+        type="button"
+        data-testid="campaign-xosc-download"
+        disabled={busy || !executed}
+        title={
+          executed
+            ? "every executed run as OpenSCENARIO 1.2 with its OpenDRIVE map and an index, zipped"
+            : "no run has ended yet"
+        }
+        onClick={() => void getOpenScenario()}
+      >
+        Download OpenSCENARIO (zip)
       </button>
       {status && (
         <span className={status.ok ? "muted" : "error"} data-testid="campaign-report-status">
