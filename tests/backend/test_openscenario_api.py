@@ -20,8 +20,7 @@ from exchange.frame import ExportFrame
 from solver import catalog
 from tests.backend.conftest import login
 from tests.exchange.qc import check, problems
-from tests.exchange.runs import SITE, T0, samples_along
-from tests.exchange.test_openscenario import vertices
+from tests.exchange.runs import SITE, T0, samples_along, vertices
 
 pytestmark = [pytest.mark.database, pytest.mark.broker]
 SCENARIO = catalog.get("left-turn")

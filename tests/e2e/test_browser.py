@@ -8,6 +8,7 @@ from __future__ import annotations
 import re
 import time
 import uuid
+import zipfile
 from collections.abc import Iterator
 from pathlib import Path
 from urllib.parse import unquote, urlsplit
@@ -17,6 +18,7 @@ from playwright.sync_api import Browser, Page, expect, sync_playwright
 
 from db import migrate
 from tests.conftest import new_database
+from tests.exchange.runs import vertices
 from tests.stack import Stack, running_stack
 from tests.viewers.test_rerun_log import rrd_entities, stream_entities
 from troublemaker.services import free_port
@@ -189,6 +191,16 @@ def _replay(page: Page, stack: Stack, run: dict, artifacts: Path) -> None:
     header = Path(download.value.path()).read_text().splitlines()[0]
     assert "participant" in header and "speed_mps" in header
     expect(page.get_by_test_id("download-status")).to_contain_text("saved")
+    # The run as OpenSCENARIO: its scenario and map, every state of every participant.
+    with page.expect_download() as download:
+        page.get_by_test_id("download-xosc").click()
+    assert download.value.suggested_filename == f"run-{run_id}-openscenario.zip"
+    with zipfile.ZipFile(download.value.path()) as archive:
+        assert set(archive.namelist()) == {f"run-{run_id}.xosc", "left-turn.xodr", "index.json"}
+        back = vertices(archive.read(f"run-{run_id}.xosc"))
+    assert {pid: len(v) for pid, v in back.items()} == {
+        pid: len(series["t"]) for pid, series in telemetry["participants"].items()
+    }
 
 
 PSI_TARGET_S = 2.0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
+
 import numpy as np
 
 from exchange.recording import RecordedRun, RunOutcome, recorded_run
@@ -54,3 +56,19 @@ def made_up_run(
         site=site,
         outcome=RunOutcome(state="completed", psi_target_s=-1.5, weight=0.8, signed_pet_s=-1.41),
     )
+
+
+def vertices(document: bytes) -> dict[str, np.ndarray]:
+    """Per entity, its FollowTrajectoryAction's vertices as rows of (time, x, y, h)."""
+    root = ET.fromstring(document)
+    found: dict[str, list[tuple[float, ...]]] = {}
+    for group in root.iter("ManeuverGroup"):
+        actor = group.find("Actors/EntityRef")
+        assert actor is not None
+        for vertex in group.iter("Vertex"):
+            world = vertex.find("Position/WorldPosition")
+            assert world is not None
+            found.setdefault(actor.attrib["entityRef"], []).append(
+                tuple(float(v) for v in (vertex.attrib["time"], *map(world.attrib.get, "xyh")))
+            )
+    return {k: np.array(v) for k, v in found.items()}

@@ -16,7 +16,7 @@ from engine.runner import CampaignSpec, measure_run, run_campaign
 from exchange.bundle import INDEX
 from exchange.campaign import campaign_bundle, run_name, write_campaign
 from solver import catalog
-from tests.exchange.test_openscenario import vertices
+from tests.exchange.runs import vertices
 
 SCENARIO = catalog.get("left-turn")
 

@@ -16,23 +16,7 @@ from exchange.openscenario import scenario_file
 from exchange.recording import RecordedParticipant, RecordedRun, Track
 from solver import catalog
 from tests.exchange.qc import check, problems
-from tests.exchange.runs import SITE, made_up_run
-
-
-def vertices(document: bytes) -> dict[str, np.ndarray]:
-    """Per entity, its FollowTrajectoryAction's vertices as rows of (time, x, y, h)."""
-    root = ET.fromstring(document)
-    found: dict[str, list[tuple[float, ...]]] = {}
-    for group in root.iter("ManeuverGroup"):
-        actor = group.find("Actors/EntityRef")
-        assert actor is not None
-        for vertex in group.iter("Vertex"):
-            world = vertex.find("Position/WorldPosition")
-            assert world is not None
-            found.setdefault(actor.attrib["entityRef"], []).append(
-                tuple(float(v) for v in (vertex.attrib["time"], *map(world.attrib.get, "xyh")))
-            )
-    return {k: np.array(v) for k, v in found.items()}
+from tests.exchange.runs import SITE, made_up_run, vertices
 
 
 def written(run: RecordedRun, directory: Path) -> tuple[Path, Path]:
