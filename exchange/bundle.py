@@ -64,6 +64,11 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "-", text).strip("-").lower() or "site"
 
 
+def _road_key(run: RecordedRun) -> tuple[str, str | None]:
+    """What a road network depends on: the scenario's map and routes, and the site."""
+    return run.scenario.key, None if run.site is None else json.dumps(run.site.to_dict())
+
+
 class Bundle:
     """Exported runs, in memory until written to a directory or a zip."""
 
@@ -74,12 +79,12 @@ class Bundle:
         self._skipped: list[SkippedRun] = []
         self._roads: dict[tuple[str, str | None], str] = {}
 
-    def _road_file(self, run: RecordedRun) -> str:
-        """The name of the run's road network, written once per scenario and site."""
+    def _road_file(self, run: RecordedRun) -> tuple[str, bytes]:
+        """The name and content of the run's road network: one file per scenario and site."""
         scenario = run.scenario
-        key = (scenario.key, None if run.site is None else json.dumps(run.site.to_dict()))
-        if key in self._roads:
-            return self._roads[key]
+        if _road_key(run) in self._roads:
+            name = self._roads[_road_key(run)]
+            return name, self._files[name]
         content = road_network(
             scenario.map,
             name=scenario.key,
@@ -91,17 +96,18 @@ class Bundle:
         while self._files.get(name, content) != content:
             n += 1
             name = f"{stem}_{n}.xodr"
-        self._files[name] = content
-        self._roads[key] = name
-        return name
+        return name, content
 
     def add(self, run: RecordedRun) -> IndexRun:
-        """Export ``run`` (ExportError says why it cannot be)."""
+        """Export ``run`` (ExportError says why it cannot be; then nothing is added)."""
         scenario_name = f"{run.name}.xosc"
         if scenario_name in self._files:
             raise ExportError(f"two runs are named {run.name}")
-        road = self._road_file(run)
-        self._files[scenario_name] = scenario_file(run, road_file=road)
+        road, road_content = self._road_file(run)
+        scenario = scenario_file(run, road_file=road)
+        self._files[road] = road_content
+        self._roads[_road_key(run)] = road
+        self._files[scenario_name] = scenario
         o = run.outcome
         entry = IndexRun(
             run=run.name,
