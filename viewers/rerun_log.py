@@ -362,11 +362,11 @@ class RerunServer:
             return None
         return f"http://{self.bind}:{self.web_viewer_port}/?url={quote(self.url, safe='')}"
 
-    def start(self, timeout_s: float = 20.0) -> RerunServer:
-        """Start the server; raises ``RuntimeError`` if it does not listen within the time.
+    def spawn(self) -> None:
+        """Start the server process without waiting for it to listen (``listening`` says when).
 
-        Call it from a thread that lives as long as the server should (the main thread): the
-        server is stopped when the thread that started it ends."""
+        Call it from a thread that lives as long as the server should (the main thread, or the
+        event loop's): the server is stopped when the thread that started it ends."""
         cli = rerun_cli()
         if cli is None:
             raise RuntimeError("the rerun CLI is not installed (it ships with rerun-sdk)")
@@ -382,14 +382,50 @@ class RerunServer:
             stderr=subprocess.DEVNULL,
             preexec_fn=_die_with_parent,
         )
-        ports = [self.grpc_port] + ([self.web_viewer_port] if self.web_viewer_port else [])
+
+    @property
+    def ports(self) -> list[int]:
+        return [self.grpc_port] + ([self.web_viewer_port] if self.web_viewer_port else [])
+
+    def listening(self) -> bool:
+        """Whether the process runs and listens on every port; ``RuntimeError`` if it died."""
+        if self._proc is None or self._proc.poll() is not None:
+            raise RuntimeError(f"the Rerun server on {self.bind}:{self.ports} is not running")
+        return all(_listening(self.bind, p) for p in self.ports)
+
+    def start(self, timeout_s: float = 20.0) -> RerunServer:
+        """Start the server; raises ``RuntimeError`` if it does not listen within the time.
+        The same thread rule as ``spawn``."""
+        self.spawn()
         deadline = time.monotonic() + timeout_s
-        while not all(_listening(self.bind, p) for p in ports):
-            if self._proc.poll() is not None or time.monotonic() > deadline:
-                self.stop()
-                raise RuntimeError(f"the Rerun server did not listen on {self.bind}:{ports}")
+        while not self._listening_or_stop(deadline):
             time.sleep(0.1)
         return self
+
+    async def restart(self, timeout_s: float = 20.0) -> None:
+        """Stop the server and start it afresh on the same ports, emptying its buffer: a viewer
+        that connects later is sent only what is streamed from now on.  Awaited on the event
+        loop's thread (``spawn``'s rule); the loop is not blocked while the old process stops
+        and the new one comes up."""
+        import asyncio
+
+        await asyncio.to_thread(self.stop)
+        self.spawn()
+        deadline = time.monotonic() + timeout_s
+        while not self._listening_or_stop(deadline):
+            await asyncio.sleep(0.1)
+
+    def _listening_or_stop(self, deadline: float) -> bool:
+        try:
+            if self.listening():
+                return True
+        except RuntimeError:
+            pass
+        else:
+            if time.monotonic() <= deadline:
+                return False
+        self.stop()
+        raise RuntimeError(f"the Rerun server did not listen on {self.bind}:{self.ports}")
 
     def stop(self) -> None:
         if self._proc is not None and self._proc.poll() is None:
@@ -484,8 +520,10 @@ class LiveRecording:
             _log_planner(self.rec, message.model_dump(), self._zero(message.t))
 
     def close(self, timeout_s: float = 2.0) -> None:
-        """Send what is buffered (waiting at most ``timeout_s``) and disconnect."""
+        """Name the recording as a past run (``run <id>``, no longer "live"), send what is
+        buffered (waiting at most ``timeout_s``) and disconnect."""
         try:
+            self.rec.send_recording_name(f"run {self.run_id}")
             self.rec.flush(timeout_sec=timeout_s)
         except RuntimeError as exc:  # the server went away: the live view is best effort
             log.warning("live Rerun stream to %s: %s", self.url, exc)

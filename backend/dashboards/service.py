@@ -111,9 +111,18 @@ class LiveFeed(Protocol):
 
 
 class LiveRerun:
-    """Streams the running run to the Rerun server: a new recording (``run-<id>-live``) with
-    the run's static scene when a run starts running, its states and planner output while it
-    runs, closed when it stops.  Nothing is sent while no run runs.
+    """Streams the running run to the Rerun server: a new recording (``run-<id>-live``, named
+    "run <id> (live)") with the run's static scene when a run starts running, its states and
+    planner output while it runs, closed and renamed "run <id>" when it stops.  Nothing is sent
+    while no run runs.
+
+    The server is restarted (same ports) when a run starts after another: the Rerun proxy
+    replays its whole buffer to every viewer that connects, static data of *every* recording
+    first and then the temporal data oldest first, so a viewer opened during the tenth run had
+    to ingest nine past runs before the running one, and showed the running run's map with "The
+    recording has no timeline run_time" meanwhile (issue 19).  Fresh, the server holds the
+    running run only (and, between runs, the last one).  Past runs are the ``.rrd`` files
+    built from the database (``backend/runs/recording.py``).
 
     It samples the live hub's newest state per participant and newest planner output every
     ``SAMPLE_S``, twice the state rate, so its cost does not depend on the hub's consumer
@@ -122,10 +131,11 @@ class LiveRerun:
     is built from every persisted sample."""
 
     def __init__(
-        self, *, connect_url: str, hub: LiveFeed, view: FieldViewLike, database_url: str
+        self, *, server: RerunServer, hub: LiveFeed, view: FieldViewLike, database_url: str
     ) -> None:
-        self.connect_url, self.hub, self.view = connect_url, hub, view
+        self.server, self.hub, self.view = server, hub, view
         self.database_url = database_url
+        self._server_used = False
         self.live: LiveRecording | None = None
         self.run_id: int | None = None
         self._sent_t: dict[str, float] = {}
@@ -160,11 +170,15 @@ class LiveRerun:
         if running == self.run_id:
             return
         old, self.live, self.run_id = self.live, None, running
+        self._sent_t.clear()  # a new recording: the current state is news to it
         if old is not None:
             await asyncio.to_thread(old.close)
         if running is None:
             return
         try:
+            if self._server_used:
+                await self.server.restart()
+            self._server_used = True
             self.live = await asyncio.to_thread(self._open, running)
         except (RuntimeError, SQLAlchemyError, DomainError) as exc:
             log.warning("run %s: no live Rerun stream: %s", running, exc)
@@ -173,7 +187,7 @@ class LiveRerun:
         with session_scope(self.database_url) as session:
             run = runs.get_run(session, run_id)
             key, t0 = run.scenario_key, run.started_at
-        return LiveRecording(get_scenario(key), connect_url=self.connect_url, run_id=run_id, t0=t0)
+        return LiveRecording(get_scenario(key), connect_url=self.server.url, run_id=run_id, t0=t0)
 
 
 @contextlib.asynccontextmanager
@@ -209,7 +223,7 @@ async def serve(settings: Settings, *, hub: LiveHub, view: FieldViewLike) -> Asy
                 stack.callback(server.stop)
                 assert settings.database_url is not None
                 follower = LiveRerun(
-                    connect_url=server.url, hub=hub, view=view, database_url=settings.database_url
+                    server=server, hub=hub, view=view, database_url=settings.database_url
                 )
                 task = asyncio.create_task(follower.run())
                 stack.push_async_callback(_cancel, task)

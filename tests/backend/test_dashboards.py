@@ -20,7 +20,7 @@ from mqtt_bridge.protocol import PlannerMsg, StateMsg
 from mqtt_bridge.topics import Topic
 from tests.backend.conftest import login
 from tests.mqtt_bridge.helpers import listening_addresses
-from tests.viewers.test_rerun_log import stream_entities
+from tests.viewers.test_rerun_log import download_stream, rrd_recordings, stream_entities
 from troublemaker.services import free_port
 
 pytestmark = [pytest.mark.database, pytest.mark.broker]
@@ -84,6 +84,12 @@ async def _follow_a_run(live: LiveRerun, hub: LiveHub, view: SimpleNamespace, ru
         await asyncio.sleep(0.2)  # idle field: nothing is streamed
         assert live.live is None
         view.state, view.active_run_id = "running", run_id
+        # Opening the recording reads the run and may restart the server: seconds on a busy
+        # machine, and states sampled before it are not streamed.
+        for _ in range(300):
+            if live.live is not None:
+                break
+            await asyncio.sleep(0.05)
         t0 = 1.8e9
         for k in range(20):
             for pid in ("vut", "t1"):
@@ -128,7 +134,7 @@ def test_the_running_run_is_streamed_with_its_entities(
     view = SimpleNamespace(state="idle", active_run_id=None)
     assert rerun_settings.database_url is not None
     live = LiveRerun(
-        connect_url=viewers.rerun.url, hub=hub, view=view, database_url=rerun_settings.database_url
+        server=viewers.rerun, hub=hub, view=view, database_url=rerun_settings.database_url
     )
     asyncio.run(_follow_a_run(live, hub, view, run["id"]))
     entities = stream_entities(viewers.rerun.url, tmp_path / "rerun", tmp_path / "download")
@@ -145,3 +151,36 @@ def test_the_running_run_is_streamed_with_its_entities(
         "links/latency_ms/t1",
     ):
         assert expected in entities, (expected, sorted(entities))
+
+
+def test_a_late_viewer_gets_the_last_run_only_and_named_by_its_id(
+    rerun_client: TestClient, rerun_settings: Settings, tmp_path: Path
+) -> None:
+    """The server is fresh for each run: a viewer that connects after two runs is sent the
+    second only (not the first's data ahead of it), and the finished run is "run <id>", not
+    "(live)"; each has the run_time timeline."""
+    headers = login(rerun_client)
+    body = {"scenario_key": "left-turn", "method": "troublemaker", "params": {}}
+    first, second = (
+        rerun_client.post("/api/runs", headers=headers, json=body).json()["id"] for _ in range(2)
+    )
+    viewers = rerun_client.app.state.ctx.viewers  # type: ignore[attr-defined]
+    hub = LiveHub(rerun_settings.field_id, roles={"vut": "vut", "t1": "target"})
+    view = SimpleNamespace(state="idle", active_run_id=None)
+    assert rerun_settings.database_url is not None
+    live = LiveRerun(
+        server=viewers.rerun, hub=hub, view=view, database_url=rerun_settings.database_url
+    )
+
+    async def both() -> None:
+        await _follow_a_run(live, hub, view, first)
+        await _follow_a_run(live, hub, view, second)
+
+    asyncio.run(both())
+    rrds = download_stream(viewers.rerun.url, tmp_path / "rerun", tmp_path / "download")
+    seen = {rid: rec for rrd in rrds for rid, rec in rrd_recordings(rrd).items()}
+    assert set(seen) == {f"run-{second}-live"}, sorted(seen)
+    (recording,) = seen.values()
+    assert recording.name == f"run {second}"
+    assert "run_time" in recording.timelines
+    assert {"world/vut", "plots/speed_mps/vut", "world/map/road/0"} <= recording.entities

@@ -2,6 +2,7 @@ import json
 import re
 import subprocess
 import urllib.request
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -133,10 +134,41 @@ def test_a_broken_file_fails_verification(tmp_path: Path) -> None:
         verify_rrd(bad, tmp_path / "rerun")
 
 
-def stream_entities(url: str, home: Path, out: Path, *, seconds: float = 3.0) -> set[str]:
-    """Entity paths a Rerun server at ``url`` holds: a late viewer's copy of its buffer
-    (``rerun download``, which follows a live stream until it is stopped), as ``rrd stats``
-    lists them."""
+@dataclass
+class RecordingSeen:
+    """One recording of a ``.rrd`` file, as the SDK's reader sees it."""
+
+    name: str | None
+    entities: set[str]
+    timelines: set[str]
+
+
+NAME = "RecordingInfo:name"
+
+
+def rrd_recordings(path: Path) -> dict[str, RecordingSeen]:
+    """Recording id -> its name (the last ``RecordingInfo:name``), entity paths (without the
+    leading slash) and timelines, read with ``rerun.chunk.RrdReader``."""
+    from rerun.chunk import RrdReader
+
+    out: dict[str, RecordingSeen] = {}
+    with warnings.catch_warnings():  # a downloaded stream has no footer: the reader says so
+        warnings.simplefilter("ignore")
+        reader = RrdReader(path)
+        for store in reader.recordings():
+            seen = out.setdefault(store.recording_id, RecordingSeen(None, set(), set()))
+            for chunk in reader.stream(store=store):
+                seen.entities.add(chunk.entity_path.lstrip("/"))
+                seen.timelines.update(chunk.timeline_names)
+                batch = chunk.to_record_batch()
+                if chunk.entity_path == "/__properties" and NAME in batch.schema.names:
+                    seen.name = batch.column(NAME).to_pylist()[-1][0]
+    return out
+
+
+def download_stream(url: str, home: Path, out: Path, *, seconds: float = 3.0) -> list[Path]:
+    """A late viewer's copy of what the Rerun server at ``url`` holds (``rerun download``,
+    which follows a live stream until it is stopped): the ``.rrd`` files it wrote."""
     out.mkdir(parents=True, exist_ok=True)
     with subprocess.Popen(
         [str(rerun_cli()), "download", url, "-o", str(out)],
@@ -148,7 +180,14 @@ def stream_entities(url: str, home: Path, out: Path, *, seconds: float = 3.0) ->
             download.wait(timeout=seconds)
         except subprocess.TimeoutExpired:
             download.terminate()
-    return set().union(*(rrd_entities(rrd, home) for rrd in out.glob("*.rrd")))
+    return sorted(out.glob("*.rrd"))
+
+
+def stream_entities(url: str, home: Path, out: Path, *, seconds: float = 3.0) -> set[str]:
+    """Entity paths a Rerun server at ``url`` holds (``download_stream``), as ``rrd stats``
+    lists them."""
+    rrds = download_stream(url, home, out, seconds=seconds)
+    return set().union(*(rrd_entities(rrd, home) for rrd in rrds))
 
 
 def test_live_stream_goes_to_a_loopback_server_and_its_web_viewer(tmp_path: Path) -> None:
