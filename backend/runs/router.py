@@ -12,7 +12,14 @@ from backend.runs import service, workflows
 from backend.runs.recording import recording_of
 from backend.runs.schemas import QueueOrder, RunCreate, RunDetail, RunEventOut, RunOut, StopRequest
 from backend.runs.states import RunState
-from backend.runs.telemetry import RunTelemetry, as_csv, as_parquet, export_table, telemetry_of
+from backend.runs.telemetry import (
+    RunTelemetry,
+    as_csv,
+    as_parquet,
+    export_table,
+    mcap_of,
+    telemetry_of,
+)
 from backend.types import Key
 from db.models import Run
 
@@ -112,6 +119,18 @@ def download_recording(
     run = service.get_run(session, run_id)
     path = recording_of(session, run, directory=settings.data_dir / "recordings")
     return FileResponse(path, media_type="application/octet-stream", filename=f"run-{run_id}.rrd")
+
+
+@router.get("/runs/{run_id}/recording.mcap", response_class=FileResponse)
+def download_mcap(
+    run_id: RunId, session: SessionDep, settings: SettingsDep, caller: CallerDep
+) -> FileResponse:
+    """The run as MCAP in Foxglove's well-known schemas (poses, transforms, the map as scene
+    entities, the planner's plan, PET and speed series), for Foxglove or Lichtblick; built
+    once from the persisted telemetry and planner output.  409 until the run has ended."""
+    run = service.get_run(session, run_id)
+    path = mcap_of(session, run, directory=settings.data_dir / "recordings")
+    return FileResponse(path, media_type="application/octet-stream", filename=f"run-{run_id}.mcap")
 
 
 @router.post("/queue/order")

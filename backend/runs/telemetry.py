@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -16,6 +17,8 @@ from pydantic import BaseModel, Field
 from sqlalchemy import Row, select
 from sqlalchemy.orm import Session
 
+from backend.errors import Conflict
+from backend.scenarios.service import get_scenario
 from db.models import CommandRecord, Run, TelemetrySample
 from recorder.recorder import TELEMETRY_COLUMNS
 from solver.site import Site
@@ -182,4 +185,23 @@ def telemetry_of(session: Session, run: Run) -> RunTelemetry:
         t_end=run.ended_at,
         participants={pid: Series(**s) for pid, s in samples_of(session, run).items()},
         planner=_planner_series(planner_frames(session, run)),
+    )
+
+
+def mcap_of(session: Session, run: Run, *, directory: Path) -> Path:
+    """The run's MCAP file in Foxglove's schemas (``viewers/foxglove_mcap.py``): built once from
+    the persisted telemetry and planner output when the run has ended, then cached."""
+    if run.ended_at is None or run.started_at is None:
+        raise Conflict(f"run {run.id} is {run.state}: its MCAP file exists once it has ended")
+    path = directory / f"run-{run.id}.mcap"
+    if path.exists():
+        return path
+    from viewers.foxglove_mcap import write_run_mcap  # protobuf schemas: import on demand
+
+    return write_run_mcap(
+        telemetry_of(session, run),
+        get_scenario(run.scenario_key),
+        path,
+        planner=planner_frames(session, run),
+        site=None if run.site is None else Site.from_dict(run.site),
     )

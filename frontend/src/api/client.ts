@@ -217,6 +217,17 @@ export class ApiClient {
     );
   }
 
+  /** The run as MCAP in Foxglove's schemas (Foxglove, Lichtblick). */
+  downloadMcap(id: number): Promise<Download> {
+    return this.file(
+      this.http.GET("/api/runs/{run_id}/recording.mcap", {
+        params: { path: { run_id: id } },
+        parseAs: "blob",
+      }),
+      `run-${id}.mcap`,
+    );
+  }
+
   /** Where the viser and Rerun viewers are (null where one is not running). */
   dashboards(): Promise<Dashboards> {
     return this.call(this.http.GET("/api/dashboards"));

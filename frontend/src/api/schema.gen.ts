@@ -415,6 +415,28 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/runs/{run_id}/recording.mcap": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Download Mcap
+         * @description The run as MCAP in Foxglove's well-known schemas (poses, transforms, the map as scene
+         *     entities, the planner's plan, PET and speed series), for Foxglove or Lichtblick; built
+         *     once from the persisted telemetry and planner output.  409 until the run has ended.
+         */
+        get: operations["download_mcap_api_runs__run_id__recording_mcap_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/runs/{run_id}/recording.rrd": {
         parameters: {
             query?: never;
@@ -2696,6 +2718,35 @@ export interface operations {
                 content: {
                     "application/json": components["schemas"]["RunLinks"];
                 };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    download_mcap_api_runs__run_id__recording_mcap_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
             };
             /** @description Validation Error */
             422: {

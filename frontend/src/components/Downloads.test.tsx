@@ -39,6 +39,16 @@ describe("Downloads", () => {
     expect(api.downloadRecording).toHaveBeenCalledWith(3);
   });
 
+  it("offers the run as MCAP for Foxglove", async () => {
+    const file = { blob: new Blob(["mcap"]), filename: "run-3.mcap" };
+    const api = { downloadMcap: vi.fn().mockResolvedValue(file) };
+    const save = vi.fn();
+    render(<Downloads api={api as unknown as ApiClient} runId={3} started save={save} />);
+    fireEvent.click(button("download-mcap"));
+    await waitFor(() => expect(save).toHaveBeenCalledWith(file));
+    expect(api.downloadMcap).toHaveBeenCalledWith(3);
+  });
+
   it("has nothing to offer before the run started", () => {
     render(<Downloads api={{} as ApiClient} runId={3} started={false} save={vi.fn()} />);
     expect(button("download-csv").disabled).toBe(true);

@@ -66,6 +66,15 @@ export function Downloads({ api, runId, started, save = saveDownload }: Props) {
         >
           Rerun recording
         </button>
+        <button
+          type="button"
+          data-testid="download-mcap"
+          disabled={busy || !started}
+          title="Foxglove's schemas: opens in Foxglove or Lichtblick"
+          onClick={() => get("MCAP", () => api.downloadMcap(runId))}
+        >
+          MCAP (Foxglove)
+        </button>
         <button type="button" disabled data-testid="download-xosc" title="not available yet">
           OpenSCENARIO (not available yet)
         </button>
