@@ -5,6 +5,7 @@ a run (and the instructor's reset), and the queue, history and audit views."""
 
 from __future__ import annotations
 
+import base64
 import re
 import time
 import uuid
@@ -130,7 +131,9 @@ def _rerun_viewer(page: Page, stack: Stack, artifacts: Path, tmp_path: Path) -> 
         viewer.wait_for_timeout(200)  # lets Playwright deliver the request events
     assert any(u.startswith(grpc_origin) for u in sent), f"the viewer never read {grpc_origin}"
     viewer.wait_for_timeout(3_000)  # let the viewer draw, for the screenshot
-    viewer.screenshot(path=str(artifacts / "e2e-rerun-viewer.png"))
+    # Through CDP: Playwright's own screenshot waits for the web fonts the policy refuses.
+    shot = viewer.context.new_cdp_session(viewer).send("Page.captureScreenshot")
+    (artifacts / "e2e-rerun-viewer.png").write_bytes(base64.b64decode(shot["data"]))
     viewer.close()
     # Rerun's analytics, its release check and web fonts are refused by the page's policy
     # before anything leaves the machine.
