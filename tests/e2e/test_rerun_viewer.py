@@ -17,7 +17,10 @@ rather than a generated module, as rerun-sdk ships none for this API.  "No timel
 is what the viewer says when the active recording lacks the blueprint's timeline: the active
 recording having ``run_time``, with a range, is that message's absence.  Independently, the
 same gRPC server is read with the SDK (``rerun download`` and ``rerun.chunk.RrdReader``): the
-recording's timelines and entity paths, and its name once the run has ended.
+recording's timelines and entity paths, and its name once the run has ended.  Last, the
+ended run's ``.rrd`` download (built from Postgres) is dropped onto the viewer, as a person
+drops the downloaded file, and the viewer opens it as that run with the whole run on
+``run_time``.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import unquote
 
+import httpx
 import pytest
 from playwright.sync_api import Page
 
@@ -162,6 +166,18 @@ def viewer_entities(viewer: Page) -> tuple[str, set[str]]:
     return _bytes(schema, 1)[0].decode(), paths
 
 
+# What a browser does when a file is dropped on the viewer's canvas.
+DROP = """(bytes) => {
+  const data = new DataTransfer();
+  data.items.add(new File([new Uint8Array(bytes)], "run.rrd"));
+  const canvas = document.getElementById("the_canvas_id");
+  for (const type of ["dragenter", "dragover", "drop"]) {
+    const init = { dataTransfer: data, bubbles: true, cancelable: true };
+    canvas.dispatchEvent(new DragEvent(type, init));
+  }
+}"""
+
+
 def _wait(viewer: Page, what: str, check, timeout_s: float):  # type: ignore[no-untyped-def]
     deadline = time.monotonic() + timeout_s
     last = None
@@ -225,7 +241,6 @@ def test_the_live_viewer_shows_the_running_run_with_a_moving_cursor(
     # Through CDP: Playwright's own screenshot waits for web fonts the page's policy refuses.
     shot = viewer.context.new_cdp_session(viewer).send("Page.captureScreenshot")
     (artifacts / "e2e-rerun-live.png").write_bytes(base64.b64decode(shot["data"]))
-    viewer.close()
 
     # The same server read with Rerun's SDK: the run's recording only, on run_time, and named
     # "run <id>" (not "(live)") once it has ended.
@@ -238,3 +253,24 @@ def test_the_live_viewer_shows_the_running_run_with_a_moving_cursor(
     assert held.name == f"run {run_id}"
     assert {"run_time", "unix_time"} <= held.timelines
     assert {"world/vut", f"plots/speed_mps/{vut}", "world/map/road/0"} <= held.entities
+
+    # A past run on request: its .rrd (built from Postgres), dropped onto the same viewer as a
+    # person drops the downloaded file, is opened as run <id> with the whole run on run_time.
+    rrd = httpx.get(
+        f"{stack.url}/api/runs/{run_id}/recording.rrd", headers=stack.headers, timeout=60
+    )
+    rrd.raise_for_status()
+    viewer.evaluate(DROP, list(rrd.content))
+
+    def past_run() -> Recording | None:
+        state = viewer_state(viewer)
+        mine = [r for r in state.recordings if r.store_id.endswith(f":run-{run_id}")]
+        ready = mine and state.active == mine[0].store_id and mine[0].timelines.get("run_time")
+        return mine[0] if ready else None
+
+    past = _wait(viewer, f"run {run_id}'s .rrd in the viewer", past_run, 180)
+    first, last = past.timelines["run_time"] or (0, 0)
+    run = stack.get(f"/api/runs/{run_id}")
+    duration_s = run["ended_at"] - run["started_at"]
+    assert 0 <= first < 1e9 and abs(last / 1e9 - duration_s) < 1.0, (past, duration_s)
+    viewer.close()

@@ -62,6 +62,7 @@ export function Downloads({ api, runId, started, save = saveDownload }: Props) {
           type="button"
           data-testid="download-rrd"
           disabled={busy || !started}
+          title="A past run for Rerun: drop the file on the header's Rerun viewer"
           onClick={() => get("Rerun recording", () => api.downloadRecording(runId))}
         >
           Rerun recording
