@@ -61,9 +61,19 @@ export function Downloads({ api, runId, started, save = saveDownload }: Props) {
           type="button"
           data-testid="download-rrd"
           disabled={busy || !started}
+          title="A past run for Rerun: drop the file on the header's Rerun viewer"
           onClick={() => get("Rerun recording", () => api.downloadRecording(runId))}
         >
           Rerun recording
+        </button>
+        <button
+          type="button"
+          data-testid="download-mcap"
+          disabled={busy || !started}
+          title="Foxglove's schemas: opens in Foxglove or Lichtblick"
+          onClick={() => get("MCAP", () => api.downloadMcap(runId))}
+        >
+          MCAP (Foxglove)
         </button>
         <button
           type="button"
