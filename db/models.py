@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 from sqlalchemy import (
+    JSON,
     BigInteger,
     Boolean,
     Double,
@@ -84,6 +85,52 @@ class Campaign(Base):
     draws: Mapped[list[dict[str, Any]]] = mapped_column(JSONB)
     created_by: Mapped[str | None] = mapped_column(String(64))
     created_at: Mapped[float] = mapped_column(Double, index=True)
+    kind: Mapped[str] = mapped_column(String(16), server_default="field")
+    """``field`` (its runs are rows of ``runs``, on the real-time field) or ``lockstep`` (its
+    draws are rows of ``campaign_draws``, simulated by queue workers)."""
+    vut: Mapped[str | None] = mapped_column(String(200))
+    """The simulated VUT of a lockstep campaign (sim.vut)."""
+    repeat_invalid: Mapped[int] = mapped_column(Integer, server_default=text("0"))
+    round_size: Mapped[int] = mapped_column(Integer, server_default=text("1"))
+    """Draws per calibration round (engine.runner.CampaignSpec.round_size)."""
+    status: Mapped[str | None] = mapped_column(String(16))
+    """A lockstep campaign's: running, paused, cancelled or finished (None on the field)."""
+    round: Mapped[int] = mapped_column(Integer, server_default=text("0"))
+    """The round being run (0-based); its draws are commanded with ``calibration_state``."""
+    calibration_state: Mapped[dict[str, Any] | None] = mapped_column(JSONB)
+    """What rounds < ``round`` taught: {commands_s, realised_s} (solver.calibration)."""
+    finished_at: Mapped[float | None] = mapped_column(Double)
+
+
+class CampaignDraw(Base):
+    """One draw of a lockstep campaign, run as one queue job (backend/campaigns/lockstep.py).
+
+    ``status``: waiting (its round has not begun), queued (a job is deferred), parked (the job
+    found the campaign paused; resuming defers it again), running, done, cancelled.  ``result``
+    is the draw's ``engine.runner.DrawResult`` (JSON, not JSONB: its floats come back as they
+    were written, so the file measured from it is the in-process one).
+    """
+
+    __tablename__ = "campaign_draws"
+    __table_args__ = (
+        UniqueConstraint("campaign_id", "index", name="uq_campaign_draws_index"),
+        Index("ix_campaign_draws_status", "campaign_id", "status"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    campaign_id: Mapped[int] = mapped_column(ForeignKey("campaigns.id", ondelete="CASCADE"))
+    index: Mapped[int] = mapped_column(Integer)
+    """0-based, the draw's index in the campaign's samples."""
+    round: Mapped[int] = mapped_column(Integer)
+    status: Mapped[str] = mapped_column(String(16))
+    psi_command_s: Mapped[float | None] = mapped_column(Double)
+    """The ψ commanded, fixed when the draw's round began (None outside calibration)."""
+    tries: Mapped[int] = mapped_column(Integer, server_default=text("0"))
+    """How many jobs started it (more than one: a worker died with it)."""
+    worker: Mapped[str | None] = mapped_column(String(64))
+    started_at: Mapped[float | None] = mapped_column(Double)
+    finished_at: Mapped[float | None] = mapped_column(Double)
+    result: Mapped[dict[str, Any] | None] = mapped_column(JSON)
 
 
 class Run(Base):

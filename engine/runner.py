@@ -4,6 +4,7 @@ docs/metrics.md plus the ``summary`` the CLI and Table II read."""
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -11,6 +12,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict
 
 from engine.campaign_file import (
     CampaignFile,
@@ -22,7 +24,7 @@ from engine.campaign_file import (
     build_campaign_file,
     exposure_record,
 )
-from engine.lockstep import LockstepRun, run_lockstep
+from engine.lockstep import run_lockstep
 from solver import catalog
 from solver.calibration import PetCalibration
 from solver.conflict import VehicleSize
@@ -43,11 +45,12 @@ from solver.scenario import Scenario
 Sampling = Literal["fixed", "naturalistic", "proposal"]
 DATA = Path(__file__).resolve().parents[1] / "data" / "naturalistic" / "left_turn_pet.csv"
 TARGET_PET_PARAMETER = "target_pet_s"
-Progress = Callable[[int, int, CampaignRun], None]
 Samples = Mapping[str, Mapping[str, Sequence[float]]]
 """Per participant: ``t`` (unix or simulated s), ``x``, ``y`` (m), ``yaw_rad``, ``speed_mps``, as
 the field published them (lockstep capture or persisted telemetry)."""
 MIN_SAMPLES = 2
+Progress = Callable[[int, int, "DrawResult"], None]
+"""(draws done, draws in all, the draw just done)"""
 
 
 class MissingTelemetry(ValueError):
@@ -76,6 +79,11 @@ class CampaignSpec:
     (solver.calibration); errors, severity and weights stay those of ψ*."""
     start_spread_m: float = 0.0
     """Each run's target start moves by an offset uniform in ± this (solver.exposure.sampling)."""
+    round_size: int = 1
+    """The calibration is learnt in rounds of this many draws: every draw of round k is
+    commanded with what rounds < k realised (docs/method.md §9).  It belongs to the campaign,
+    not to the number of workers, so the runs are the same however many run them; 1 (each run
+    learns from every run before it) leaves nothing to run in parallel."""
 
     def __post_init__(self) -> None:
         if self.runs < 1:
@@ -85,6 +93,8 @@ class CampaignSpec:
         if (self.sampling == "fixed") != (self.pet_s is not None):
             raise ValueError("--pet is required with --sampling fixed, and only there")
         check_start_spread(self.start_spread_m)
+        if not 1 <= self.round_size <= 10_000:
+            raise ValueError(f"round_size must be 1..10000, got {self.round_size}")
 
 
 def draw_samples(
@@ -249,29 +259,58 @@ def measure_run(
     return record, entry
 
 
-def _record(
-    run_id: str, sample: SampledScenario, run: LockstepRun, scenario_key: str
-) -> tuple[RunRecord, CampaignRun]:
-    record, entry = measure_run(
-        run_id,
-        scenario_key=scenario_key,
-        samples=run.samples,
-        result={
-            **run.result.to_json(),
-            "end_reason": run.outcome.reason,
-            "vut_entered_conflict": run.vut_entered_conflict,
-        },
-        psi_target_s=sample.psi_target_s,
-        weight=sample.weight,
-        sample=sample.to_dict(),
-        predicted_pets=run.predicted_pets,
-    )
-    return record, entry.model_copy(
-        update={"outcome": RunEnd(state=run.outcome.state, reason=run.outcome.reason)}
-    )
+class DrawAttempt(BaseModel):
+    """One attempt at a draw as run: everything ``measure_run`` needs to measure it again, in
+    plain JSON (floats round-trip exactly through ``json``), so that a run made by a queue
+    worker and stored in Postgres is measured exactly as one made in this process."""
+
+    model_config = ConfigDict(frozen=True)
+    run_id: str
+    draw: int
+    """1-based index of the draw in the campaign."""
+    attempt: int
+    seed: int
+    samples: dict[str, dict[str, list[float]]]
+    result: dict[str, Any]
+    """``RunResult.to_json`` with the runner's ``end_reason`` and ``vut_entered_conflict``."""
+    predicted_pets: list[tuple[float, float]]
+    outcome: RunEnd
 
 
-def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> CampaignFile:
+class DrawResult(BaseModel):
+    """A draw's attempts (``repeat_invalid`` + 1 at most) and what its valid one teaches the
+    calibration: (ψ commanded, ψ realised), None when no attempt was valid or nothing was
+    commanded."""
+
+    model_config = ConfigDict(frozen=True)
+    index: int
+    """0-based index of the draw."""
+    attempts: list[DrawAttempt]
+    observation: tuple[float, float] | None
+
+
+@dataclass(frozen=True)
+class PreparedCampaign:
+    """A campaign's draws and the data they came from: the same for the same spec, wherever
+    it is prepared (the CLI, the API, every queue worker)."""
+
+    spec: CampaignSpec
+    scenario: Scenario
+    observations: PetObservations
+    samples: list[SampledScenario]
+    calibrate: bool
+    """Whether commands are calibrated (the spec asks and the method aims at a ψ*)."""
+
+    def psi_target(self, index: int) -> float:
+        return run_params(self.scenario, self.spec.method, self.samples[index])[
+            TARGET_PET_PARAMETER
+        ]
+
+
+@functools.lru_cache(maxsize=8)
+def prepare(spec: CampaignSpec) -> PreparedCampaign:
+    """``spec``'s draws (``draw_samples``); ValueError naming what is wrong.  Cached: a queue
+    worker prepares a campaign once, not once per run."""
     scenario = catalog.get(spec.scenario)
     if spec.method not in scenario.methods:
         raise ValueError(
@@ -289,35 +328,108 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> Cam
         start_spread_m=spec.start_spread_m,
         data_path=spec.data_path,
     )
-    records, entries = [], []
-    started = time.perf_counter()
     calibrate = spec.calibrate and aims_at_psi(scenario, spec.method)
-    calibration = PetCalibration() if calibrate else None
-    for i, sample in enumerate(samples):
-        params = run_params(scenario, spec.method, sample)
-        concrete = scenario.concrete(params)
-        command = (
-            None if calibration is None else calibration.command_s(params[TARGET_PET_PARAMETER])
+    return PreparedCampaign(spec, scenario, observations, samples, calibrate)
+
+
+def round_of(index: int, round_size: int) -> int:
+    """The round (0-based) of the draw of 0-based ``index``."""
+    return index // round_size
+
+
+def calibration_after(observations: Sequence[tuple[float, float] | None]) -> PetCalibration:
+    """The calibration learnt from these draws' observations, in draw order (None: a draw
+    with nothing to teach).  Round k is commanded ``calibration_after`` rounds 0..k-1."""
+    calibration = PetCalibration()
+    for observation in observations:
+        if observation is not None:
+            calibration = calibration.observe(*observation)
+    return calibration
+
+
+def command_for(
+    prepared: PreparedCampaign, index: int, calibration: PetCalibration | None
+) -> float | None:
+    """The ψ commanded to the planner in draw ``index``: ψ* corrected by ``calibration``
+    (None in a campaign that does not calibrate)."""
+    if calibration is None or not prepared.calibrate:
+        return None
+    return calibration.command_s(prepared.psi_target(index))
+
+
+def run_draw(prepared: PreparedCampaign, index: int, command_s: float | None) -> DrawResult:
+    """Draw ``index`` run in lockstep with ψ command ``command_s``, again (a new seed, the same
+    ψ* and start) while invalid, up to ``repeat_invalid`` times.  Pure in its inputs: the same
+    arguments give the same result in any process."""
+    spec = prepared.spec
+    sample = prepared.samples[index]
+    concrete = prepared.scenario.concrete(run_params(prepared.scenario, spec.method, sample))
+    attempts = []
+    for attempt in range(spec.repeat_invalid + 1):
+        seed = spec.seed + index + 100_003 * attempt
+        run = run_lockstep(
+            concrete, method=spec.method, vut=spec.vut, seed=seed, psi_command_s=command_s
         )
-        for attempt in range(spec.repeat_invalid + 1):
-            seed = spec.seed + i + 100_003 * attempt
-            run = run_lockstep(
-                concrete, method=spec.method, vut=spec.vut, seed=seed, psi_command_s=command
-            )
-            run_id = f"r{i + 1:03d}" + (f"-{attempt + 1}" if attempt else "")
-            record, entry = _record(run_id, sample, run, spec.scenario)
-            entry = entry.model_copy(update={"draw": i + 1, "attempt": attempt + 1})
+        done = DrawAttempt(
+            run_id=f"r{index + 1:03d}" + (f"-{attempt + 1}" if attempt else ""),
+            draw=index + 1,
+            attempt=attempt + 1,
+            seed=seed,
+            samples=run.samples,
+            result={
+                **run.result.to_json(),
+                "end_reason": run.outcome.reason,
+                "vut_entered_conflict": run.vut_entered_conflict,
+            },
+            predicted_pets=run.predicted_pets,
+            outcome=RunEnd(state=run.outcome.state, reason=run.outcome.reason),
+        )
+        attempts.append(done)
+        record, _ = _measure(done, sample, spec.scenario)
+        if run_metrics(record).valid:
+            realised = record.signed_pet_s
+            if command_s is not None and realised is not None:
+                return DrawResult(index=index, attempts=attempts, observation=(command_s, realised))
+            break
+    return DrawResult(index=index, attempts=attempts, observation=None)
+
+
+def _measure(
+    attempt: DrawAttempt, sample: SampledScenario, scenario_key: str
+) -> tuple[RunRecord, CampaignRun]:
+    record, entry = measure_run(
+        attempt.run_id,
+        scenario_key=scenario_key,
+        samples=attempt.samples,
+        result=attempt.result,
+        psi_target_s=sample.psi_target_s,
+        weight=sample.weight,
+        sample=sample.to_dict(),
+        predicted_pets=attempt.predicted_pets,
+    )
+    return record, entry.model_copy(
+        update={"outcome": attempt.outcome, "draw": attempt.draw, "attempt": attempt.attempt}
+    )
+
+
+def campaign_id_of(spec: CampaignSpec) -> str:
+    return f"{spec.scenario}-{spec.method}-{spec.sampling}-{spec.vut}-s{spec.seed}"
+
+
+def campaign_file(
+    prepared: PreparedCampaign, draws: Sequence[DrawResult], *, wall_time_s: float | None
+) -> CampaignFile:
+    """The campaign file of ``draws`` (in draw order; a cancelled campaign's may be fewer than
+    its samples), every attempt measured from its stored samples."""
+    spec = prepared.spec
+    records, entries = [], []
+    for draw in draws:
+        for attempt in draw.attempts:
+            record, entry = _measure(attempt, prepared.samples[draw.index], spec.scenario)
             records.append(record)
             entries.append(entry)
-            if run_metrics(record).valid:
-                realised = record.signed_pet_s
-                if calibration is not None and command is not None and realised is not None:
-                    calibration = calibration.observe(command, realised)
-                break
-        if progress is not None:
-            progress(i + 1, len(samples), entry)
     return build_campaign_file(
-        campaign_id=f"{spec.scenario}-{spec.method}-{spec.sampling}-{spec.vut}-s{spec.seed}",
+        campaign_id=campaign_id_of(spec),
         method=spec.method,
         mode=spec.sampling,
         scenario=spec.scenario,
@@ -325,19 +437,40 @@ def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> Cam
         seed=spec.seed,
         clock="lockstep",
         exposure=exposure_record(
-            observations,
+            prepared.observations,
             source=spec.data_path.name,
             proposal=TwoSidedNormalProposal(spec.proposal_mean_s, spec.proposal_std_s)
             if spec.sampling == "proposal"
             else None,
         ),
-        calibration=None if calibration is None else calibration.describe(),
+        calibration=None
+        if not prepared.calibrate
+        else {**PetCalibration().describe(), "round_size": spec.round_size},
         start_spread_m=spec.start_spread_m,
-        wall_time_s=round(time.perf_counter() - started, 2),
+        wall_time_s=wall_time_s,
         runs=entries,
         metrics=campaign_metrics(records),
-        summary={"repeated_runs": len(entries) - len(samples)},
+        summary={"repeated_runs": len(entries) - len(draws), "round_size": spec.round_size},
     )
+
+
+def run_campaign(spec: CampaignSpec, *, progress: Progress | None = None) -> CampaignFile:
+    """The campaign in this process, round after round as the queue runs it
+    (backend/campaigns/lockstep.py): every draw of round k is commanded with the calibration
+    learnt from rounds < k, so the file is the same whichever runs it."""
+    prepared = prepare(spec)
+    started = time.perf_counter()
+    draws: list[DrawResult] = []
+    n = len(prepared.samples)
+    for first in range(0, n, spec.round_size):
+        calibration = (
+            calibration_after([d.observation for d in draws]) if prepared.calibrate else None
+        )
+        for index in range(first, min(first + spec.round_size, n)):
+            draws.append(run_draw(prepared, index, command_for(prepared, index, calibration)))
+            if progress is not None:
+                progress(index + 1, n, draws[-1])
+    return campaign_file(prepared, draws, wall_time_s=round(time.perf_counter() - started, 2))
 
 
 def _range(scenario: Any, name: str) -> tuple[float, float]:

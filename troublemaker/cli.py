@@ -51,6 +51,11 @@ def _logging(name: str) -> None:
         logging.getLogger(noisy).setLevel(logging.WARNING)
 
 
+DEFAULT_ROUND_SIZE = 10
+"""The CLI's calibration round (engine.runner.CampaignSpec.round_size): ten draws a round lets
+up to ten workers run at once and learns from the eleventh run on (docs/method.md §9)."""
+
+
 def _check_site(settings: Settings) -> None:
     """A site file that cannot be used stops the process at its start, with the reason."""
     from backend.field.site import field_site
@@ -106,17 +111,40 @@ def api() -> None:
 
 
 @app.command()
-def worker(concurrency: Annotated[int, typer.Option(min=1, max=8)] = 1) -> None:
-    """A solver worker: claims queued runs and drives their closed loop."""
-    from backend.queue import RUN_QUEUE, make_queue
+def worker(
+    concurrency: Annotated[int, typer.Option(min=1, max=8)] = 1,
+    queue_names: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--queue",
+            help="Queues to take jobs from (repeat): runs (real-time field runs), lockstep "
+            "(simulated campaign draws). Default: both, a field run first.",
+        ),
+    ] = None,
+) -> None:
+    """A solver worker: claims queued runs and drives their closed loop, and simulates the
+    draws of lockstep campaigns."""
+    from backend.queue import HEARTBEAT_S, LOCKSTEP_QUEUE, RUN_QUEUE, STALLED_S, make_queue
     from backend.worker.tasks import blueprint, worker_outbox
 
+    known = (RUN_QUEUE, LOCKSTEP_QUEUE)
+    names = queue_names or list(known)
+    if unknown := set(names) - set(known):
+        raise typer.BadParameter(f"no queue {sorted(unknown)}; choose from {', '.join(known)}")
     _logging("worker")
     settings = resolved_settings()
     queue = make_queue(settings.database_url)  # type: ignore[arg-type]
     queue.add_tasks_from(blueprint, namespace="tm")
     worker_outbox()  # results a killed worker left in its spool are written before a new run
-    queue.run_worker(queues=[RUN_QUEUE], concurrency=concurrency, install_signal_handlers=True)
+    queue.run_worker(
+        queues=names,
+        concurrency=concurrency,
+        install_signal_handlers=True,
+        # A killed worker's lockstep job is retried once its heartbeat is STALLED_S old
+        # (backend/worker/tasks.py retry_stalled).
+        update_heartbeat_interval=HEARTBEAT_S,
+        stalled_worker_timeout=STALLED_S,
+    )
 
 
 @app.command()
@@ -438,8 +466,40 @@ def campaign(
             "not the start, creates the conflict (docs/exposure.md)."
         ),
     ] = 0.0,
+    round_size: Annotated[
+        int,
+        typer.Option(
+            min=1,
+            max=10_000,
+            help="Lockstep: learn the calibration in rounds of this many draws; every draw of "
+            "a round is commanded with what the rounds before it realised, so a round's draws "
+            "run in parallel and the results do not depend on --workers (docs/method.md §9).",
+        ),
+    ] = DEFAULT_ROUND_SIZE,
+    workers: Annotated[
+        int,
+        typer.Option(
+            min=0,
+            max=64,
+            help="Lockstep on the job queue (needs DATABASE_URL, or the embedded Postgres): "
+            "start this many local workers for the campaign and wait for it. 0: in this "
+            "process, without a database.",
+        ),
+    ] = 0,
+    queue: Annotated[
+        bool,
+        typer.Option(
+            "--queue",
+            help="Lockstep on the job queue, taken by the `troublemaker worker` processes "
+            "already running (any machine sharing the Postgres); wait for it.",
+        ),
+    ] = False,
 ) -> None:
     """A campaign of concrete scenarios, in lockstep (as fast as the CPU allows) by default."""
+    if realtime and (workers or queue):
+        raise typer.BadParameter("--workers and --queue are for lockstep campaigns, not --realtime")
+    if workers and queue:
+        raise typer.BadParameter("--workers N starts workers; --queue uses running ones: one")
     if realtime:
         if vut is not None or repeat_invalid:
             raise typer.BadParameter(
@@ -473,17 +533,51 @@ def campaign(
                 repeat_invalid=repeat_invalid,
                 calibrate=calibrate,
                 start_spread_m=start_spread,
+                round_size=round_size,
             )
         except ValueError as exc:
             raise typer.BadParameter(str(exc)) from None
-        with typer.progressbar(length=runs, label=f"{method} x {runs} ({sampling})") as bar:
-            result = run_campaign(spec, progress=lambda i, n, entry: bar.update(1)).to_json()
+        label = f"{method} x {runs} ({sampling})"
+        if workers or queue:
+            result = _queued_campaign(spec, workers=workers, label=label)
+        else:
+            with typer.progressbar(length=runs, label=label) as bar:
+                result = run_campaign(spec, progress=lambda i, n, draw: bar.update(1)).to_json()
     json_file.write_text(json.dumps(result))
     typer.echo(json.dumps(result["summary"], indent=2))
     if report is not None:
         from engine.report import write_campaign_report
 
         typer.echo(f"report: {write_campaign_report(result, report)}")
+
+
+def _queued_campaign(spec: Any, *, workers: int, label: str) -> dict[str, Any]:
+    """``spec`` on the job queue (troublemaker/queued.py), with a progress bar over its draws."""
+    from troublemaker.queued import QueuedCampaignError, run_queued
+
+    settings = resolved_settings()
+    assert settings.database_url is not None
+    where = f"{workers} local workers" if workers else "the running workers"
+    with typer.progressbar(length=spec.runs, label=f"{label} on {where}") as bar:
+        seen = [0]
+
+        def advance(progress: Any) -> None:
+            bar.update(progress.done - seen[0])
+            seen[0] = progress.done
+
+        try:
+            campaign_id, campaign_file = run_queued(
+                spec,
+                database_url=settings.database_url,
+                workers=workers,
+                log_dir=settings.data_dir / "logs" / f"campaign-{int(time.time())}",
+                progress=advance,
+            )
+        except QueuedCampaignError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(1) from None
+    typer.echo(f"campaign {campaign_id} (lockstep, on the queue)", err=True)
+    return campaign_file.to_json()
 
 
 def _realtime_campaign(body: dict[str, Any], api: str | None) -> dict[str, Any]:

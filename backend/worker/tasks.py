@@ -2,19 +2,27 @@
 
 from __future__ import annotations
 
+import logging
+import os
+import socket
 import threading
 
 import procrastinate
 
+from backend.campaigns import lockstep
 from backend.outbox import open_outbox
-from backend.queue import RUN_QUEUE
+from backend.queue import LOCKSTEP_QUEUE, RUN_DRAW, RUN_QUEUE, STALLED_S
 from backend.worker import executor
 from config.settings import get_settings
 from db.outbox import Outbox
+from db.session import session_scope
+from engine.runner import run_draw
 
+log = logging.getLogger(__name__)
 blueprint = procrastinate.Blueprint()
 _outbox: Outbox | None = None
 _outbox_lock = threading.Lock()
+WORKER = f"{socket.gethostname()}:{os.getpid()}"
 
 
 def worker_outbox() -> Outbox:
@@ -33,3 +41,39 @@ def worker_outbox() -> Outbox:
 @blueprint.task(name="run.execute", queue=RUN_QUEUE)
 def execute_run(run_id: int) -> None:
     executor.execute(run_id, get_settings(), outbox=worker_outbox())
+
+
+@blueprint.task(name="campaign.run", queue=LOCKSTEP_QUEUE)
+def run_campaign_draw(campaign_id: int, index: int) -> None:
+    """One draw of a lockstep campaign: claimed, simulated outside any transaction, recorded
+    once (backend/campaigns/lockstep.py)."""
+    url = get_settings().database_url
+    assert url is not None
+    with session_scope(url) as session:
+        claim = lockstep.claim(session, campaign_id=campaign_id, index=index, worker=WORKER)
+    if claim is None:
+        return
+    result = run_draw(claim.prepared, claim.index, claim.psi_command_s)
+    with session_scope(url) as session:
+        if not lockstep.record(session, campaign_id=campaign_id, result=result):
+            log.warning("campaign %s draw %s was already recorded", campaign_id, index + 1)
+
+
+@blueprint.periodic(cron="*/5 * * * * *")
+@blueprint.task(
+    name="campaign.retry_stalled",
+    queue=LOCKSTEP_QUEUE,
+    queueing_lock="campaign.retry_stalled",
+    pass_context=True,
+)
+async def retry_stalled(context: procrastinate.JobContext, timestamp: int) -> None:
+    """Put back on the queue the lockstep jobs of workers silent for ``STALLED_S`` (killed,
+    or cut off): the draw they held is run by another worker, and recorded once.  A real-time
+    run's job is never retried this way: it drove a field, and is ended by its own safety
+    chain."""
+    manager = context.app.job_manager
+    for job in await manager.get_stalled_jobs(
+        seconds_since_heartbeat=STALLED_S, task_name=RUN_DRAW
+    ):
+        log.warning("retrying %s %s: its worker went silent", job.task_name, job.task_kwargs)
+        await manager.retry_job(job)

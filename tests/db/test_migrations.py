@@ -16,6 +16,7 @@ TABLES = {
     "audit_log",
     "link_stats",
     "campaigns",
+    "campaign_draws",
     "field_safety",
     "estops",
 }
