@@ -25,6 +25,7 @@ from engine.campaign_file import (
     exposure_record,
 )
 from engine.lockstep import run_lockstep
+from sim.vut import PROFILES
 from solver import catalog
 from solver.calibration import PetCalibration
 from solver.conflict import VehicleSize
@@ -49,6 +50,9 @@ Samples = Mapping[str, Mapping[str, Sequence[float]]]
 """Per participant: ``t`` (unix or simulated s), ``x``, ``y`` (m), ``yaw_rad``, ``speed_mps``, as
 the field published them (lockstep capture or persisted telemetry)."""
 MIN_SAMPLES = 2
+VUT_PROFILES: tuple[str, ...] = PROFILES
+"""The built-in simulated VUTs (sim.vut): what the API offers (never a PATH.py:Class, which
+would load code named by a request)."""
 Progress = Callable[[int, int, "DrawResult"], None]
 """(draws done, draws in all, the draw just done)"""
 

@@ -728,6 +728,36 @@ def bench_table2(
     typer.echo(result["table"])
 
 
+@bench_app.command("campaign")
+def bench_campaign(
+    json_file: Annotated[Path, typer.Option("--json", help="Write the results here.")],
+    runs: Annotated[int, typer.Option(min=2)] = 200,
+    workers: Annotated[str, typer.Option(help="Worker counts to compare, e.g. 1,2.")] = "1,2",
+    method: str = "troublemaker",
+    seed: int = 0,
+) -> None:
+    """A lockstep campaign on the job queue at each worker count: wall time, runs/min,
+    simulated s per wall s per worker, speed-up, and whether the runs were identical."""
+    from benchmarks.campaign import run_campaign_bench
+
+    try:
+        counts = [int(n) for n in workers.split(",")]
+    except ValueError:
+        raise typer.BadParameter(f"--workers: comma-separated counts, got {workers!r}") from None
+    if not counts or min(counts) < 1:
+        raise typer.BadParameter("--workers: every count must be at least 1")
+    settings = resolved_settings()
+    result = run_campaign_bench(
+        runs=runs,
+        workers=counts,
+        method=method,
+        seed=seed,
+        log_dir=settings.data_dir / "logs" / "bench-campaign",
+    )
+    json_file.write_text(json.dumps(result, indent=2))
+    typer.echo(json.dumps(result["rows"], indent=2))
+
+
 def main() -> None:  # pragma: no cover - console entry point
     app()
 

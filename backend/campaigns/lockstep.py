@@ -326,6 +326,11 @@ def progress(session: Session, campaign: Campaign) -> Progress:
     )
 
 
+def draw_rows(session: Session, campaign_id: int) -> list[CampaignDraw]:
+    """The campaign's draws, in draw order."""
+    return _draws(session, campaign_id)
+
+
 def results(session: Session, campaign_id: int) -> list[DrawResult]:
     """The recorded draws, in draw order."""
     return [

@@ -30,7 +30,8 @@ def create_campaign(
     ctx: ContextDep,
     caller: OperatorDep,
 ) -> CampaignDetail:
-    """Draw the campaign's concrete scenarios and queue one run per draw."""
+    """Draw the campaign's concrete scenarios and queue one run per draw: on the field
+    (``where: field``), or simulated in lockstep by the queue's workers (``simulation``)."""
     return service.schedule(session, body, field_id=settings.field_id, actor=caller.username)
 
 
@@ -84,5 +85,23 @@ def campaign_file(campaign_id: CampaignId, session: SessionDep, caller: CallerDe
 def cancel_campaign(
     campaign_id: CampaignId, session: SessionDep, caller: OperatorDep
 ) -> CampaignCancelled:
-    """Cancel the campaign's queued and armed runs; a running run is left to an instructor."""
+    """Cancel the campaign's queued and armed runs; a running run is left to an instructor.
+    A simulated campaign: every draw not begun is cancelled; runs in flight finish."""
     return service.cancel(session, campaign_id, actor=caller.username)
+
+
+@router.post("/campaigns/{campaign_id}/pause")
+def pause_campaign(
+    campaign_id: CampaignId, session: SessionDep, caller: OperatorDep
+) -> CampaignOut:
+    """Hold a simulated campaign: no draw begins until it is resumed; runs in flight finish.
+    409 unless it is running; 404 for a field campaign."""
+    return service.pause(session, campaign_id)
+
+
+@router.post("/campaigns/{campaign_id}/resume")
+def resume_campaign(
+    campaign_id: CampaignId, session: SessionDep, caller: OperatorDep
+) -> CampaignOut:
+    """Run a paused simulated campaign on.  409 unless it is paused."""
+    return service.resume(session, campaign_id)

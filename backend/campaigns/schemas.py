@@ -23,11 +23,38 @@ PET_BOUND_S = 30.0
 MIN_PROPOSAL_STD_S = 0.05
 
 
+Where = Literal["field", "simulation"]
+MAX_SIMULATED_RUNS = 10_000
+MAX_ROUND_SIZE = 1000
+
+
 class CampaignCreate(BaseModel):
     scenario_key: Key
     method: Key
     sampling: Sampling
-    runs: int = Field(ge=1, le=MAX_RUNS, description="How many runs to queue.")
+    where: Where = Field(
+        "field",
+        description="field: one real-time run per draw on the field; simulation: the draws "
+        "simulated in lockstep by the queue's workers (backend/campaigns/lockstep.py).",
+    )
+    runs: int = Field(
+        ge=1,
+        le=MAX_SIMULATED_RUNS,
+        description=f"How many runs to queue (at most {MAX_RUNS} on the field).",
+    )
+    vut: Key | None = Field(
+        None, description="The simulated VUT (simulation only; default nominal)."
+    )
+    round_size: int = Field(
+        10,
+        ge=1,
+        le=MAX_ROUND_SIZE,
+        description="Simulation: draws per calibration round; a round's draws run in "
+        "parallel, each commanded with what the rounds before it realised.",
+    )
+    repeat_invalid: int = Field(
+        0, ge=0, le=10, description="Simulation: rerun an invalid run's draw up to this often."
+    )
     seed: int = Field(0, ge=0, le=2**31 - 1, description="Same request and seed, same draws.")
     pet_s: float | None = Field(
         None, ge=-PET_BOUND_S, le=PET_BOUND_S, description="ψ* of every run (s); fixed only."
@@ -82,8 +109,28 @@ class CampaignSpec(BaseModel):
     start_spread_m: float
 
 
+class SimulationProgress(BaseModel):
+    """A simulated campaign's draws on the queue, and its calibration round."""
+
+    status: Literal["running", "paused", "cancelled", "finished"]
+    total: int
+    done: int
+    running: int
+    queued: int
+    """Queued, parked by a pause, or waiting for their round."""
+    cancelled: int
+    retried: int
+    """Draws run again because their worker died."""
+    round: int
+    """The round being run (1-based)."""
+    rounds: int
+    round_size: int
+    vut: str
+
+
 class CampaignOut(BaseModel):
     id: int
+    kind: Literal["field", "lockstep"] = "field"
     spec: CampaignSpec
     data_source: str
     data_provenance: str
@@ -93,6 +140,8 @@ class CampaignOut(BaseModel):
     status: Literal["active", "finished"]
     """``active`` while a run is queued, armed or running."""
     progress: CampaignProgress
+    simulation: SimulationProgress | None = None
+    """A simulated (lockstep) campaign's progress; None on the field."""
 
 
 class CampaignRunOut(BaseModel):
@@ -166,8 +215,31 @@ class CampaignSummary(BaseModel):
     """Completed runs left out because their telemetry is missing or incomplete."""
 
 
+class DrawOut(BaseModel):
+    """One draw of a simulated campaign; its last attempt's figures once it is done."""
+
+    index: int
+    """1-based."""
+    status: Literal["waiting", "queued", "parked", "running", "done", "cancelled"]
+    round: int
+    """1-based."""
+    psi_target_s: float | None
+    psi_command_s: float | None
+    weight: float | None
+    signed_pet_s: float | None
+    pet_error_s: float | None
+    risk: float | None
+    severe: bool | None
+    valid: bool | None
+    attempts: int
+    tries: int
+    """Jobs that started it (more than one: a worker died with it)."""
+
+
 class CampaignDetail(CampaignOut):
     runs: list[CampaignRunOut]
+    draws: list[DrawOut] = []
+    """A simulated campaign's draws (its ``runs`` are empty: no field run was made)."""
     summary: CampaignSummary | None
     """None until a run has completed with telemetry."""
     risk: RiskShapeOut

@@ -19,7 +19,9 @@ from typing import Any, Literal, cast
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from backend.campaigns import lockstep
 from backend.campaigns.schemas import (
+    MAX_RUNS,
     CampaignCancelled,
     CampaignCreate,
     CampaignDetail,
@@ -28,7 +30,9 @@ from backend.campaigns.schemas import (
     CampaignRunOut,
     CampaignSpec,
     CampaignSummary,
+    DrawOut,
     RiskShapeOut,
+    SimulationProgress,
 )
 from backend.errors import Conflict, Invalid, NotFound
 from backend.runs import service as runs
@@ -45,6 +49,8 @@ from engine.campaign_file import (
 from engine.runner import (
     DATA,
     TARGET_PET_PARAMETER,
+    VUT_PROFILES,
+    DrawResult,
     MissingTelemetry,
     Sampling,
     aims_at_psi,
@@ -52,6 +58,7 @@ from engine.runner import (
     measure_run,
     run_params,
 )
+from engine.runner import CampaignSpec as EngineSpec
 from solver import catalog
 from solver.calibration import PetCalibration
 from solver.exposure.io import load_pet_csv
@@ -225,9 +232,48 @@ def status_of(progress: dict[str, int]) -> Literal["active", "finished"]:
 # -- what the API shows ------------------------------------------------------------------------
 
 
-def overview(campaign: Campaign, progress: dict[str, int]) -> CampaignOut:
+def simulation_of(session: Session, campaign: Campaign) -> SimulationProgress | None:
+    if campaign.kind != lockstep.KIND:
+        return None
+    p = lockstep.progress(session, campaign)
+    return SimulationProgress(
+        status=p.status,
+        total=p.total,
+        done=p.done,
+        running=p.counts["running"],
+        queued=p.counts["queued"] + p.counts["parked"] + p.counts["waiting"],
+        cancelled=p.counts["cancelled"],
+        retried=p.retried,
+        round=p.round + 1,
+        rounds=p.rounds,
+        round_size=campaign.round_size,
+        vut=campaign.vut or "nominal",
+    )
+
+
+def overview(
+    campaign: Campaign, progress: dict[str, int], *, session: Session | None = None
+) -> CampaignOut:
+    """What a list shows of a campaign; ``session`` to count a simulated campaign's draws."""
+    simulation = None if session is None else simulation_of(session, campaign)
+    status: Literal["active", "finished"] = status_of(progress)
+    if simulation is not None:
+        over = simulation.status in ("finished", "cancelled") and not simulation.running
+        status = "finished" if over else "active"
+        # The draws in the field's terms, so that a list shows both kinds alike.
+        progress = {
+            "total": simulation.total,
+            "queued": simulation.queued,
+            "armed": 0,
+            "running": simulation.running,
+            "completed": simulation.done,
+            "aborted": 0,
+            "cancelled": simulation.cancelled,
+        }
     return CampaignOut(
         id=campaign.id,
+        kind="lockstep" if campaign.kind == lockstep.KIND else "field",
+        simulation=simulation,
         spec=CampaignSpec(
             scenario_key=campaign.scenario_key,
             method=campaign.method,
@@ -244,7 +290,7 @@ def overview(campaign: Campaign, progress: dict[str, int]) -> CampaignOut:
         data_provenance=campaign.data_provenance,
         created_by=campaign.created_by,
         created_at=campaign.created_at,
-        status=status_of(progress),
+        status=status,
         progress=CampaignProgress(**progress),
     )
 
@@ -252,9 +298,18 @@ def overview(campaign: Campaign, progress: dict[str, int]) -> CampaignOut:
 def detail(session: Session, campaign_id: int) -> CampaignDetail:
     """The spec, every run, and Table II over the completed runs' persisted telemetry."""
     campaign = get_campaign(session, campaign_id)
+    progress = progress_of(session, [campaign.id])[campaign.id]
+    if campaign.kind == lockstep.KIND:
+        summary, draws = _simulated(session, campaign)
+        return CampaignDetail(
+            **overview(campaign, progress, session=session).model_dump(),
+            runs=[],
+            draws=draws,
+            summary=summary,
+            risk=RiskShapeOut(m_s=RISK_M_S, n_s=RISK_N_S),
+        )
     campaign_runs = runs_of(session, campaign.id)
     measured = summarise(session, campaign, campaign_runs)
-    progress = progress_of(session, [campaign.id])[campaign.id]
     return CampaignDetail(
         **overview(campaign, progress).model_dump(),
         runs=[CampaignRunOut(**row) for row in run_rows(campaign, campaign_runs, measured)],
@@ -282,14 +337,23 @@ def overviews(
         sampling=sampling,
     )
     progress = progress_of(session, [c.id for c in campaigns])
-    return [overview(c, progress[c.id]) for c in campaigns]
+    return [overview(c, progress[c.id], session=session) for c in campaigns]
 
 
 def schedule(
     session: Session, body: CampaignCreate, *, field_id: str, actor: str
 ) -> CampaignDetail:
-    """``create_campaign`` for the request ``body``; the live clients hear of the queued runs
-    once they are committed."""
+    """``create_campaign`` for the request ``body`` on the field (the live clients hear of
+    the queued runs once they are committed), or ``lockstep.create`` in simulation."""
+    if body.where == "simulation":
+        return detail(session, _schedule_simulation(session, body, actor=actor).id)
+    if body.vut is not None or body.repeat_invalid:
+        raise Invalid(
+            "vut, repeat_invalid: for simulation only; on the field the VUT is the one driving "
+            "there, and a run is repeated by scheduling it again"
+        )
+    if body.runs > MAX_RUNS:
+        raise Invalid(f"runs: at most {MAX_RUNS} on the field, got {body.runs}")
     campaign, _ = create_campaign(
         session,
         field_id=field_id,
@@ -308,9 +372,78 @@ def schedule(
     return detail(session, campaign.id)
 
 
+def _schedule_simulation(session: Session, body: CampaignCreate, *, actor: str) -> Campaign:
+    """A lockstep campaign for ``body``: Invalid, naming the field, for a spec it cannot be."""
+    scenario = catalog.scenarios().get(body.scenario_key)
+    if scenario is None:
+        raise Invalid(
+            f"scenario_key: no scenario {body.scenario_key!r}; "
+            f"choose one of: {', '.join(catalog.scenarios())}"
+        )
+    if body.method not in scenario.methods:
+        raise Invalid(
+            f"method: {body.method!r} is not available for {body.scenario_key}; "
+            f"choose one of: {', '.join(scenario.methods)}"
+        )
+    vut = body.vut or "nominal"
+    if vut not in VUT_PROFILES:
+        raise Invalid(f"vut: no simulated VUT {vut!r}; choose one of: {', '.join(VUT_PROFILES)}")
+    if body.sampling != "proposal" and (body.proposal_mean_s, body.proposal_std_s) != (
+        None,
+        None,
+    ):
+        raise Invalid(
+            "proposal_mean_s, proposal_std_s: only used with sampling 'proposal', "
+            f"not {body.sampling!r}"
+        )
+    try:
+        spec = EngineSpec(
+            method=body.method,
+            sampling=body.sampling,
+            runs=body.runs,
+            scenario=body.scenario_key,
+            pet_s=body.pet_s,
+            vut=vut,
+            seed=body.seed,
+            proposal_mean_s=_DEFAULT_PROPOSAL.centre_s
+            if body.proposal_mean_s is None
+            else body.proposal_mean_s,
+            proposal_std_s=_DEFAULT_PROPOSAL.std_s
+            if body.proposal_std_s is None
+            else body.proposal_std_s,
+            repeat_invalid=body.repeat_invalid,
+            calibrate=body.calibrate,
+            start_spread_m=body.start_spread_m,
+            round_size=body.round_size,
+        )
+    except ValueError as exc:
+        raise Invalid(str(exc)) from None
+    return lockstep.create(session, spec=spec, actor=actor)
+
+
+def pause(session: Session, campaign_id: int) -> CampaignOut:
+    """Hold a simulated campaign (``lockstep.pause``)."""
+    campaign = lockstep.pause(session, campaign_id)
+    return overview(campaign, progress_of(session, [campaign.id])[campaign.id], session=session)
+
+
+def resume(session: Session, campaign_id: int) -> CampaignOut:
+    """Run a paused simulated campaign on (``lockstep.resume``)."""
+    campaign = lockstep.resume(session, campaign_id)
+    return overview(campaign, progress_of(session, [campaign.id])[campaign.id], session=session)
+
+
 def cancel(session: Session, campaign_id: int, *, actor: str) -> CampaignCancelled:
     """``cancel_campaign``; the live clients hear of it once it is committed (the run changes'
-    own events, backend/runs/events.py)."""
+    own events, backend/runs/events.py).  A simulated campaign: ``lockstep.cancel``."""
+    if get_campaign(session, campaign_id).kind == lockstep.KIND:
+        campaign = lockstep.cancel(session, campaign_id)
+        progress = progress_of(session, [campaign.id])[campaign.id]
+        return CampaignCancelled(
+            campaign=overview(campaign, progress, session=session),
+            cancelled_run_ids=[],
+            still_running_run_ids=[],
+        )
     campaign, cancelled, running = cancel_campaign(session, campaign_id, actor=actor)
     progress = progress_of(session, [campaign.id])[campaign.id]
     return CampaignCancelled(
@@ -493,6 +626,8 @@ def campaign_file(session: Session, campaign_id: int) -> CampaignFile:
     """The campaign file, as the lockstep CLI writes it (every measured run with its metrics,
     and the summary), over the completed runs with telemetry; Conflict while there is none."""
     campaign = get_campaign(session, campaign_id)
+    if campaign.kind == lockstep.KIND:
+        return lockstep.file_of(session, campaign_id)
     measured = measure(session, campaign, runs_of(session, campaign.id))
     if measured.metrics is None:
         raise Conflict(
@@ -520,6 +655,83 @@ def campaign_file(session: Session, campaign_id: int) -> CampaignFile:
         metrics=measured.metrics,
         summary={"unmeasured_run_ids": measured.unmeasured_run_ids},
     )
+
+
+# -- simulated campaigns ----------------------------------------------------------------------
+
+
+class _SimulatedSummaries:
+    """A simulated campaign's summary and per-run metrics, kept while its recorded draws are
+    the same (measuring 200 runs together takes seconds, and the page is polled)."""
+
+    def __init__(self, size: int = 16) -> None:
+        self._size = size
+        self._items: OrderedDict[
+            tuple[str, int], tuple[int, dict[str, Any], dict[str, dict[str, Any]]]
+        ] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(
+        self, session: Session, campaign: Campaign, done: int
+    ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        key = (str(session.get_bind().engine.url), campaign.id)
+        with self._lock:
+            cached = self._items.get(key)
+            if cached is not None and cached[0] == done:
+                self._items.move_to_end(key)
+                return cached[1], cached[2]
+            file = lockstep.file_of(session, campaign.id)
+            metrics = {r.run_id: r.metrics or {} for r in file.runs}
+            self._items[key] = (done, file.summary or {}, metrics)
+            while len(self._items) > self._size:
+                self._items.popitem(last=False)
+            return file.summary or {}, metrics
+
+
+_simulated_summaries = _SimulatedSummaries()
+
+
+def _simulated(
+    session: Session, campaign: Campaign
+) -> tuple[CampaignSummary | None, list[DrawOut]]:
+    """A simulated campaign's summary over its recorded draws and one row per draw."""
+    draws = lockstep.draw_rows(session, campaign.id)
+    done = sum(1 for d in draws if d.status == "done")
+    summary: dict[str, Any] | None = None
+    metrics: dict[str, dict[str, Any]] = {}
+    if done:
+        summary, metrics = _simulated_summaries.get(session, campaign, done)
+    rows = []
+    for d in draws:
+        sample = _draw(campaign, d.index) or {}
+        result = None if d.result is None else DrawResult.model_validate(d.result)
+        last = None if result is None or not result.attempts else result.attempts[-1]
+        m = {} if last is None else metrics.get(last.run_id, {})
+        error = m.get("pet_error") or {}
+        rows.append(
+            DrawOut(
+                index=d.index + 1,
+                status=cast(Any, d.status),
+                round=d.round + 1,
+                psi_target_s=sample.get("psi_target_s"),
+                psi_command_s=d.psi_command_s,
+                weight=sample.get("weight"),
+                signed_pet_s=None if last is None else last.result.get("signed_pet_s"),
+                pet_error_s=error.get("abs_error_s"),
+                risk=m.get("risk"),
+                severe=m.get("severe"),
+                valid=m.get("valid"),
+                attempts=0 if result is None else len(result.attempts),
+                tries=d.tries,
+            )
+        )
+    out = None
+    if summary is not None:
+        out = CampaignSummary(
+            **{k: v for k, v in summary.items() if k in CampaignSummary.model_fields},
+            unmeasured_run_ids=[],
+        )
+    return out, rows
 
 
 # -- cancelling --------------------------------------------------------------------------------

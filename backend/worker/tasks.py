@@ -70,8 +70,10 @@ async def retry_stalled(context: procrastinate.JobContext, timestamp: int) -> No
     """Put back on the queue the lockstep jobs of workers silent for ``STALLED_S`` (killed,
     or cut off): the draw they held is run by another worker, and recorded once.  A real-time
     run's job is never retried this way: it drove a field, and is ended by its own safety
-    chain."""
+    chain.  Also drops the lockstep queue's finished jobs older than an hour (this task alone
+    leaves 720 an hour; a draw's record is its row in campaign_draws, not its job)."""
     manager = context.app.job_manager
+    await manager.delete_old_jobs(nb_hours=1, queue=LOCKSTEP_QUEUE)
     for job in await manager.get_stalled_jobs(
         seconds_since_heartbeat=STALLED_S, task_name=RUN_DRAW
     ):

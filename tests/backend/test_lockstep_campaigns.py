@@ -16,6 +16,7 @@ import pytest
 from backend.campaigns import lockstep
 from backend.errors import Conflict
 from backend.queue import RUN_DRAW
+from benchmarks.campaign import per_run_results
 from db.models import CampaignDraw
 from db.session import session_scope
 from engine.runner import CampaignSpec, DrawResult, run_campaign
@@ -106,13 +107,10 @@ def test_pause_parks_draws_resume_queues_them_again_cancel_stops(database_url: s
             lockstep.resume(session, campaign_id)
 
 
-def _per_run(campaign: dict[str, Any]) -> list[dict[str, Any]]:
-    return campaign["runs"]
-
-
 @pytest.mark.slow
 def test_one_and_two_workers_give_the_in_process_runs(database_url: str, tmp_path: Path) -> None:
-    """The same spec in this process, on one worker and on two: the same runs, to the bit."""
+    """The same spec in this process, on one worker and on two: the same runs, to the bit
+    (but for the planner's wall-clock timings)."""
     alone = run_campaign(SPEC).to_json()
     commands = [r["psi_command_s"] for r in alone["runs"]]
     assert commands[2] != commands[2 - 2] or commands[3] != commands[1]  # round 1 calibrated
@@ -123,7 +121,7 @@ def test_one_and_two_workers_give_the_in_process_runs(database_url: str, tmp_pat
         )
         files[n] = file.to_json()
     for n, file in files.items():
-        assert _per_run(file) == _per_run(alone), f"{n} workers"
+        assert per_run_results(file) == per_run_results(alone), f"{n} workers"
         assert file["summary"] == alone["summary"], f"{n} workers"
         assert file["campaign_id"] == alone["campaign_id"]
 
@@ -165,3 +163,69 @@ def test_a_worker_killed_mid_run_leaves_its_draw_to_another(
     file = queued.file_of(database_url, campaign_id).to_json()
     assert sorted(r["draw"] for r in file["runs"]) == [1, 2, 3, 4]  # each once
     assert all(status == "succeeded" for _, status in _jobs(database_url)), _jobs(database_url)
+
+
+@pytest.mark.broker
+def test_a_simulated_campaign_over_the_api(client: Any, settings: Any) -> None:
+    """Created from the API (``where: simulation``), its progress and summary follow its draws
+    as they are recorded; only an operator pauses, resumes and cancels it."""
+    from backend.auth.service import ensure_user
+    from engine.runner import run_draw
+    from tests.backend.conftest import login
+
+    headers = login(client)
+    body = {
+        "scenario_key": "left-turn",
+        "method": "baseline",
+        "sampling": "proposal",
+        "where": "simulation",
+        "runs": 3,
+        "round_size": 2,
+        "vut": "cautious",
+    }
+    refused = client.post("/api/campaigns", headers=headers, json={**body, "vut": "x.py:Evil"})
+    assert refused.status_code == 422 and "vut" in refused.text
+    on_field = {**body, "where": "field"}
+    assert client.post("/api/campaigns", headers=headers, json=on_field).status_code == 422
+    created = client.post("/api/campaigns", headers=headers, json=body)
+    assert created.status_code == 201, created.text
+    campaign = created.json()
+    assert campaign["kind"] == "lockstep" and campaign["runs"] == []
+    sim = campaign["simulation"]
+    assert (sim["status"], sim["total"], sim["queued"], sim["round"], sim["rounds"]) == (
+        "running",
+        3,
+        3,
+        1,
+        2,
+    )
+    assert [d["status"] for d in campaign["draws"]] == ["queued", "queued", "waiting"]
+    cid = campaign["id"]
+    url = settings.database_url
+    with session_scope(url) as session:  # what a worker does with draw 1's job
+        claim = lockstep.claim(session, campaign_id=cid, index=0, worker="test")
+    assert claim is not None and claim.prepared.spec.vut == "cautious"
+    result = run_draw(claim.prepared, claim.index, claim.psi_command_s)
+    with session_scope(url) as session:
+        assert lockstep.record(session, campaign_id=cid, result=result)
+    seen = client.get(f"/api/campaigns/{cid}", headers=headers).json()
+    assert seen["simulation"]["done"] == 1 and seen["summary"]["runs"] == 1
+    assert seen["draws"][0]["status"] == "done" and seen["draws"][0]["signed_pet_s"] is not None
+    file = client.get(f"/api/campaigns/{cid}/campaign.json", headers=headers)
+    assert file.status_code == 200 and file.json()["clock"] == "lockstep"
+
+    with session_scope(url) as session:
+        ensure_user(session, username="vera", password="viewer-pw", role="viewer")
+    viewer = login(client, "vera", "viewer-pw")
+    assert client.post(f"/api/campaigns/{cid}/pause", headers=viewer).status_code == 403
+    paused = client.post(f"/api/campaigns/{cid}/pause", headers=headers)
+    assert paused.status_code == 200 and paused.json()["simulation"]["status"] == "paused"
+    assert client.post(f"/api/campaigns/{cid}/pause", headers=headers).status_code == 409
+    resumed = client.post(f"/api/campaigns/{cid}/resume", headers=headers)
+    assert resumed.json()["simulation"]["status"] == "running"
+    cancelled = client.post(f"/api/campaigns/{cid}/cancel", headers=headers)
+    assert cancelled.status_code == 200
+    over = cancelled.json()["campaign"]
+    assert over["status"] == "finished" and over["simulation"]["cancelled"] == 2
+    listed = client.get("/api/campaigns", headers=headers).json()
+    assert listed[0]["id"] == cid and listed[0]["simulation"]["done"] == 1

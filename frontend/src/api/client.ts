@@ -9,7 +9,7 @@
  * meant to be shown to the operator as is.
  */
 import createClient, { type Client } from "openapi-fetch";
-import type { paths } from "./schema.gen";
+import type { components, paths } from "./schema.gen";
 import type {
   AuditEntry,
   Campaign,
@@ -224,7 +224,9 @@ export class ApiClient {
 
   /** Draws the campaign's concrete scenarios and queues one run per draw (operator). */
   createCampaign(req: CreateCampaignRequest): Promise<CampaignDetail> {
-    return this.call(this.http.POST("/api/campaigns", { body: req }));
+    // The generated type makes every defaulted field required; the backend fills them in.
+    const body = req as components["schemas"]["CampaignCreate"];
+    return this.call(this.http.POST("/api/campaigns", { body }));
   }
 
   campaigns(filters: CampaignFilters = {}): Promise<Campaign[]> {
@@ -244,6 +246,24 @@ export class ApiClient {
   cancelCampaign(id: number): Promise<CampaignCancelled> {
     return this.call(
       this.http.POST("/api/campaigns/{campaign_id}/cancel", {
+        params: { path: { campaign_id: id } },
+      }),
+    );
+  }
+
+  /** Holds a simulated campaign: no draw begins until it is resumed (operator). */
+  pauseCampaign(id: number): Promise<Campaign> {
+    return this.call(
+      this.http.POST("/api/campaigns/{campaign_id}/pause", {
+        params: { path: { campaign_id: id } },
+      }),
+    );
+  }
+
+  /** Runs a paused simulated campaign on (operator). */
+  resumeCampaign(id: number): Promise<Campaign> {
+    return this.call(
+      this.http.POST("/api/campaigns/{campaign_id}/resume", {
         params: { path: { campaign_id: id } },
       }),
     );

@@ -92,7 +92,8 @@ export interface paths {
         put?: never;
         /**
          * Create Campaign
-         * @description Draw the campaign's concrete scenarios and queue one run per draw.
+         * @description Draw the campaign's concrete scenarios and queue one run per draw: on the field
+         *     (``where: field``), or simulated in lockstep by the queue's workers (``simulation``).
          */
         post: operations["create_campaign_api_campaigns_post"];
         delete?: never;
@@ -155,8 +156,30 @@ export interface paths {
         /**
          * Cancel Campaign
          * @description Cancel the campaign's queued and armed runs; a running run is left to an instructor.
+         *     A simulated campaign: every draw not begun is cancelled; runs in flight finish.
          */
         post: operations["cancel_campaign_api_campaigns__campaign_id__cancel_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/campaigns/{campaign_id}/pause": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Pause Campaign
+         * @description Hold a simulated campaign: no draw begins until it is resumed; runs in flight finish.
+         *     409 unless it is running; 404 for a field campaign.
+         */
+        post: operations["pause_campaign_api_campaigns__campaign_id__pause_post"];
         delete?: never;
         options?: never;
         head?: never;
@@ -178,6 +201,26 @@ export interface paths {
         get: operations["campaign_report_api_campaigns__campaign_id__report_html_get"];
         put?: never;
         post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/campaigns/{campaign_id}/resume": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Resume Campaign
+         * @description Run a paused simulated campaign on.  409 unless it is paused.
+         */
+        post: operations["resume_campaign_api_campaigns__campaign_id__resume_post"];
         delete?: never;
         options?: never;
         head?: never;
@@ -754,8 +797,20 @@ export interface components {
              */
             proposal_std_s?: number | null;
             /**
+             * Repeat Invalid
+             * @description Simulation: rerun an invalid run's draw up to this often.
+             * @default 0
+             */
+            repeat_invalid: number;
+            /**
+             * Round Size
+             * @description Simulation: draws per calibration round; a round's draws run in parallel, each commanded with what the rounds before it realised.
+             * @default 10
+             */
+            round_size: number;
+            /**
              * Runs
-             * @description How many runs to queue.
+             * @description How many runs to queue (at most 200 on the field).
              */
             runs: number;
             /**
@@ -777,6 +832,18 @@ export interface components {
              * @default 0
              */
             start_spread_m: number;
+            /**
+             * Vut
+             * @description The simulated VUT (simulation only; default nominal).
+             */
+            vut?: string | null;
+            /**
+             * Where
+             * @description field: one real-time run per draw on the field; simulation: the draws simulated in lockstep by the queue's workers (backend/campaigns/lockstep.py).
+             * @default field
+             * @enum {string}
+             */
+            where: "field" | "simulation";
         };
         /** CampaignDetail */
         CampaignDetail: {
@@ -788,12 +855,24 @@ export interface components {
             data_provenance: string;
             /** Data Source */
             data_source: string;
+            /**
+             * Draws
+             * @default []
+             */
+            draws: components["schemas"]["DrawOut"][];
             /** Id */
             id: number;
+            /**
+             * Kind
+             * @default field
+             * @enum {string}
+             */
+            kind: "field" | "lockstep";
             progress: components["schemas"]["CampaignProgress"];
             risk: components["schemas"]["RiskShapeOut"];
             /** Runs */
             runs: components["schemas"]["CampaignRunOut"][];
+            simulation?: components["schemas"]["SimulationProgress"] | null;
             spec: components["schemas"]["CampaignSpec"];
             /**
              * Status
@@ -864,7 +943,14 @@ export interface components {
             data_source: string;
             /** Id */
             id: number;
+            /**
+             * Kind
+             * @default field
+             * @enum {string}
+             */
+            kind: "field" | "lockstep";
             progress: components["schemas"]["CampaignProgress"];
+            simulation?: components["schemas"]["SimulationProgress"] | null;
             spec: components["schemas"]["CampaignSpec"];
             /**
              * Status
@@ -1074,6 +1160,41 @@ export interface components {
             rerun_url: string | null;
             /** Viser Url */
             viser_url: string | null;
+        };
+        /**
+         * DrawOut
+         * @description One draw of a simulated campaign; its last attempt's figures once it is done.
+         */
+        DrawOut: {
+            /** Attempts */
+            attempts: number;
+            /** Index */
+            index: number;
+            /** Pet Error S */
+            pet_error_s: number | null;
+            /** Psi Command S */
+            psi_command_s: number | null;
+            /** Psi Target S */
+            psi_target_s: number | null;
+            /** Risk */
+            risk: number | null;
+            /** Round */
+            round: number;
+            /** Severe */
+            severe: boolean | null;
+            /** Signed Pet S */
+            signed_pet_s: number | null;
+            /**
+             * Status
+             * @enum {string}
+             */
+            status: "waiting" | "queued" | "parked" | "running" | "done" | "cancelled";
+            /** Tries */
+            tries: number;
+            /** Valid */
+            valid: boolean | null;
+            /** Weight */
+            weight: number | null;
         };
         /**
          * EstimateOut
@@ -1869,6 +1990,37 @@ export interface components {
             t: number;
         };
         /**
+         * SimulationProgress
+         * @description A simulated campaign's draws on the queue, and its calibration round.
+         */
+        SimulationProgress: {
+            /** Cancelled */
+            cancelled: number;
+            /** Done */
+            done: number;
+            /** Queued */
+            queued: number;
+            /** Retried */
+            retried: number;
+            /** Round */
+            round: number;
+            /** Round Size */
+            round_size: number;
+            /** Rounds */
+            rounds: number;
+            /** Running */
+            running: number;
+            /**
+             * Status
+             * @enum {string}
+             */
+            status: "running" | "paused" | "cancelled" | "finished";
+            /** Total */
+            total: number;
+            /** Vut */
+            vut: string;
+        };
+        /**
          * SiteOut
          * @description Where the map frame lies on Earth (docs/site.md), and the site's geofences in it.
          */
@@ -2340,6 +2492,37 @@ export interface operations {
             };
         };
     };
+    pause_campaign_api_campaigns__campaign_id__pause_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                campaign_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
     campaign_report_api_campaigns__campaign_id__report_html_get: {
         parameters: {
             query?: never;
@@ -2358,6 +2541,37 @@ export interface operations {
                 };
                 content: {
                     "text/html": string;
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    resume_campaign_api_campaigns__campaign_id__resume_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                campaign_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CampaignOut"];
                 };
             };
             /** @description Validation Error */

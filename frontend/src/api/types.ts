@@ -63,7 +63,10 @@ export interface RunFilters {
 export type Sampling = Schemas["CampaignCreate"]["sampling"];
 export const SAMPLINGS: Sampling[] = ["fixed", "naturalistic", "proposal"];
 
-export type CreateCampaignRequest = Schemas["CampaignCreate"];
+/** Fields the backend defaults (a field campaign leaves them out). */
+type CampaignDefaults = "where" | "round_size" | "repeat_invalid" | "vut";
+export type CreateCampaignRequest = Omit<Schemas["CampaignCreate"], CampaignDefaults> &
+  Partial<Pick<Schemas["CampaignCreate"], CampaignDefaults>>;
 export type CampaignSpec = Schemas["CampaignSpec"];
 export type CampaignProgress = Schemas["CampaignProgress"];
 export type Campaign = Schemas["CampaignOut"];
@@ -72,6 +75,8 @@ export type CampaignSummary = Schemas["CampaignSummary"];
 export type PetEstimate = Schemas["EstimateOut"];
 export type CampaignDetail = Schemas["CampaignDetail"];
 export type CampaignCancelled = Schemas["CampaignCancelled"];
+export type CampaignDraw = Schemas["DrawOut"];
+export type SimulationProgress = Schemas["SimulationProgress"];
 
 export interface CampaignFilters {
   limit?: number;

@@ -26,10 +26,30 @@ const inputs = (patch: Partial<CampaignInputs> = {}): CampaignInputs => ({
   seed: "0",
   calibrate: true,
   start_spread_m: "",
+  where: "field",
+  vut: "nominal",
+  round_size: "10",
   ...patch,
 });
 
 describe("campaignRequest", () => {
+  it("sends a simulation's VUT and round size, and allows it more runs than the field", () => {
+    const built = campaignRequest(
+      inputs({ where: "simulation", runs: "2000", vut: "assertive", round_size: "20" }),
+    );
+    expect(built).toMatchObject({
+      request: { where: "simulation", runs: 2000, vut: "assertive", round_size: 20 },
+    });
+    expect(campaignRequest(inputs({ runs: "2000" }))).toEqual({
+      error: "Runs: a whole number from 1 to 200",
+    });
+    expect(campaignRequest(inputs({ where: "simulation", round_size: "0" }))).toEqual({
+      error: "Round size: a whole number of draws from 1 to 1000",
+    });
+    const field = campaignRequest(inputs());
+    expect("request" in field && "where" in field.request).toBe(false);
+  });
+
   it("sends only what the sampling mode uses", () => {
     expect(campaignRequest(inputs({ pet_s: "1.0", proposal_std_s: "2" }))).toEqual({
       request: {

@@ -20,6 +20,16 @@ interface Props {
 
 /** The backend's bounds (backend/campaigns/schemas.py). */
 export const MAX_CAMPAIGN_RUNS = 200;
+export const MAX_SIMULATED_RUNS = 10_000;
+const MAX_ROUND_SIZE = 1000;
+/** The built-in simulated VUTs (sim/vut.py). */
+export const SIMULATED_VUTS = ["cautious", "nominal", "assertive"];
+export type Where = "field" | "simulation";
+const WHERE_HELP: Record<Where, string> = {
+  field: "one real-time run per draw on the test field, each started by an instructor",
+  simulation:
+    "every draw simulated in lockstep by the job queue's workers (as fast as they go); no field, no Start",
+};
 const MAX_SEED = 2 ** 31 - 1;
 const PET_BOUND_S = 30;
 const MIN_PROPOSAL_STD_S = 0.05;
@@ -47,6 +57,11 @@ export interface CampaignInputs {
   calibrate: boolean;
   /** Move each target start by up to ± this many metres from the one ψ* asks for. */
   start_spread_m: string;
+  where: Where;
+  /** Simulation: the simulated VUT. */
+  vut: string;
+  /** Simulation: draws per calibration round (a round's draws run in parallel). */
+  round_size: string;
 }
 
 function number(raw: string): number | null {
@@ -63,9 +78,11 @@ function number(raw: string): number | null {
 export function campaignRequest(
   inputs: CampaignInputs,
 ): { request: CreateCampaignRequest } | { error: string } {
+  const simulated = inputs.where === "simulation";
+  const maxRuns = simulated ? MAX_SIMULATED_RUNS : MAX_CAMPAIGN_RUNS;
   const runs = number(inputs.runs);
-  if (runs === null || !Number.isInteger(runs) || runs < 1 || runs > MAX_CAMPAIGN_RUNS) {
-    return { error: `Runs: a whole number from 1 to ${MAX_CAMPAIGN_RUNS}` };
+  if (runs === null || !Number.isInteger(runs) || runs < 1 || runs > maxRuns) {
+    return { error: `Runs: a whole number from 1 to ${maxRuns}` };
   }
   const seed = number(inputs.seed);
   if (seed === null || !Number.isInteger(seed) || seed < 0 || seed > MAX_SEED) {
@@ -84,6 +101,16 @@ export function campaignRequest(
     calibrate: inputs.calibrate,
     start_spread_m: spread,
   };
+  // A field campaign's request is as it always was (where defaults to the field).
+  if (simulated) {
+    request.where = "simulation";
+    const size = number(inputs.round_size);
+    if (size === null || !Number.isInteger(size) || size < 1 || size > MAX_ROUND_SIZE) {
+      return { error: `Round size: a whole number of draws from 1 to ${MAX_ROUND_SIZE}` };
+    }
+    request.round_size = size;
+    request.vut = inputs.vut;
+  }
   const inBounds = (v: number) => Math.abs(v) <= PET_BOUND_S;
   if (inputs.sampling === "fixed") {
     const pet = number(inputs.pet_s);
@@ -127,6 +154,9 @@ export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props)
     seed: "0",
     calibrate: true,
     start_spread_m: "",
+    where: "field",
+    vut: "nominal",
+    round_size: "10",
   });
   const [message, setMessage] = useState<(Status & { id?: number }) | null>(null);
   const [busy, setBusy] = useState(false);
@@ -153,6 +183,14 @@ export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props)
     setBusy(true);
     try {
       const campaign = await onCreate(built.request);
+      if (campaign.kind === "lockstep") {
+        setMessage({
+          ok: true,
+          text: `Campaign #${campaign.id}: ${campaign.draws.length} draws queued for the workers`,
+          id: campaign.id,
+        });
+        return;
+      }
       const ids = campaign.runs.map((r) => r.id);
       const first = ids[0];
       const last = ids[ids.length - 1];
@@ -173,6 +211,39 @@ export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props)
   if (!scenario) return <p className="muted">The backend offers no scenarios.</p>;
   return (
     <form onSubmit={submit} noValidate className="schedule-form campaign-form">
+      <SelectField
+        label="Where"
+        testId="campaign-where"
+        value={inputs.where}
+        options={["field", "simulation"]}
+        onChange={(v) => set({ where: v as Where })}
+      />
+      <p className="description" data-testid="campaign-where-help">
+        {WHERE_HELP[inputs.where]}
+      </p>
+      {inputs.where === "simulation" && (
+        <>
+          <SelectField
+            label="Simulated VUT"
+            testId="campaign-vut"
+            value={inputs.vut}
+            options={SIMULATED_VUTS}
+            onChange={(v) => set({ vut: v })}
+          />
+          <label title="the calibration is learnt between rounds: a round's draws run in parallel, each commanded with what the rounds before it realised">
+            Round size (draws)
+            <input
+              data-testid="campaign-round-size"
+              type="number"
+              min={1}
+              max={MAX_ROUND_SIZE}
+              step={1}
+              value={inputs.round_size}
+              onChange={(e) => set({ round_size: e.target.value })}
+            />
+          </label>
+        </>
+      )}
       <SelectField
         label="Logical scenario"
         testId="campaign-scenario"
@@ -243,7 +314,7 @@ export function CampaignForm({ scenarios, onCreate, userRole = "admin" }: Props)
           data-testid="campaign-runs"
           type="number"
           min={1}
-          max={MAX_CAMPAIGN_RUNS}
+          max={inputs.where === "simulation" ? MAX_SIMULATED_RUNS : MAX_CAMPAIGN_RUNS}
           step={1}
           value={inputs.runs}
           onChange={(e) => set({ runs: e.target.value })}

@@ -117,6 +117,8 @@ export function makeCampaignSummary(overrides: Partial<CampaignSummary> = {}): C
 export function makeCampaignDetail(overrides: Partial<CampaignDetail> = {}): CampaignDetail {
   return {
     id: 3,
+    kind: "field",
+    draws: [],
     spec: {
       scenario_key: "left-turn",
       method: "baseline",
