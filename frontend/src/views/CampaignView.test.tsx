@@ -165,3 +165,83 @@ describe("CampaignView", () => {
     );
   });
 });
+
+const simulated = makeCampaignDetail({
+  kind: "lockstep",
+  runs: [],
+  simulation: {
+    status: "running",
+    total: 3,
+    done: 1,
+    running: 1,
+    queued: 1,
+    cancelled: 0,
+    retried: 1,
+    round: 1,
+    rounds: 2,
+    round_size: 2,
+    vut: "cautious",
+  },
+  draws: [
+    {
+      index: 1,
+      status: "done",
+      round: 1,
+      psi_target_s: -1.5,
+      psi_command_s: -1.5,
+      weight: 0.8,
+      signed_pet_s: -1.4,
+      pet_error_s: 0.1,
+      risk: 0.9,
+      severe: true,
+      valid: true,
+      attempts: 1,
+      tries: 2,
+    },
+    {
+      index: 2,
+      status: "running",
+      round: 1,
+      psi_target_s: 1.2,
+      psi_command_s: 1.2,
+      weight: 1.1,
+      signed_pet_s: null,
+      pet_error_s: null,
+      risk: null,
+      severe: null,
+      valid: null,
+      attempts: 0,
+      tries: 1,
+    },
+  ],
+});
+
+describe("CampaignView of a simulated campaign", () => {
+  it("shows its live progress and draws, and lets an operator pause it", async () => {
+    const api = Object.assign(fakeApi(simulated), {
+      pauseCampaign: vi.fn().mockResolvedValue(simulated),
+      resumeCampaign: vi.fn().mockResolvedValue(simulated),
+    });
+    render(<CampaignView api={api} campaignId={3} userRole="operator" />);
+    const line = await screen.findByTestId("campaign-simulation");
+    expect(line.textContent).toContain("1 / 3 runs done");
+    expect(line.textContent).toContain("round 1 of 2");
+    expect(line.textContent).toContain("1 run again after their worker died");
+    expect(screen.getByTestId("campaign-draw-1").textContent).toContain("valid");
+    expect(screen.getByTestId("campaign-draw-2").textContent).toContain("running");
+    expect((screen.getByTestId("campaign-resume") as HTMLButtonElement).disabled).toBe(true);
+    fireEvent.click(screen.getByTestId("campaign-pause"));
+    await waitFor(() => expect(api.pauseCampaign).toHaveBeenCalledWith(3));
+    expect((await screen.findByTestId("campaign-simulation-status")).textContent).toContain(
+      "Paused",
+    );
+  });
+
+  it("offers a viewer no control", async () => {
+    render(<CampaignView api={fakeApi(simulated)} campaignId={3} userRole="viewer" />);
+    await screen.findByTestId("campaign-simulation");
+    for (const id of ["campaign-pause", "campaign-resume", "campaign-cancel"]) {
+      expect((screen.getByTestId(id) as HTMLButtonElement).disabled).toBe(true);
+    }
+  });
+});

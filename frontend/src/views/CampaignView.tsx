@@ -1,6 +1,13 @@
 import { useCallback, useState } from "react";
 import { type ApiClient, type Download, errorText, saveDownload } from "../api/client";
-import type { CampaignDetail, CampaignRun, CampaignSummary, PetEstimate } from "../api/types";
+import type {
+  CampaignDetail,
+  CampaignDraw,
+  CampaignRun,
+  CampaignSummary,
+  PetEstimate,
+  SimulationProgress,
+} from "../api/types";
 import { describeSampling, ProgressBar } from "../components/CampaignList";
 import { PetHistogram } from "../components/PetHistogram";
 import { DASH, formatTimestamp, formatValue } from "../lib/format";
@@ -111,6 +118,126 @@ function RunRow({ run }: { run: CampaignRun }) {
       <td className={run.measured && !run.valid ? "error" : undefined}>{validity}</td>
       <td className={run.abort_reason ? "error" : undefined}>{run.abort_reason ?? DASH}</td>
     </tr>
+  );
+}
+
+function DrawRow({ draw }: { draw: CampaignDraw }) {
+  return (
+    <tr data-testid={`campaign-draw-${draw.index}`}>
+      <td className="num">{draw.index}</td>
+      <td className="num">{draw.round}</td>
+      <td>
+        <span className={`badge draw-${draw.status}`}>{draw.status}</span>
+      </td>
+      <td className="num">{formatValue(draw.psi_target_s)}</td>
+      <td className="num">{formatValue(draw.psi_command_s)}</td>
+      <td className="num">{formatValue(draw.weight, 3)}</td>
+      <td className="num">{formatValue(draw.signed_pet_s)}</td>
+      <td className="num">{formatValue(draw.pet_error_s)}</td>
+      <td className="num">{formatValue(draw.risk)}</td>
+      <td>{yesNo(draw.severe)}</td>
+      <td>{draw.valid === null ? DASH : draw.valid ? "valid" : "invalid"}</td>
+      <td className="num" title="attempts (repeat invalid) / jobs that started it">
+        {draw.attempts} / {draw.tries}
+      </td>
+    </tr>
+  );
+}
+
+/** What a simulated campaign's progress line says. */
+export function simulationText(s: SimulationProgress): string {
+  const parts = [
+    `${s.done} / ${s.total} runs done`,
+    `round ${Math.min(s.round, s.rounds)} of ${s.rounds} (${s.round_size} draws a round)`,
+    `${s.running} running`,
+    `${s.queued} waiting`,
+  ];
+  if (s.cancelled) parts.push(`${s.cancelled} cancelled`);
+  if (s.retried) parts.push(`${s.retried} run again after their worker died`);
+  return `${parts.join(", ")}; simulated VUT ${s.vut}`;
+}
+
+/** A simulated campaign's live progress and the operator's pause, resume and cancel. */
+function SimulationPanel({
+  api,
+  campaign,
+  simulation,
+  userRole,
+  refresh,
+}: {
+  api: ApiClient;
+  campaign: CampaignDetail;
+  simulation: SimulationProgress;
+  userRole: string;
+  refresh: () => void;
+}) {
+  const [status, setStatus] = useState<Status | null>(null);
+  const [busy, setBusy] = useState(false);
+  const operator = hasRole(userRole, "operator");
+  const hint = roleHint(userRole, "operator");
+  const live = simulation.status === "running" || simulation.status === "paused";
+
+  async function act(what: "pause" | "resume" | "cancel") {
+    setBusy(true);
+    setStatus(null);
+    try {
+      if (what === "pause") await api.pauseCampaign(campaign.id);
+      else if (what === "resume") await api.resumeCampaign(campaign.id);
+      else await api.cancelCampaign(campaign.id);
+      const done = { pause: "Paused", resume: "Resumed", cancel: "Cancelled" }[what];
+      setStatus({ ok: true, text: `${done}: runs in flight finish and count` });
+    } catch (e) {
+      setStatus({ ok: false, text: `${what}: ${errorText(e)}` });
+    } finally {
+      setBusy(false);
+      refresh();
+    }
+  }
+
+  return (
+    <>
+      <p data-testid="campaign-simulation">
+        Simulation (lockstep) on the job queue:{" "}
+        <span className={`badge simulation-${simulation.status}`} data-testid="simulation-status">
+          {simulation.status}
+        </span>{" "}
+        {simulationText(simulation)}
+      </p>
+      <div className="buttons">
+        <button
+          type="button"
+          data-testid="campaign-pause"
+          title={hint ?? "no draw begins until resumed; runs in flight finish"}
+          disabled={busy || !operator || simulation.status !== "running"}
+          onClick={() => void act("pause")}
+        >
+          Pause
+        </button>
+        <button
+          type="button"
+          data-testid="campaign-resume"
+          title={hint ?? "run the campaign on"}
+          disabled={busy || !operator || simulation.status !== "paused"}
+          onClick={() => void act("resume")}
+        >
+          Resume
+        </button>
+        <button
+          type="button"
+          data-testid="campaign-cancel"
+          title={hint ?? "cancel every draw not begun; runs in flight finish"}
+          disabled={busy || !operator || !live}
+          onClick={() => void act("cancel")}
+        >
+          Cancel
+        </button>
+      </div>
+      {status && (
+        <p {...statusProps(status.ok)} data-testid="campaign-simulation-status">
+          {status.text}
+        </p>
+      )}
+    </>
   );
 }
 
@@ -261,20 +388,31 @@ export function CampaignView({
               </p>
             )}
             <ProgressBar progress={campaign.progress} testId="campaign-progress" />
-            <div className="buttons">
-              <button
-                type="button"
-                data-testid="campaign-cancel"
-                title={hint ?? "cancel every queued or armed run of this campaign"}
-                disabled={
-                  !hasRole(userRole, "operator") ||
-                  campaign.progress.queued + campaign.progress.armed === 0
-                }
-                onClick={() => void cancel()}
-              >
-                Cancel queued runs
-              </button>
-            </div>
+            {campaign.simulation && (
+              <SimulationPanel
+                api={api}
+                campaign={campaign}
+                simulation={campaign.simulation}
+                userRole={userRole}
+                refresh={detail.refresh}
+              />
+            )}
+            {!campaign.simulation && (
+              <div className="buttons">
+                <button
+                  type="button"
+                  data-testid="campaign-cancel"
+                  title={hint ?? "cancel every queued or armed run of this campaign"}
+                  disabled={
+                    !hasRole(userRole, "operator") ||
+                    campaign.progress.queued + campaign.progress.armed === 0
+                  }
+                  onClick={() => void cancel()}
+                >
+                  Cancel queued runs
+                </button>
+              </div>
+            )}
             {cancelStatus && (
               <p {...statusProps(cancelStatus.ok)} data-testid="campaign-cancel-status">
                 {cancelStatus.text}
@@ -285,12 +423,17 @@ export function CampaignView({
           <section className="panel" aria-label="Summary">
             <h2>Summary (Table II)</h2>
             <PetHistogram
-              requested={campaign.runs.flatMap((r) =>
+              requested={[...campaign.runs, ...campaign.draws].flatMap((r) =>
                 r.psi_target_s === null ? [] : [r.psi_target_s],
               )}
-              measured={campaign.runs.flatMap((r) =>
-                r.measured && r.valid && r.signed_pet_s !== null ? [r.signed_pet_s] : [],
-              )}
+              measured={[
+                ...campaign.runs.flatMap((r) =>
+                  r.measured && r.valid && r.signed_pet_s !== null ? [r.signed_pet_s] : [],
+                ),
+                ...campaign.draws.flatMap((d) =>
+                  d.valid && d.signed_pet_s !== null ? [d.signed_pet_s] : [],
+                ),
+              ]}
               risk={campaign.risk}
             />
             {campaign.summary === null ? (
@@ -321,7 +464,37 @@ export function CampaignView({
               </>
             )}
           </section>
-          <section className="panel" aria-label="Runs">
+          {campaign.kind === "lockstep" && (
+            <section className="panel" aria-label="Draws">
+              <h2>Draws (simulated)</h2>
+              <table className="dense" data-testid="campaign-draws">
+                <thead>
+                  <tr>
+                    <th>#</th>
+                    <th title="calibration round: commanded with what the rounds before it realised">
+                      round
+                    </th>
+                    <th>state</th>
+                    <th title="requested signed PET">ψ* (s)</th>
+                    <th title="the ψ the planner was told">ψ cmd (s)</th>
+                    <th title="p(ψ*)/q(ψ*)">weight</th>
+                    <th title="measured signed PET (last attempt)">ψ (s)</th>
+                    <th>|ψ − ψ*| (s)</th>
+                    <th>r</th>
+                    <th>severe</th>
+                    <th>validity</th>
+                    <th title="attempts / jobs that started it">tries</th>
+                  </tr>
+                </thead>
+                <tbody>
+                  {campaign.draws.map((d) => (
+                    <DrawRow key={d.index} draw={d} />
+                  ))}
+                </tbody>
+              </table>
+            </section>
+          )}
+          <section className="panel" aria-label="Runs" hidden={campaign.kind === "lockstep"}>
             <h2>Runs</h2>
             <table className="dense">
               <thead>
