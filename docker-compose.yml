@@ -75,6 +75,10 @@ services:
     ports:
       - "127.0.0.1:8000:8000"
 
+  # Scales: `docker-compose up --scale worker=8`. Every replica takes real-time runs and the
+  # draws of simulated (lockstep) campaigns from the one queue in Postgres; a replica killed
+  # mid-draw has its draw retried by another (backend/worker/tasks.py). Keep it free of
+  # container_name and host ports, or the replicas would clash.
   worker:
     <<: *app
     command: ["troublemaker", "worker"]

@@ -39,3 +39,15 @@ def test_compose_broker_takes_only_its_accounts() -> None:
         service = services[name]
         assert service["environment"]["TM_MQTT_CREDENTIALS"] == "/mqtt/credentials.json"
         assert "mqtt:/mqtt:ro" in service["volumes"]
+
+
+def test_compose_workers_scale() -> None:
+    """`docker-compose up --scale worker=8` needs a worker with no fixed name or host port."""
+    worker = yaml.safe_load(COMPOSE.read_text())["services"]["worker"]
+    assert "container_name" not in worker and "ports" not in worker
+    tool = shutil.which("docker-compose")
+    assert tool is not None, "docker-compose is not installed: run scripts/ensure-system-deps.sh"
+    done = subprocess.run(
+        [tool, "-f", str(COMPOSE), "config", "--services"], capture_output=True, text=True
+    )
+    assert done.returncode == 0 and "worker" in done.stdout.split(), done.stderr
