@@ -93,8 +93,12 @@ def spec_of(campaign: Campaign) -> CampaignSpec:
         pet_s=campaign.pet_s,
         vut=campaign.vut or "nominal",
         seed=campaign.seed,
-        proposal_mean_s=campaign.proposal_mean_s or default.centre_s,
-        proposal_std_s=campaign.proposal_std_s or default.std_s,
+        proposal_mean_s=default.centre_s
+        if campaign.proposal_mean_s is None
+        else campaign.proposal_mean_s,
+        proposal_std_s=default.std_s
+        if campaign.proposal_std_s is None
+        else campaign.proposal_std_s,
         repeat_invalid=campaign.repeat_invalid,
         calibrate=campaign.calibrate,
         start_spread_m=campaign.start_spread_m,

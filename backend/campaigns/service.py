@@ -22,6 +22,7 @@ from sqlalchemy.orm import Session
 from backend.campaigns import lockstep
 from backend.campaigns.schemas import (
     MAX_RUNS,
+    MAX_SIMULATED_RUNS,
     CampaignCancelled,
     CampaignCreate,
     CampaignDetail,
@@ -353,7 +354,10 @@ def schedule(
             "there, and a run is repeated by scheduling it again"
         )
     if body.runs > MAX_RUNS:
-        raise Invalid(f"runs: at most {MAX_RUNS} on the field, got {body.runs}")
+        raise Invalid(
+            f"runs: on the field, less than or equal to {MAX_RUNS}, got {body.runs} "
+            f"(a simulation takes up to {MAX_SIMULATED_RUNS})"
+        )
     campaign, _ = create_campaign(
         session,
         field_id=field_id,
