@@ -26,6 +26,7 @@ import msgspec
 from msgspec import Meta
 
 from mqtt_bridge.protocol import (
+    FixQuality,
     MAX_PAYLOAD_BYTES,
     Message,
     ProtocolError,
@@ -54,7 +55,7 @@ class StateWire(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
     speed_mps: Annotated[float, Meta(ge=-5.0, le=100.0)]
     accel_mps2: Annotated[float, Meta(ge=-50.0, le=50.0)]
     # Required here (the codec defaults it): see decode_state_wire for why.
-    fix: Literal["rtk_fixed", "rtk_float", "dgps", "gps", "none"]
+    fix: FixQuality
 
 
 _STATE_FIELDS = len(StateWire.__struct_fields__)

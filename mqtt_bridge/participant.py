@@ -41,6 +41,17 @@ class Status:
     detail: str | None = None
 
 
+@dataclass(frozen=True)
+class Health:
+    """A device's measured health, sent with its status where it measures it (None: it does
+    not).  Kept apart from ``Status``: these change at every tick, and a status goes out on a
+    change of mode, readiness or detail, and with these at its 1 Hz beat."""
+
+    battery_pct: float | None = None
+    gnss_age_s: float | None = None
+    link_age_s: float | None = None
+
+
 def offline_will(field_id: str, pid: str, detail: str) -> tuple[str, StatusMsg]:
     """The retained status the broker publishes for ``pid`` when its connection dies."""
     return (
@@ -89,13 +100,16 @@ class ParticipantWire:
             qos=1,
         )
 
-    def status(self, t: float, status: Status, *, online: bool = True) -> bool:
+    def status(
+        self, t: float, status: Status, *, online: bool = True, health: Health | None = None
+    ) -> bool:
         """Publish ``status`` if it changed, if the last one is ``STATUS_PERIOD_S`` old, or if
         going offline; whether it was published."""
         due = t - self._last_status_t >= STATUS_PERIOD_S - 1e-9
         if online and status == self._last_status and not due:
             return False
         self._last_status, self._last_status_t = status, t
+        measured = health if health is not None and online else Health()
         self.link.publish(
             self._topics["status"],
             StatusMsg(
@@ -107,6 +121,9 @@ class ParticipantWire:
                 ready=status.ready and online,
                 watchdog=status.watchdog,
                 detail=status.detail,
+                battery_pct=_within(measured.battery_pct, 100.0),
+                gnss_age_s=_within(measured.gnss_age_s, 86400.0),
+                link_age_s=_within(measured.link_age_s, 86400.0),
             ),
             qos=1,
             retain=True,
@@ -126,3 +143,10 @@ class ParticipantWire:
             ),
             qos=1,
         )
+
+
+
+def _within(value: float | None, upper: float) -> float | None:
+    """A measurement clamped to the protocol's bounds: a battery that reports 100.4 % is full,
+    not an invalid message, and a clock step must not make an age negative."""
+    return None if value is None else min(max(value, 0.0), upper)

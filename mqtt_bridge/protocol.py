@@ -35,7 +35,9 @@ MAX_NESTING_DEPTH = 3
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
 ParticipantId = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_-]{0,31}$")]
-FixQuality = Literal["rtk_fixed", "rtk_float", "dgps", "gps", "none"]
+# ``dead_reckoning``: an INS coasting on its IMU without a GNSS solution (NCOM, VBOX, NMEA's
+# GGA 6): a position that drifts, never good enough to arm on.
+FixQuality = Literal["rtk_fixed", "rtk_float", "dgps", "gps", "dead_reckoning", "none"]
 Mode = Literal["idle", "ready", "running", "stopping", "stopped", "resetting", "estopped"]
 Action = Literal["start", "stop", "estop", "reset"]
 
@@ -74,6 +76,16 @@ class StatusMsg(_Message):
     ready: bool = False
     watchdog: Literal["ok", "tripped"] = "ok"
     detail: Annotated[str, Field(max_length=500)] | None = None
+    # Optional device health (added within v1: a status without them is as valid as before,
+    # and a device that cannot measure one leaves it out rather than sending a guess).
+    battery_pct: Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=100.0)] | None = None
+    """State of charge of the device's traction or supply battery (%)."""
+    gnss_age_s: Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=86400.0)] | None = None
+    """Age of the device's newest position solution at ``t`` (s): ``t`` minus the solution's
+    GNSS time."""
+    link_age_s: Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=86400.0)] | None = None
+    """Seconds since the device last received anything on the link it acts on: a chassis from
+    the cloud (a command or a trajectory), a gateway from the device it reads."""
 
 
 class TrajectoryPoint(BaseModel):
