@@ -15,7 +15,10 @@ participants do, without pretending to act on them:
 - trajectories: refused (a VBOX cannot follow one; a chassis takes them on its own link).
 
 Status: ``ready`` only while the fix is RTK (fixed or float), with the last rejection in
-``detail``; it goes out on change and every second.  With ``out`` (replay to a file) nothing is
+``detail``; it goes out on change and every second, with the device's health: ``gnss_age_s``
+(the status's time minus the newest solution's GNSS time) and ``link_age_s`` (since the device
+last sent the gateway anything, a rejected record included); a GNSS receiver reports no
+battery.  With ``out`` (replay to a file) nothing is
 published: each state is written as one protocol-v1 JSON object per line.
 """
 
@@ -32,7 +35,7 @@ from gateways.fix import GnssFix, Rejected
 from gateways.states import GatewayState, StateEstimator
 from mqtt_bridge.client import ThrottledLog
 from mqtt_bridge.link import Link
-from mqtt_bridge.participant import ParticipantWire, Status
+from mqtt_bridge.participant import Health, ParticipantWire, Status
 from mqtt_bridge.protocol import (
     ControlMsg,
     FixQuality,
@@ -79,6 +82,8 @@ class Gateway:
         self._fix: DeviceFix | None = None
         self._speed = 0.0
         self._t = 0.0
+        self._record_at: float | None = None
+        """When the device last sent a record (the gateway's clock)."""
         self._lock = threading.Lock()  # commands arrive on the link's thread
         self._throttled = ThrottledLog(log)
         if self.wire is not None:
@@ -87,6 +92,8 @@ class Gateway:
     # -- the device's side -----------------------------------------------------------------
     def feed(self, item: GnssFix | Rejected) -> GatewayState | None:
         """One record from the device; the state it published, if any."""
+        if self.clock is not None:
+            self._record_at = self.clock()
         if isinstance(item, Rejected):
             self._reject(item.where, item.reason)
             return None
@@ -100,7 +107,7 @@ class Gateway:
             self._fix, self._speed, self._t = answer.fix, answer.speed_mps, answer.t
             if self._mode in ("stopping", "estopped") and abs(answer.speed_mps) < AT_REST_MPS:
                 self._mode = "stopped" if self._mode == "stopping" else self._mode
-        fix: FixQuality = "none" if answer.fix == "dead_reckoning" else answer.fix
+        fix: FixQuality = answer.fix
         if self.out is not None:
             message = StateMsg(
                 participant=self.pid,
@@ -153,9 +160,21 @@ class Gateway:
         ready = fix in RTK and mode == "ready"
         return Status(mode=mode, ready=ready, detail=detail)
 
+    def health(self) -> Health:
+        """The ages the gateway can measure (None until the device has sent anything)."""
+        now = self._now()
+        with self._lock:
+            fix_t, record_at = (self._t if self._fix is not None else None), self._record_at
+        if record_at is None and fix_t is not None:
+            record_at = fix_t  # no clock (tests, replay): the solution's time is the receipt
+        return Health(
+            gnss_age_s=None if fix_t is None else round(now - fix_t, 3),
+            link_age_s=None if record_at is None else round(now - record_at, 3),
+        )
+
     def publish_status(self, *, online: bool = True) -> None:
         if self.wire is not None:
-            self.wire.status(self._now(), self.status(), online=online)
+            self.wire.status(self._now(), self.status(), online=online, health=self.health())
 
     def _now(self) -> float:
         return self.clock() if self.clock is not None else self._t

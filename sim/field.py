@@ -11,6 +11,10 @@ the scenario's participants: the others are real, on the same field through gate
 own software (a *mixed field*).  A simulated participant then sees only the simulated ones
 (its world has no state of the real ones).
 
+Every status also carries the device health a real chassis reports (``Health``): a simulated
+battery that drains with the distance driven (``BATTERY_PCT_PER_M``), the age of the newest
+state (its "GNSS" solution) and the time since the participant last heard from the cloud.
+
 Commands arrive on network threads and are queued; ``advance`` applies them on the caller's
 thread before stepping physics, so the participants' state is only ever touched by one thread.
 """
@@ -24,7 +28,7 @@ from collections import deque
 from collections.abc import Callable, Collection, Mapping
 
 from mqtt_bridge.pacing import FixedRate
-from mqtt_bridge.participant import ParticipantWire, Status
+from mqtt_bridge.participant import Health, ParticipantWire, Status
 from mqtt_bridge.participant import offline_will as participant_will
 from mqtt_bridge.protocol import ControlMsg, Message, StatusMsg, TrajectoryMsg
 from mqtt_bridge.topics import Topic
@@ -41,6 +45,9 @@ log = logging.getLogger(__name__)
 
 PHYSICS_HZ = 100.0
 _MAX_CATCH_UP_S = 0.5
+# A simulated traction battery: full at start, 0.005 % per metre (20 km on a charge), so a day
+# of runs shows it going down without it ever stopping a development field.
+BATTERY_PCT_PER_M = 0.005
 
 
 def build_participants(
@@ -115,6 +122,10 @@ class SimField:
         for wire in self._wires.values():
             wire.on_commands(self._receive)
         self.missed_deadlines = 0
+        self.battery_pct = dict.fromkeys(self.participants, 100.0)
+        self._state_sent_at: dict[str, float] = {}
+        self._heard_at: dict[str, float] = {}
+        """When each participant last applied a command or trajectory from the cloud (field s)."""
 
     @property
     def t_s(self) -> float:
@@ -138,8 +149,10 @@ class SimField:
             pid, message = self._inbox.popleft()
             self._apply(pid, message)
         while self._t + self.dt_s <= now_s + 1e-9:
-            for p in self.participants.values():
+            for pid, p in self.participants.items():
                 p.step(self._t, self.dt_s, self.world)
+                drained = abs(p.state.speed_mps) * self.dt_s * BATTERY_PCT_PER_M
+                self.battery_pct[pid] = max(self.battery_pct[pid] - drained, 0.0)
             self._t += self.dt_s
             # States on a fixed grid of physics time: after a stall of the process they are
             # sent late, in a burst, but none is missing and each carries its own time.
@@ -152,6 +165,7 @@ class SimField:
 
     def _apply(self, pid: str, message: Message) -> None:
         p = self.participants[pid]
+        self._heard_at[pid] = self._t
         if isinstance(message, ControlMsg):
             handle: Callable[[], str | None] = lambda: p.on_control(  # noqa: E731
                 message, self._t, place_default=self.place_on_reset
@@ -171,6 +185,7 @@ class SimField:
 
     def _publish_state(self, pid: str) -> None:
         st = self.participants[pid].state
+        self._state_sent_at[pid] = self._t
         self._wires[pid].state(
             self._t,
             x_m=st.x_m,
@@ -184,7 +199,16 @@ class SimField:
         status = self.participants[pid].status()
         if not online:
             status = Status(mode=status.mode, ready=False, detail="simulated field shut down")
-        self._wires[pid].status(self._t, status, online=online)
+        self._wires[pid].status(self._t, status, online=online, health=self.health(pid))
+
+    def health(self, pid: str) -> Health:
+        """What ``pid``'s status reports of its device now (an age is None before its first)."""
+        sent, heard = self._state_sent_at.get(pid), self._heard_at.get(pid)
+        return Health(
+            battery_pct=round(self.battery_pct[pid], 2),
+            gnss_age_s=None if sent is None else round(self._t - sent, 3),
+            link_age_s=None if heard is None else round(self._t - heard, 3),
+        )
 
     def close(self) -> None:
         """Say goodbye (retained ``online=false``) and close every link."""

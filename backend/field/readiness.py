@@ -48,7 +48,7 @@ def presence_problem(
             f"{pid}: its latest state is {state_age * 1000:.0f} ms old (it arrived "
             f"{held * 1000:.0f} ms later than its link's fastest)"
         )
-    if link.state.fix in ("none", "gps"):
+    if link.state.fix in ("none", "gps", "dead_reckoning"):
         return f"{pid}: positioning fix is {link.state.fix}"
     return None
 

@@ -104,3 +104,35 @@ def test_on_the_field_it_says_its_fix_and_answers_commands_honestly() -> None:
     assert not field.send("reset").ok  # still moving
     states = [m for m in field.seen if isinstance(m, StateMsg)]
     assert len(states) == gateway.published and states[-1].fix == "rtk_fixed"
+
+
+def test_status_carries_the_gnss_and_link_age_and_dead_reckoning_goes_on_the_wire() -> None:
+    field = Field()
+    now = [0.0]
+    gateway = Gateway(
+        field_id=FIELD,
+        participant="vut",
+        site=SITE,
+        link=field.bus.link("gw-vut"),
+        clock=lambda: now[0],
+    )
+    fix = _fixes()[0]
+    now[0] = fix.t + 0.3  # the solution arrives 0.3 s after its GNSS time
+    gateway.feed(fix)
+    field.scheduler.advance(0.0)
+    first = field.status()
+    assert first.gnss_age_s == pytest.approx(0.3) and first.link_age_s == 0.0
+    assert first.battery_pct is None  # a GNSS receiver has none to report
+    now[0] += 1.5  # the device falls silent
+    gateway.publish_status()
+    field.scheduler.advance(0.0)
+    silent = field.status()
+    assert silent.gnss_age_s == pytest.approx(1.8) and silent.link_age_s == pytest.approx(1.5)
+    for k in range(1, 5):  # the estimator publishes at 20 Hz: a few solutions, 0.1 s apart
+        coasting = dataclasses.replace(fix, t=fix.t + 0.1 * k, quality="dead_reckoning")
+        now[0] = coasting.t + 0.01
+        gateway.feed(coasting)
+    field.scheduler.advance(0.0)
+    states = [m for m in field.seen if isinstance(m, StateMsg)]
+    assert states and states[-1].fix == "dead_reckoning"
+    assert "dead_reckoning" in (field.status().detail or "") and not field.status().ready

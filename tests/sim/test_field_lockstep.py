@@ -187,3 +187,27 @@ def test_packet_loss_delays_states_and_commands_but_loses_neither():
     assert latency.max() >= 0.2 and np.mean(latency > 0.0) > 0.2
     cmd = cloud.control("t1", "start", ls.t_s)
     assert ls.run_until(lambda: cmd in cloud.acks, timeout_s=2.0)
+
+
+def test_status_reports_battery_gnss_and_link_age(field):
+    """The simulated device health: ages on the field's clock, a battery that drains only when
+    the participant drives."""
+    ls, cloud = field
+    ls.run_for(1.1)
+    idle = cloud.status["t1"]
+    assert idle.battery_pct == 100.0
+    assert idle.gnss_age_s is not None and 0.0 <= idle.gnss_age_s <= 0.05 + 1e-9
+    assert idle.link_age_s is None  # nothing heard from the cloud yet
+    path = ls.scenario.path("t1")
+    s0 = ls.scenario.concrete({}).start_s["t1"]
+    assert ack(ls, cloud, cloud.control("t1", "start", ls.t_s, run_id=7)).ok
+    motion = ramp(t_start_s=ls.t_s, s0_m=s0, speed_mps=3.0)
+    for _ in range(40):
+        cloud.trajectory("t1", path, t0_s=ls.t_s, motion=motion)
+        ls.run_for(0.1)
+    ls.run_until(lambda: cloud.status["t1"].t > ls.t_s - 0.05, timeout_s=1.1)
+    running = cloud.status["t1"]
+    assert running.link_age_s is not None and running.link_age_s <= 0.15
+    assert 99.0 < running.battery_pct < 100.0  # ~8 m driven at 0.005 %/m
+    ls.run_for(2.0)  # the cloud falls silent: the link ages with the field's clock
+    assert cloud.status["t1"].link_age_s >= 1.5
