@@ -37,6 +37,7 @@ from backend.field.readiness import Tolerances
 from backend.field.router import router as field_router
 from backend.field.safety import SafetyState
 from backend.field.service import roles_of_all_scenarios
+from backend.field.site import field_site
 from backend.field.supervisor import FieldSupervisor
 from backend.field.writer import RecordFeeder
 from backend.live.feed import fast_subscriber
@@ -153,6 +154,8 @@ def create_app(settings: Settings) -> FastAPI:
             ),
             estops=estops,
             place_on_reset=settings.reset_mode == "place",
+            site=lambda: field_site(settings),
+            arm_needs_go=settings.arm_needs_go,
         )
         instance = uuid.uuid4().hex
         supervisor.safety = await asyncio.to_thread(

@@ -70,6 +70,9 @@ class Settings(BaseSettings):
     # How participants return to their start poses: "place" teleports (simulated field only),
     # "drive" has each one drive back along a safe path.
     reset_mode: Literal["place", "drive"] = "place"
+    # Arming waits for an instructor's confirmation of the current go/no-go (docs/safety.md).
+    # Off only for test stacks that exercise something else and arm unattended.
+    arm_needs_go: bool = True
     # The live 3D scene (viser), on loopback; 0 turns it off.
     viser_port: int = 8081
     # The live Rerun stream of the running run: Rerun's web viewer (served to browsers through

@@ -113,6 +113,9 @@ def running_stack(
             "TM_FRONTEND_DIST": str(ROOT / "frontend" / "dist"),
             "TM_VISER_PORT": "0",  # tests/viewers/test_viser_scene.py covers the scene
             "TM_RERUN_WEB_PORT": "0",  # on where a test asks for it (tests/e2e/test_browser.py)
+            # Runs arm unattended unless a test asks for the instructor's go/no-go
+            # (tests/e2e/test_gonogo.py).
+            "TM_ARM_NEEDS_GO": "0",
             **({"MQTT_URL": mqtt_url} if mqtt_url else {"TM_EMBEDDED_MQTT_PORT": str(free_port())}),
             **(extra_env or {}),
         }

@@ -1,11 +1,15 @@
 from __future__ import annotations
 
-from fastapi import APIRouter
+from typing import Annotated
+
+from fastapi import APIRouter, Path
 
 from backend.context import ContextDep
-from backend.deps import EstopCallerDep, InstructorDep
+from backend.deps import EstopCallerDep, InstructorDep, OperatorDep, SessionDep
 from backend.field import service
-from backend.field.schemas import EstopOut, FieldStatus
+from backend.field.schemas import EstopOut, FieldStatus, GoConfirmIn, GoNoGoOut
+from backend.runs import workflows
+from backend.runs.schemas import ParticipantStopOut
 
 router = APIRouter(prefix="/api/field", tags=["field"])
 
@@ -37,3 +41,27 @@ def reset(ctx: ContextDep, caller: InstructorDep) -> FieldStatus:
 def confirm(ctx: ContextDep, caller: InstructorDep) -> FieldStatus:
     """The instructor's go after an e-stop or a restart: the field may arm runs again."""
     return service.confirm_go(ctx, actor=caller.username)
+
+
+@router.post("/gonogo/{run_id}/confirm")
+def confirm_gonogo(
+    run_id: Annotated[int, Path(ge=1)], body: GoConfirmIn, ctx: ContextDep, caller: InstructorDep
+) -> GoNoGoOut:
+    """The instructor confirms the go/no-go they saw for ``run_id`` (its ``generation``): 409
+    if it is no longer the current one or not a go.  Arming waits for this."""
+    return service.confirm_gonogo(
+        ctx, run_id=run_id, generation=body.generation, actor=caller.username
+    )
+
+
+@router.post("/participants/{participant}/stop")
+def stop_participant(
+    participant: Annotated[str, Path(pattern=r"^[a-z0-9][a-z0-9_-]{0,31}$")],
+    session: SessionDep,
+    ctx: ContextDep,
+    caller: OperatorDep,
+) -> ParticipantStopOut:
+    """Controlled stop of one participant; the others keep their state.  If it takes part in
+    the running run, that run is aborted (every participant of it brought to a controlled
+    stop): a run cannot go on safely with one of its participants stopped."""
+    return workflows.stop_participant(session, ctx, participant, actor=caller.username)

@@ -8,6 +8,8 @@ from mqtt_bridge.protocol import FixQuality
 from solver.scenario import Role
 
 # ``hold``: nothing arms until an instructor confirms the go (after an e-stop, or a crash).
+# The go/no-go's checks, per participant (backend/field/gonogo.py).
+CheckName = Literal["online", "rtk_fixed", "fresh", "start_pose", "link", "clock", "geofence"]
 FieldState = Literal["idle", "armed", "running", "resetting", "estopped", "hold"]
 
 
@@ -33,6 +35,53 @@ class ParticipantOut(BaseModel):
         description="How much that minimum moved over the window (s): latency jitter, drift, "
         "a clock step in progress.  None until the window holds two of its 2 s buckets.",
     )
+    battery_pct: float | None = Field(
+        default=None, description="the device's battery (%), where it reports one"
+    )
+    gnss_age_s: float | None = Field(
+        default=None,
+        description="age of its newest position solution when it last said (s), where reported",
+    )
+    link_age_s: float | None = Field(
+        default=None,
+        description="since it last received anything on the link it acts on, when it last said "
+        "(s), where reported (docs/protocol.md, status)",
+    )
+
+
+class GoCheckOut(BaseModel):
+    name: CheckName
+    ok: bool
+    reason: str | None = Field(description="why it is red (None when green)")
+
+
+class ParticipantGoOut(BaseModel):
+    id: str
+    ok: bool
+    reason: str | None = Field(description="its first red check's reason")
+    checks: list[GoCheckOut]
+
+
+class GoNoGoOut(BaseModel):
+    """The go/no-go of the run waiting to arm: every participant's checks, and whether an
+    instructor confirmed exactly this one (docs/safety.md, "Go/no-go")."""
+
+    run_id: int | None = Field(description="the run it is for; None when no run waits to arm")
+    generation: int = Field(
+        description="moves on whenever the run changes or a check turns red: a confirmation "
+        "names the generation it saw, and one of an older generation does not count"
+    )
+    go: bool
+    reason: str | None = Field(description="the first red check, None on a go")
+    required: bool = Field(description="whether arming waits for an instructor's confirmation")
+    confirmed: bool
+    confirmed_by: str | None
+    confirmed_at: float | None
+    participants: list[ParticipantGoOut]
+
+
+class GoConfirmIn(BaseModel):
+    generation: int = Field(ge=0, description="the go/no-go's generation the instructor saw")
 
 
 class ServiceOut(BaseModel):
@@ -86,3 +135,4 @@ class FieldStatus(BaseModel):
     )
     participants: list[ParticipantOut]
     services: list[ServiceOut]
+    gonogo: GoNoGoOut

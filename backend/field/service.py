@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable
 
 from backend.context import AppContext
 from backend.errors import Conflict
 from backend.field import safety
 from backend.field.estop import Estop
+from backend.field.gonogo import GoNoGo, StaleGoNoGo
 from backend.field.records import EstopAbort, FieldLatch
 from backend.field.schemas import (
     EstopOut,
     EstopParticipantOut,
     FieldStatus,
+    GoCheckOut,
+    GoNoGoOut,
+    ParticipantGoOut,
     ParticipantOut,
     ServiceOut,
 )
@@ -45,7 +50,44 @@ def status(ctx: AppContext) -> FieldStatus:
             _with_clock(ctx, ParticipantOut(**p)) for p in ctx.hub.snapshot(view.participants)
         ],
         services=[ServiceOut(**s) for s in ctx.hub.services()],
+        gonogo=gonogo_out(ctx.supervisor.gonogo.current, required=ctx.supervisor.arm_needs_go),
     )
+
+
+def gonogo_out(go: GoNoGo, *, required: bool) -> GoNoGoOut:
+    return GoNoGoOut(
+        run_id=go.run_id,
+        generation=go.generation,
+        go=go.go,
+        reason=go.reason,
+        required=required,
+        confirmed=go.confirmed,
+        confirmed_by=go.confirmed_by,
+        confirmed_at=go.confirmed_at,
+        participants=[
+            ParticipantGoOut(
+                id=p.id,
+                ok=p.ok,
+                reason=p.reason,
+                checks=[GoCheckOut(name=c.name, ok=c.ok, reason=c.reason) for c in p.checks],
+            )
+            for p in go.participants
+        ],
+    )
+
+
+def confirm_gonogo(ctx: AppContext, *, run_id: int, generation: int, actor: str) -> GoNoGoOut:
+    """The instructor's confirmation of the go/no-go they saw (run and generation): the
+    supervisor arms the run at its next tick if it is still that go/no-go.  Audited as the
+    request (``POST /api/field/gonogo/{run_id}/confirm``) and logged."""
+    try:
+        confirmed = ctx.supervisor.gonogo.confirm(
+            run_id=run_id, generation=generation, actor=actor, at=time.time()
+        )
+    except StaleGoNoGo as exc:
+        raise Conflict(str(exc)) from None
+    log.warning("go/no-go of run %s (generation %s) confirmed by %s", run_id, generation, actor)
+    return gonogo_out(confirmed, required=ctx.supervisor.arm_needs_go)
 
 
 def estop_out(estop: Estop) -> EstopOut:

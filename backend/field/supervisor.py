@@ -20,6 +20,7 @@ from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session
 
 from backend.field.estop import EstopDispatcher
+from backend.field.gonogo import GoNoGoBook, assess, geofence_problem
 from backend.field.readiness import Tolerances, pose_problem, presence_problem
 from backend.field.safety import SafetyState
 from backend.field.schemas import FieldState
@@ -34,6 +35,7 @@ from mqtt_bridge.health import SERVICE_IDS
 from mqtt_bridge.protocol import Pose as WirePose
 from solver.clocksync import ClockBook
 from solver.scenario import Pose
+from solver.site import Site
 
 log = logging.getLogger(__name__)
 
@@ -66,6 +68,8 @@ class FieldSupervisor:
         estops: EstopDispatcher | None = None,
         place_on_reset: bool = False,
         on_participant_estop: Callable[[str, str], None] | None = None,
+        site: Callable[[], Site | None] = lambda: None,
+        arm_needs_go: bool = True,
     ) -> None:
         self.database_url = database_url
         self.field_id = field_id
@@ -77,6 +81,12 @@ class FieldSupervisor:
         self.on_participant_estop = on_participant_estop
         """Called with (participant, why) when a participant goes into ``estopped`` while the
         field is not latched: the field then e-stops and latches as for the operator's."""
+        self._site = site
+        """The field's site (read again when its file changes): its geofences are checked
+        before arming."""
+        self.arm_needs_go = arm_needs_go
+        self.gonogo = GoNoGoBook()
+        """The current go/no-go and the instructor's confirmation of it (backend/field/gonogo.py)."""
         self.seen_modes: dict[str, str | None] = {}
         """The mode each participant was in at the last tick."""
         self.view = FieldView()
@@ -114,6 +124,10 @@ class FieldSupervisor:
         self._stopping.set()
 
     @property
+    def site(self) -> Site | None:
+        return self._site()
+
+    @property
     def estop_latched(self) -> bool:
         return self.safety.latched
 
@@ -125,6 +139,7 @@ class FieldSupervisor:
     def problems(self, poses: dict[str, Pose], *, now: float) -> tuple[list[str], list[str]]:
         """(presence problems, pose problems) of the participants that ``poses`` name."""
         presence, placement = [], []
+        site = self.site
         for pid, pose in poses.items():
             link = self.hub.link(pid)
             problem = presence_problem(
@@ -133,11 +148,31 @@ class FieldSupervisor:
             if problem:
                 presence.append(problem)
                 continue
-            assert link is not None
-            problem = pose_problem(pid, link, pose, self.tol)
+            assert link is not None and link.state is not None
+            fenced = geofence_problem(pid, link.state.x_m, link.state.y_m, site)
+            problem = f"{pid}: {fenced}" if fenced else pose_problem(pid, link, pose, self.tol)
             if problem:
                 placement.append(problem)
         return presence, placement
+
+    def assess_go(self, run_id: int, poses: dict[str, Pose], *, now: float) -> None:
+        """The go/no-go of ``run_id``'s participants, every check, into ``self.gonogo``."""
+        site = self.site
+        self.gonogo.update(
+            run_id,
+            tuple(
+                assess(
+                    pid,
+                    self.hub.link(pid),
+                    pose,
+                    now=now,
+                    tol=self.tol,
+                    clock=self.clocks.estimate(pid),
+                    site=site,
+                )
+                for pid, pose in poses.items()
+            ),
+        )
 
     def observe_clocks(self) -> None:
         """Feed each participant's latest state into its clock-offset estimate.
@@ -175,8 +210,10 @@ class FieldSupervisor:
                 log.warning("%s: the field latches", why)
                 self.on_participant_estop(pid, why)
 
-    def tick(self) -> None:
-        now = time.time()
+    def tick(self, now: float | None = None) -> None:
+        """One decision; ``now`` (unix s) defaults to the wall clock (a test's lockstep field
+        gives its own)."""
+        now = time.time() if now is None else now
         self.observe_clocks()
         self.watch_modes()
         with session_scope(self.database_url) as session:
@@ -185,6 +222,7 @@ class FieldSupervisor:
             armed = next((r for r in active if r.state == "armed"), None)
             head = next((r for r in active if r.state == "queued"), None)
             if running is not None:
+                self.gonogo.clear()
                 self._watch_running(session, running, now)
                 return
             self.view.active_run_id = None
@@ -198,11 +236,13 @@ class FieldSupervisor:
                 )
                 armed = None
             if self.safety.latched:
+                self.gonogo.clear()
                 if self.estops is not None:
                     self.estops.extend(known_participants(self.view, self.hub))
                 self._set("estopped", "emergency stop latched: an instructor must reset the field")
                 return
             if not self.safety.may_reset:
+                self.gonogo.clear()
                 self._set("hold", self.safety.hold_reason)
                 return
             basis = (
@@ -216,11 +256,17 @@ class FieldSupervisor:
                 )
             )
             if basis is None:
+                self.gonogo.clear()
                 self._set_idle()
                 return
             poses = self.start_poses(basis)
             self.view.participants = list(poses)
             presence, placement = self.problems(poses, now=now)
+            waiting = armed or head
+            if waiting is None:
+                self.gonogo.clear()
+            else:
+                self.assess_go(waiting.id, poses, now=now)
             if armed is not None:
                 if presence or placement:
                     reason = (presence + placement)[0]
@@ -249,12 +295,22 @@ class FieldSupervisor:
                 self._set("hold", self.safety.hold_reason)
                 return
             if head is not None:
+                go = self.gonogo.current
+                if self.arm_needs_go and not self.gonogo.confirmed_for(head.id):
+                    self._set(
+                        "idle",
+                        f"go/no-go: {go.reason}"
+                        if not go.go
+                        else f"go for run {head.id}: waiting for an instructor to confirm it",
+                    )
+                    return
+                confirmed = f", go/no-go confirmed by {go.confirmed_by}" if go.confirmed else ""
                 runs.transition(
                     session,
                     head.id,
                     "armed",
                     actor="supervisor",
-                    reason="every participant ready at its start pose",
+                    reason=f"every participant ready at its start pose{confirmed}",
                 )
                 self._set("armed", None, head.id)
             else:

@@ -345,6 +345,9 @@ class LiveHub:
                     "mode": status.mode if status else None,
                     "watchdog": status.watchdog if status else None,
                     "fix": link.state.fix if link and link.state else None,
+                    "battery_pct": status.battery_pct if status and online else None,
+                    "gnss_age_s": status.gnss_age_s if status and online else None,
+                    "link_age_s": status.link_age_s if status and online else None,
                 }
             )
         return out

@@ -15,6 +15,15 @@ class RunCreate(BaseModel):
     params: dict[str, float] = Field(default_factory=dict)
 
 
+class ParticipantStopOut(BaseModel):
+    """What a per-participant stop did."""
+
+    participant: str
+    aborted_run_id: int | None = Field(
+        description="the running run it took part in, aborted (None: no run was running with it)"
+    )
+
+
 class RunEventOut(BaseModel):
     at: float
     from_state: RunState | None

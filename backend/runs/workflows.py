@@ -12,9 +12,10 @@ from sqlalchemy.orm import Session
 
 from backend.campaigns import service as campaigns
 from backend.context import AppContext
-from backend.errors import Conflict
+from backend.errors import Conflict, NotFound
 from backend.queue import EXECUTE_RUN, RUN_QUEUE
 from backend.runs import service as runs
+from backend.runs.schemas import ParticipantStopOut
 from db.models import Run
 from solver.site import Site
 
@@ -58,6 +59,32 @@ def stop(session: Session, ctx: AppContext, run_id: int, *, actor: str, why: str
     return runs.transition(
         session, run_id, "aborted", actor=actor, reason=reason, expect=("running",)
     )
+
+
+def stop_participant(
+    session: Session, ctx: AppContext, participant: str, *, actor: str
+) -> ParticipantStopOut:
+    """Controlled stop of one participant (no latch: not an emergency).  The others keep their
+    state, except in the run it takes part in: a run cannot go on as planned with one of its
+    participants braking to a halt (the plan and the conflict assume it moves), so that run is
+    aborted as by the instructor's Stop, which brings its other participants to a controlled
+    stop too rather than leave them driving on trajectories planned for a field that no longer
+    exists.  An armed run it belongs to is sent back to the queue by the supervisor (the
+    participant is no longer at its start pose and ready)."""
+    supervisor = ctx.supervisor
+    running = next(
+        (r for r in runs.queue(session, field_id=supervisor.field_id) if r.state == "running"),
+        None,
+    )
+    in_run = running is not None and participant in supervisor.start_poses(running)
+    heard = participant in supervisor.view.participants or ctx.hub.link(participant) is not None
+    if not (in_run or heard):
+        raise NotFound(f"participant {participant!r} is not on this field")
+    supervisor.stop_participants([participant], None)
+    if running is None or not in_run:
+        return ParticipantStopOut(participant=participant, aborted_run_id=None)
+    stop(session, ctx, running.id, actor=actor, why=f"{participant} stopped by {actor}")
+    return ParticipantStopOut(participant=participant, aborted_run_id=running.id)
 
 
 def cancel(session: Session, run_id: int, *, actor: str) -> Run:

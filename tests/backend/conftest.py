@@ -20,6 +20,9 @@ def settings(database_url: str, mqtt_url: str, field_id: str, tmp_path: Path) ->
         viser_port=0,
         rerun_web_port=0,  # tests/backend/test_dashboards.py starts it
         data_dir=tmp_path,
+        # These tests arm unattended; the go/no-go's confirmation has its own
+        # (tests/backend/test_gonogo.py).
+        arm_needs_go=False,
     )
 
 
