@@ -18,3 +18,5 @@ Key = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_-]{0,63}$")]
 Username = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.@-]+$")]
 Text = Annotated[str, Field(max_length=300), AfterValidator(_no_nul)]
 """Free text (reasons, notes)."""
+LongText = Annotated[str, Field(max_length=4000), AfterValidator(_no_nul)]
+"""Free text an operator writes at length (a run's comment)."""

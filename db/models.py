@@ -11,6 +11,7 @@ from typing import Any, ClassVar
 from sqlalchemy import (
     BigInteger,
     Boolean,
+    CheckConstraint,
     Double,
     ForeignKey,
     Index,
@@ -116,6 +117,16 @@ class Run(Base):
     site: Mapped[dict[str, Any] | None]
     """The field's site when the run started (docs/site.md; areas in the map frame), None on
     a field without one: where on Earth the run's map frame was."""
+    verdict: Mapped[str | None] = mapped_column(String(8))
+    """An operator's judgement of the run: ``pass``, ``fail``, or None (not judged)."""
+    verdict_comment: Mapped[str | None] = mapped_column(Text)
+    verdict_by: Mapped[str | None] = mapped_column(String(64))
+    verdict_at: Mapped[float | None] = mapped_column(Double)
+    """When the verdict or comment was last set (unix s)."""
+
+    __table_args__ = (
+        CheckConstraint("verdict IS NULL OR verdict IN ('pass', 'fail')", name="ck_runs_verdict"),
+    )
 
     events: Mapped[list[RunEvent]] = relationship(
         back_populates="run", order_by="RunEvent.id", cascade="all, delete-orphan"

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -67,6 +67,17 @@ class RunEnd(_Model):
     reason: str | None
 
 
+class RunVerdict(_Model):
+    """An operator's judgement of a run on the field (the API's ``PUT /api/runs/{id}/verdict``);
+    lockstep runs have none."""
+
+    verdict: Literal["pass", "fail"] | None = None
+    comment: str | None = None
+    by: str | None = None
+    at: Finite | None = None
+    """When it was last set (unix s)."""
+
+
 class CampaignRun(_Model):
     """One run: its ψ*, what it measured, its curves, and (once measured with the others) its
     metrics (``solver.metrics.RunMetrics`` as plain JSON)."""
@@ -91,6 +102,7 @@ class CampaignRun(_Model):
     draw: int | None = None
     attempt: int | None = None
     metrics: dict[str, Any] | None = None
+    verdict: RunVerdict | None = None
 
     @model_validator(mode="after")
     def _one_clock(self) -> CampaignRun:

@@ -21,6 +21,7 @@ import math
 import re
 import sys
 from collections.abc import Mapping, Sequence
+from decimal import ROUND_HALF_UP, Decimal
 from pathlib import Path
 from typing import Any
 
@@ -194,23 +195,81 @@ def _speed_chart(records: Sequence[RunRecord]) -> str:
 # -- the document --------------------------------------------------------------------------
 
 
+def fixed(value: float, digits: int) -> str:
+    """``value`` with ``digits`` decimals by the campaign page's rule (its ``formatValue``, i.e.
+    JavaScript's ``toFixed``): the exact binary value rounded, ties away from zero.  Python's
+    own ``f"{x:.2f}"`` breaks ties to even (2.125 → "2.12" where the page says "2.13"), so
+    the report would disagree with the page in the last digit; the shared vectors
+    (tests/vectors/format_fixed.json) hold both to one rule."""
+    if value == 0.0:
+        value = 0.0  # -0.0 prints as "0.00", as toFixed does
+    return str(Decimal(value).quantize(Decimal(1).scaleb(-digits), rounding=ROUND_HALF_UP))
+
+
 def _fmt(value: float | None, digits: int = 2, unit: str = "") -> str:
     if value is None:
         return "—"
-    return f"{value:.{digits}f}{(' ' + unit) if unit else ''}"
+    return f"{fixed(value, digits)}{(' ' + unit) if unit else ''}"
 
 
 def _mean(m: Mean | None, digits: int, unit: str) -> str:
     if m is None:
         return "—"
-    se = f" ± {m.std_error:.{digits}f}" if m.std_error is not None else ""
-    return f"{m.mean:.{digits}f}{se} {unit} (n = {m.n})"
+    se = f" ± {fixed(m.std_error, digits)}" if m.std_error is not None else ""
+    return f"{fixed(m.mean, digits)}{se} {unit} (n = {m.n})"
 
 
 def _rate(r: Rate | None) -> str:
     if r is None:
         return "—"
-    return f"{r.rate:.2f} ({r.k}/{r.n}; {r.confidence:.0%} CI {r.ci_low:.2f}–{r.ci_high:.2f})"
+    return (
+        f"{fixed(r.rate, 2)} ({r.k}/{r.n}; {r.confidence:.0%} CI "
+        f"{fixed(r.ci_low, 2)}–{fixed(r.ci_high, 2)})"
+    )
+
+
+def yes_no(value: bool | None) -> str:
+    """The one wording of a yes/no cell, the campaign page's too: "—" only when not measured."""
+    return "—" if value is None else ("yes" if value else "no")
+
+
+# The calibration's settings (solver/calibration.py, PetCalibration.describe), in words.
+CALIBRATION_LABELS: dict[str, tuple[str, str]] = {
+    "kind": ("method", ""),
+    "bandwidth_s": ("kernel width over commands", "s"),
+    "prior_runs": ("weight of the prior 'no bias'", "runs"),
+    "regime_s": ("largest residual taken as a bias (and largest shift)", "s"),
+    "floor_s": ("smallest |ψ commanded| for a request at or above it", "s"),
+    "refusal_step_s": ("step beyond the largest refused command", "s"),
+}
+
+
+def calibration_rows(calibration: Mapping[str, Any] | None) -> list[tuple[str, str]]:
+    """The calibration as (setting, value) rows; a setting without a label keeps its key."""
+    if not calibration:
+        return []
+    rows = []
+    for key, value in calibration.items():
+        label, unit = CALIBRATION_LABELS.get(key, (key, ""))
+        text = f"{value:g}" if isinstance(value, int | float) else str(value)
+        rows.append((label, f"{text} {unit}".strip()))
+    return rows
+
+
+def _verdict(run: CampaignRun) -> str:
+    v = run.verdict
+    if v is None or (v.verdict is None and not v.comment):
+        return "—"
+    text = v.verdict or "no verdict"
+    if v.comment:
+        text += f": {v.comment}"
+    return text + (f" ({v.by})" if v.by else "")
+
+
+def _verdict_count(runs: Sequence[CampaignRun]) -> str:
+    passed = sum(1 for r in runs if r.verdict is not None and r.verdict.verdict == "pass")
+    failed = sum(1 for r in runs if r.verdict is not None and r.verdict.verdict == "fail")
+    return f"{passed} pass, {failed} fail, {len(runs) - passed - failed} not judged"
 
 
 def _estimate(e: Estimate | None) -> str:
@@ -256,16 +315,27 @@ RUN_COLUMNS = (
     "max |jerk| (m/s³)",
     "collision",
     "validity",
+    "verdict",
 )
 
 
-def render_campaign_report(campaign: CampaignFile | Mapping[str, Any]) -> str:
-    """The report as an HTML string (no I/O)."""
+def render_campaign_report(
+    campaign: CampaignFile | Mapping[str, Any], *, metrics: CampaignMetrics | None = None
+) -> str:
+    """The report as an HTML string (no I/O).
+
+    ``metrics``: the campaign's metrics as measured from its full-precision records (the API
+    passes those its campaign page shows).  Without them they are measured from the file,
+    whose tracks are rounded to 3 decimals: a jerk, a third derivative, then differs from the
+    full-precision one in its second decimal."""
     file = _campaign(campaign)
     records = [run.record() for run in file.runs]
     m_s, n_s = file.risk.m_s, file.risk.n_s
-    metrics = campaign_metrics(records, m_s=m_s, n_s=n_s)
-    natural_info = file.exposure.naturalistic
+    if metrics is None:
+        metrics = campaign_metrics(records, m_s=m_s, n_s=n_s)
+    # A fixed-ψ* campaign draws nothing from the naturalistic data: neither their banner nor
+    # their density belongs in its report.
+    natural_info = None if file.mode == "fixed" else file.exposure.naturalistic
     natural = (
         None
         if natural_info is None or natural_info.signed_pet_s is None
@@ -304,6 +374,7 @@ def render_campaign_report(campaign: CampaignFile | Mapping[str, Any]) -> str:
         ),
         ("severe-conflict rate (r > 0.85) among valid runs", _rate(metrics.severe)),
         ("collisions (footprint overlap, all runs)", str(metrics.collisions)),
+        ("operators' verdicts", _verdict_count(file.runs)),
         ("P(severe) under p (importance sampling, plain)", _estimate(severe_est)),
         ("E[r(ψ)] under p (importance sampling, plain)", _estimate(risk_est)),
     ]
@@ -317,10 +388,13 @@ def render_campaign_report(campaign: CampaignFile | Mapping[str, Any]) -> str:
             _fmt(m.signed_pet_s),
             _fmt(m.pet_error.abs_error_s if m.pet_error else None),
             _fmt(m.risk),
-            "—" if m.severe is None else ("yes" if m.severe else "no"),
+            yes_no(m.severe),
             _fmt(m.max_abs_jerk_mps3),
-            "—" if not m.collided else f"{', '.join(m.collided_with)} at {m.collision_t_s:.2f} s",
+            "no"
+            if not m.collided
+            else f"yes: {', '.join(m.collided_with)} at {_fmt(m.collision_t_s)} s",
             "valid" if m.valid else "; ".join(text for _, text in m.validity.reasons),
+            _verdict(run),
         )
         for m, run in zip(metrics.runs, file.runs, strict=True)
     ]
@@ -350,8 +424,8 @@ def render_campaign_report(campaign: CampaignFile | Mapping[str, Any]) -> str:
         meta=", ".join(f"{k}: {v}" for k, v in meta.items() if v is not None),
         natural=natural_info,
         natural_count="?" if natural is None else natural.size,
-        proposal_text=json.dumps(proposal) if proposal else "—",
-        calibration_text=json.dumps(file.calibration) if file.calibration else "none",
+        proposal_text=_proposal_text(proposal),
+        calibration=calibration_rows(file.calibration),
         spread_m=file.start_spread_m or 0.0,
         m_s=m_s,
         n_s=n_s,
@@ -362,6 +436,14 @@ def render_campaign_report(campaign: CampaignFile | Mapping[str, Any]) -> str:
         per_run=per_run,
         charts=charts,
     )
+
+
+def _proposal_text(proposal: Mapping[str, Any] | None) -> str:
+    if not proposal:
+        return "—"
+    if proposal.get("kind") == "normal":
+        return f"normal q = N({proposal['mean_s']:g} s, ({proposal['std_s']:g} s)²)"
+    return ", ".join(f"{k}: {v}" for k, v in proposal.items())
 
 
 def write_campaign_report(campaign: CampaignFile | Mapping[str, Any], out_dir: str | Path) -> Path:

@@ -31,6 +31,13 @@ class Parameter:
     min: float
     max: float
     default: float | None
+    methods: tuple[str, ...] | None = None
+    """The methods that use it (None: every method): a run of another method does not store
+    it, so its record never shows a value that played no part (ψ* on a baseline run)."""
+
+    def __post_init__(self) -> None:
+        if self.methods is not None:  # a JSON list in the catalogue
+            object.__setattr__(self, "methods", tuple(self.methods))
 
 
 @dataclass(frozen=True)
@@ -172,6 +179,13 @@ class Scenario:
         if lo is not None and hi is not None and lo > hi:
             raise ScenarioError(f"trigger window {lo}..{hi} s is empty: start must not exceed end")
         return values
+
+    def params_for(self, method: str, values: dict[str, float]) -> dict[str, float]:
+        """``values`` without the parameters ``method`` does not use (``Parameter.methods``)."""
+        unused = {
+            p.name for p in self.parameters if p.methods is not None and method not in p.methods
+        }
+        return {k: v for k, v in values.items() if k not in unused}
 
     def concrete(self, params: dict[str, float]) -> ConcreteScenario:
         values = self.validate_params(params)

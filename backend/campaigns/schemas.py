@@ -126,6 +126,9 @@ class CampaignRunOut(BaseModel):
     valid: bool | None
     invalid_reasons: list[str]
     measured: bool
+    verdict: Literal["pass", "fail"] | None = None
+    """An operator's verdict on the run (``PUT /api/runs/{id}/verdict``); None: not judged."""
+    verdict_comment: str | None = None
     """True when the run's persisted telemetry went into the summary."""
 
 

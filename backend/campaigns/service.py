@@ -38,6 +38,7 @@ from db.models import Campaign, Run
 from engine.campaign_file import (
     CampaignFile,
     CampaignRun,
+    RunVerdict,
     build_campaign_file,
     campaign_summary,
     exposure_record,
@@ -394,7 +395,7 @@ def measure(session: Session, campaign: Campaign, campaign_runs: list[Run]) -> M
             unmeasured.append(run.id)
             continue
         records.append(record)
-        entries.append(entry)
+        entries.append(entry.model_copy(update={"verdict": _verdict(run)}))
         ids.append(run.id)
     if not records:
         return Measured([], {}, unmeasured, None, None)
@@ -402,6 +403,18 @@ def measure(session: Session, campaign: Campaign, campaign_runs: list[Run]) -> M
     summary = {**campaign_summary(metrics), "unmeasured_run_ids": unmeasured}
     by_id = dict(zip(ids, metrics.runs, strict=True))
     return Measured(entries, by_id, unmeasured, metrics, summary)
+
+
+def _verdict(run: Run) -> RunVerdict | None:
+    """The operator's verdict on ``run`` for the campaign file (None: never set)."""
+    if run.verdict_at is None:
+        return None
+    return RunVerdict(
+        verdict=run.verdict,  # type: ignore[arg-type]  # the column's check constraint
+        comment=run.verdict_comment,
+        by=run.verdict_by,
+        at=run.verdict_at,
+    )
 
 
 class _Summaries:
@@ -475,6 +488,8 @@ def run_rows(
                 "valid": None if m is None else m.valid,
                 "invalid_reasons": [] if m is None else [text for _, text in m.validity.reasons],
                 "measured": m is not None,
+                "verdict": run.verdict,
+                "verdict_comment": run.verdict_comment,
             }
         )
     return rows
@@ -486,12 +501,19 @@ def report_html(session: Session, campaign_id: int) -> str:
     # matplotlib is needed here only: the API process starts without it.
     from engine.report import render_campaign_report
 
-    return render_campaign_report(campaign_file(session, campaign_id))
+    file, metrics = _campaign_file(session, campaign_id)
+    # The metrics as measured, not again from the file's rounded tracks: the page shows these.
+    return render_campaign_report(file, metrics=metrics)
 
 
 def campaign_file(session: Session, campaign_id: int) -> CampaignFile:
     """The campaign file, as the lockstep CLI writes it (every measured run with its metrics,
-    and the summary), over the completed runs with telemetry; Conflict while there is none."""
+    its operator's verdict, and the summary), over the completed runs with telemetry; Conflict
+    while there is none."""
+    return _campaign_file(session, campaign_id)[0]
+
+
+def _campaign_file(session: Session, campaign_id: int) -> tuple[CampaignFile, CampaignMetrics]:
     campaign = get_campaign(session, campaign_id)
     measured = measure(session, campaign, runs_of(session, campaign.id))
     if measured.metrics is None:
@@ -503,7 +525,7 @@ def campaign_file(session: Session, campaign_id: int) -> CampaignFile:
         if campaign.proposal_mean_s is not None and campaign.proposal_std_s is not None
         else None
     )
-    return build_campaign_file(
+    file = build_campaign_file(
         campaign_id=f"#{campaign.id}",
         method=campaign.method,
         mode=campaign.sampling,
@@ -520,6 +542,7 @@ def campaign_file(session: Session, campaign_id: int) -> CampaignFile:
         metrics=measured.metrics,
         summary={"unmeasured_run_ids": measured.unmeasured_run_ids},
     )
+    return file, measured.metrics
 
 
 # -- cancelling --------------------------------------------------------------------------------

@@ -10,7 +10,15 @@ from backend.deps import CallerDep, InstructorDep, OperatorDep, SessionDep, Sett
 from backend.field.site import field_site
 from backend.runs import service, workflows
 from backend.runs.recording import recording_of
-from backend.runs.schemas import QueueOrder, RunCreate, RunDetail, RunEventOut, RunOut, StopRequest
+from backend.runs.schemas import (
+    QueueOrder,
+    RunCreate,
+    RunDetail,
+    RunEventOut,
+    RunOut,
+    StopRequest,
+    VerdictIn,
+)
 from backend.runs.states import RunState
 from backend.runs.telemetry import RunTelemetry, as_csv, as_parquet, export_table, telemetry_of
 from backend.types import Key
@@ -151,6 +159,19 @@ def stop_run(
     """Controlled stop of every participant, then the run is aborted (the worker lets go)."""
     why = body.reason if body else None
     return _out(workflows.stop(session, ctx, run_id, actor=caller.username, why=why))
+
+
+@router.put("/runs/{run_id}/verdict")
+def set_verdict(
+    run_id: RunId, body: VerdictIn, session: SessionDep, caller: OperatorDep
+) -> RunOut:
+    """An operator's pass/fail verdict and comment on a run that has ended (409 before); the
+    campaign report and the campaign file carry it."""
+    return _out(
+        service.set_verdict(
+            session, run_id, verdict=body.verdict, comment=body.comment, actor=caller.username
+        )
+    )
 
 
 @router.post("/runs/{run_id}/cancel")

@@ -1,11 +1,11 @@
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
 from backend.runs.states import RunState
-from backend.types import Key, Text
+from backend.types import Key, LongText, Text
 from solver.result import PlannerSummary, StandoffSummary
 
 
@@ -13,6 +13,9 @@ class RunCreate(BaseModel):
     scenario_key: Key
     method: Key
     params: dict[str, float] = Field(default_factory=dict)
+
+
+Verdict = Literal["pass", "fail"]
 
 
 class ParticipantStopOut(BaseModel):
@@ -92,6 +95,21 @@ class RunOut(BaseModel):
         description="The field's site when the run started (docs/site.md: origin, bearing, "
         "UTM zone, geofences in the map frame); none on a field without one",
     )
+    verdict: Verdict | None = Field(
+        default=None, description="an operator's judgement of the run; None: not judged"
+    )
+    verdict_comment: str | None = None
+    verdict_by: str | None = None
+    verdict_at: float | None = Field(
+        default=None, description="when the verdict or comment was last set (unix s)"
+    )
+
+
+class VerdictIn(BaseModel):
+    """An operator's verdict and comment on a run that has ended; both may be cleared (None)."""
+
+    verdict: Verdict | None
+    comment: LongText | None = None
 
 
 class MetricOut(BaseModel):

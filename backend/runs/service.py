@@ -46,7 +46,8 @@ def create_run(
             f"choose one of: {', '.join(scenario.methods)}"
         )
     try:
-        values = scenario.concrete(params).params
+        # Only the method's own parameters are stored (no ψ* on a baseline run).
+        values = scenario.params_for(method, scenario.concrete(params).params)
     except ScenarioError as exc:
         raise Invalid(str(exc)) from None
     last = session.scalar(
@@ -88,6 +89,21 @@ def get_run(session: Session, run_id: int, *, lock: bool = False) -> Run:
     run = session.scalar(query)
     if run is None:
         raise NotFound(f"run {run_id} does not exist")
+    return run
+
+
+def set_verdict(
+    session: Session, run_id: int, *, verdict: str | None, comment: str | None, actor: str
+) -> Run:
+    """An operator's pass/fail verdict and comment on a run that has ended (completed or
+    aborted); who and when are kept with it, and the request is audited.  A blank comment is
+    no comment."""
+    run = get_run(session, run_id, lock=True)
+    if run.state not in ("completed", "aborted"):
+        raise Conflict(f"run {run_id} is {run.state}: a verdict is given once a run has ended")
+    run.verdict = verdict
+    run.verdict_comment = (comment or "").strip() or None
+    run.verdict_by, run.verdict_at = actor, time.time()
     return run
 
 

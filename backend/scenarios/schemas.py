@@ -14,6 +14,9 @@ class ParameterOut(BaseModel):
     min: float
     max: float
     default: float | None
+    methods: list[str] | None = Field(
+        default=None, description="the methods that use it (None: every method)"
+    )
 
 
 class RiskShapeOut(BaseModel):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import re
 from pathlib import Path
@@ -11,12 +12,15 @@ from typing import Any
 import pytest
 
 from engine.report import (
+    RUN_COLUMNS,
     CampaignFileError,
+    fixed,
     main,
     render_campaign_report,
     runs_from_campaign,
     write_campaign_report,
 )
+from solver.calibration import PetCalibration
 from solver.metrics import campaign_metrics
 
 
@@ -97,3 +101,55 @@ def test_minimal_campaign_without_exposure(campaign: dict[str, Any]) -> None:
     assert len(re.findall(r"src='data:image/png;base64,", text)) == 3  # no PET-over-time chart
     assert "Naturalistic PET data" not in text and "Synthetic runs." not in text
     assert "P(severe) under p (importance sampling, plain)</td><td>—" in text
+
+
+VECTORS = json.loads(
+    (Path(__file__).parents[1] / "vectors" / "format_fixed.json").read_text(encoding="utf-8")
+)
+
+
+@pytest.mark.parametrize(("value", "digits", "text"), VECTORS["cases"])
+def test_the_report_rounds_as_the_campaign_page(value: float, digits: int, text: str) -> None:
+    assert fixed(value, digits) == text
+
+
+def test_the_report_shows_the_metrics_it_is_given(campaign: dict[str, Any]) -> None:
+    """The API passes the metrics its page shows (full precision), not the file's rounded ones."""
+    metrics = campaign_metrics(runs_from_campaign(campaign))
+    assert metrics.max_jerk_max_mps3 is not None
+    moved = dataclasses.replace(metrics, max_jerk_max_mps3=metrics.max_jerk_max_mps3 + 0.125)
+    text = render_campaign_report(campaign, metrics=moved)
+    assert f"{fixed(moved.max_jerk_max_mps3, 2)} m/s³" in text  # type: ignore[arg-type]
+
+
+def test_calibration_is_a_table_and_collisions_say_no(campaign: dict[str, Any]) -> None:
+    calibrated = copy.deepcopy(campaign)
+    calibrated["calibration"] = PetCalibration().describe()
+    text = render_campaign_report(calibrated)
+    assert '{"kind"' not in text and "&#34;kind&#34;" not in text  # no raw JSON
+    assert "<td>kernel width over commands</td><td>0.5 s</td>" in text
+    assert "<td>method</td><td>kernel-run-to-run</td>" in text
+    rows = re.findall(r"<tr>(.*?)</tr>", text.split("<h2>Runs</h2>")[1].split("</table>")[0])
+    collision = RUN_COLUMNS.index("collision")
+    cells = [c for row in rows if (c := re.findall(r"<td>(.*?)</td>", row))]
+    assert cells and all(c[collision] == "no" or c[collision].startswith("yes: ") for c in cells)
+    assert "Calibration of the commanded ψ: none" in render_campaign_report(campaign)
+
+
+def test_a_fixed_campaign_does_not_warn_of_naturalistic_data(campaign: dict[str, Any]) -> None:
+    fixed_campaign = copy.deepcopy(campaign)
+    fixed_campaign["mode"] = "fixed"
+    text = render_campaign_report(fixed_campaign)
+    assert "Naturalistic PET data" not in text and "naturalistic data" not in text
+    assert "Naturalistic PET data" in render_campaign_report(campaign)
+
+
+def test_verdicts_go_into_the_report(campaign: dict[str, Any]) -> None:
+    judged = copy.deepcopy(campaign)
+    judged["runs"][0]["verdict"] = {"verdict": "fail", "comment": "target late <again>", "by": "o1"}
+    judged["runs"][1]["verdict"] = {"verdict": "pass", "by": "o1", "at": 1.7e9}
+    text = render_campaign_report(judged)
+    n = len(judged["runs"])
+    assert f"1 pass, 1 fail, {n - 2} not judged" in text
+    assert "fail: target late &lt;again&gt; (o1)" in text  # escaped
+    assert "<td>pass (o1)</td>" in text
