@@ -17,6 +17,7 @@ from backend.live.hub import encode_frame
 from config.settings import Settings
 from db.models import CommandRecord, Run, TelemetrySample
 from db.session import session_scope
+from engine.report import fixed
 from engine.runner import CampaignSpec, draw_samples, run_campaign
 from solver import catalog
 from tests.backend.conftest import login
@@ -331,6 +332,8 @@ def test_summary_and_report_from_persisted_telemetry(
     for i, (run_id, entry) in enumerate(zip((r1, r2), lockstep["runs"], strict=True)):
         _complete_with_telemetry(db, field, run_id, entry, t0 + 60 * i)
     _complete_with_telemetry(db, field, r3, None, t0 + 200)
+    verdict = {"verdict": "pass", "comment": "clean interaction"}
+    assert client.put(f"/api/runs/{r1}/verdict", headers=headers, json=verdict).status_code == 200
 
     detail = client.get(f"/api/campaigns/{cid}", headers=headers).json()
     assert detail["progress"]["completed"] == 3 and detail["progress"]["queued"] == 1
@@ -354,6 +357,8 @@ def test_summary_and_report_from_persisted_telemetry(
             abs(entry["signed_pet_s"] - entry["psi_target_s"])
         )
         assert math.isfinite(row["vut_max_jerk_mps3"]) and row["collision"] is False
+    assert (rows[r1]["verdict"], rows[r1]["verdict_comment"]) == ("pass", "clean interaction")
+    assert rows[r2]["verdict"] is None
     assert not rows[r3]["measured"] and rows[r3]["signed_pet_s"] == 1.0
     assert rows[r4]["state"] == "queued" and rows[r4]["signed_pet_s"] is None
 
@@ -368,11 +373,17 @@ def test_summary_and_report_from_persisted_telemetry(
     # The measured runs are the report's rows; the one without telemetry is not.
     assert f"<tr><td>#{r1}</td>" in html and f"<tr><td>#{r2}</td>" in html
     assert f"<tr><td>#{r3}</td>" not in html
+    # The page's figures to the last digit (the same metrics, one rounding rule), and the
+    # operator's verdict.
+    assert f"<td>{fixed(summary['vut_max_jerk_mps3'], 2)} ± " in html
+    assert f"{fixed(summary['vut_max_jerk_max_mps3'], 2)} m/s³" in html
+    assert "pass: clean interaction (admin)" in html and "1 pass, 0 fail, 1 not judged" in html
 
     # The campaign file, as the lockstep CLI writes it: the measured runs with their metrics.
     file = client.get(f"/api/campaigns/{cid}/campaign.json", headers=headers).json()
     assert file["summary"] == summary and file["clock"] == "real time"
     assert [r["run_id"] for r in file["runs"]] == [f"#{r1}", f"#{r2}"]
+    assert file["runs"][0]["verdict"]["verdict"] == "pass" and file["runs"][1]["verdict"] is None
     for run, entry in zip(file["runs"], lockstep["runs"], strict=True):
         assert run["metrics"]["signed_pet_s"] == entry["metrics"]["signed_pet_s"]
         assert run["metrics"]["validity"] == entry["metrics"]["validity"]

@@ -22,9 +22,11 @@ import type {
   ErrorBody,
   Estop,
   FieldStatus,
+  GoNoGo,
   LinkSummary,
   LoginRequest,
   LoginResponse,
+  ParticipantStop,
   Run,
   RunDetail,
   RunFilters,
@@ -33,6 +35,7 @@ import type {
   ScenarioMap,
   User,
   UserRole,
+  Verdict,
 } from "./types";
 
 export class ApiError extends Error {
@@ -293,6 +296,38 @@ export class ApiClient {
   /** Clears a latched emergency stop (instructor); the field stays on hold until `confirmGo`. */
   resetField(): Promise<FieldStatus> {
     return this.call(this.http.POST("/api/field/reset"));
+  }
+
+  /**
+   * The instructor confirms the go/no-go they saw (its run and generation); a 409 says it has
+   * changed since, or is a no-go.
+   */
+  confirmGoNoGo(runId: number, generation: number): Promise<GoNoGo> {
+    return this.call(
+      this.http.POST("/api/field/gonogo/{run_id}/confirm", {
+        params: { path: { run_id: runId } },
+        body: { generation },
+      }),
+    );
+  }
+
+  /** Controlled stop of one participant (operator); its running run, if any, is aborted. */
+  stopParticipant(participant: string): Promise<ParticipantStop> {
+    return this.call(
+      this.http.POST("/api/field/participants/{participant}/stop", {
+        params: { path: { participant } },
+      }),
+    );
+  }
+
+  /** An operator's verdict and comment on a run that has ended (either may be cleared). */
+  setVerdict(runId: number, verdict: Verdict | null, comment: string | null): Promise<Run> {
+    return this.refined(
+      this.http.PUT("/api/runs/{run_id}/verdict", {
+        params: { path: { run_id: runId } },
+        body: { verdict, comment },
+      }),
+    );
   }
 
   /** The instructor's go after an e-stop or a restart: the field may arm again. */

@@ -268,6 +268,49 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/field/gonogo/{run_id}/confirm": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Confirm Gonogo
+         * @description The instructor confirms the go/no-go they saw for ``run_id`` (its ``generation``): 409
+         *     if it is no longer the current one or not a go.  Arming waits for this.
+         */
+        post: operations["confirm_gonogo_api_field_gonogo__run_id__confirm_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/field/participants/{participant}/stop": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Stop Participant
+         * @description Controlled stop of one participant; the others keep their state.  If it takes part in
+         *     the running run, that run is aborted (every participant of it brought to a controlled
+         *     stop): a run cannot go on safely with one of its participants stopped.
+         */
+        post: operations["stop_participant_api_field_participants__participant__stop_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/field/reset": {
         parameters: {
             query?: never;
@@ -502,6 +545,27 @@ export interface paths {
          */
         get: operations["download_telemetry_api_runs__run_id__telemetry__fmt__get"];
         put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/runs/{run_id}/verdict": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        /**
+         * Set Verdict
+         * @description An operator's pass/fail verdict and comment on a run that has ended (409 before); the
+         *     campaign report and the campaign file carry it.
+         */
+        put: operations["set_verdict_api_runs__run_id__verdict_put"];
         post?: never;
         delete?: never;
         options?: never;
@@ -937,6 +1001,7 @@ export interface components {
             targets: {
                 [key: string]: components["schemas"]["VehicleTrack"];
             };
+            verdict?: components["schemas"]["RunVerdict"] | null;
             vut: components["schemas"]["VehicleTrack"];
             /** Vut Entered Conflict */
             vut_entered_conflict: boolean;
@@ -985,6 +1050,10 @@ export interface components {
             state: components["schemas"]["RunState"];
             /** Valid */
             valid: boolean | null;
+            /** Verdict */
+            verdict?: ("pass" | "fail") | null;
+            /** Verdict Comment */
+            verdict_comment?: string | null;
             /** Vut Max Jerk Mps3 */
             vut_max_jerk_mps3: number | null;
             /** Weight */
@@ -1192,6 +1261,7 @@ export interface components {
             estop_latched: boolean;
             /** Field Id */
             field_id: string;
+            gonogo: components["schemas"]["GoNoGoOut"];
             /**
              * Hold Allows Reset
              * @description on hold, the field may still bring participants back to their start poses
@@ -1218,6 +1288,66 @@ export interface components {
              * @enum {string}
              */
             state: "idle" | "armed" | "running" | "resetting" | "estopped" | "hold";
+        };
+        /** GoCheckOut */
+        GoCheckOut: {
+            /**
+             * Name
+             * @enum {string}
+             */
+            name: "online" | "rtk_fixed" | "fresh" | "start_pose" | "link" | "clock" | "geofence";
+            /** Ok */
+            ok: boolean;
+            /**
+             * Reason
+             * @description why it is red (None when green)
+             */
+            reason: string | null;
+        };
+        /** GoConfirmIn */
+        GoConfirmIn: {
+            /**
+             * Generation
+             * @description the go/no-go's generation the instructor saw
+             */
+            generation: number;
+        };
+        /**
+         * GoNoGoOut
+         * @description The go/no-go of the run waiting to arm: every participant's checks, and whether an
+         *     instructor confirmed exactly this one (docs/safety.md, "Go/no-go").
+         */
+        GoNoGoOut: {
+            /** Confirmed */
+            confirmed: boolean;
+            /** Confirmed At */
+            confirmed_at: number | null;
+            /** Confirmed By */
+            confirmed_by: string | null;
+            /**
+             * Generation
+             * @description moves on whenever the run changes or a check turns red: a confirmation names the generation it saw, and one of an older generation does not count
+             */
+            generation: number;
+            /** Go */
+            go: boolean;
+            /** Participants */
+            participants: components["schemas"]["ParticipantGoOut"][];
+            /**
+             * Reason
+             * @description the first red check, None on a go
+             */
+            reason: string | null;
+            /**
+             * Required
+             * @description whether arming waits for an instructor's confirmation
+             */
+            required: boolean;
+            /**
+             * Run Id
+             * @description the run it is for; None when no run waits to arm
+             */
+            run_id: number | null;
         };
         /** HTTPValidationError */
         HTTPValidationError: {
@@ -1397,6 +1527,11 @@ export interface components {
             label: string;
             /** Max */
             max: number;
+            /**
+             * Methods
+             * @description the methods that use it (None: every method)
+             */
+            methods?: string[] | null;
             /** Min */
             min: number;
             /** Name */
@@ -1404,10 +1539,29 @@ export interface components {
             /** Unit */
             unit: string;
         };
+        /** ParticipantGoOut */
+        ParticipantGoOut: {
+            /** Checks */
+            checks: components["schemas"]["GoCheckOut"][];
+            /** Id */
+            id: string;
+            /** Ok */
+            ok: boolean;
+            /**
+             * Reason
+             * @description its first red check's reason
+             */
+            reason: string | null;
+        };
         /** ParticipantOut */
         ParticipantOut: {
             /** Age S */
             age_s: number | null;
+            /**
+             * Battery Pct
+             * @description the device's battery (%), where it reports one
+             */
+            battery_pct?: number | null;
             /**
              * Clock Offset S
              * @description Add to the participant's timestamps to get the cloud's clock (s): the minimum of receive minus send time over the last 10 s.  None before any state.
@@ -1419,11 +1573,21 @@ export interface components {
              */
             clock_offset_uncertainty_s?: number | null;
             /** Fix */
-            fix: ("rtk_fixed" | "rtk_float" | "dgps" | "gps" | "none") | null;
+            fix: ("rtk_fixed" | "rtk_float" | "dgps" | "gps" | "dead_reckoning" | "none") | null;
+            /**
+             * Gnss Age S
+             * @description age of its newest position solution when it last said (s), where reported
+             */
+            gnss_age_s?: number | null;
             /** Id */
             id: string;
             /** Latency S */
             latency_s: number | null;
+            /**
+             * Link Age S
+             * @description since it last received anything on the link it acts on, when it last said (s), where reported (docs/protocol.md, status)
+             */
+            link_age_s?: number | null;
             /** Lost */
             lost: number;
             /** Mode */
@@ -1438,6 +1602,19 @@ export interface components {
             role: ("vut" | "target") | null;
             /** Watchdog */
             watchdog: ("ok" | "tripped") | null;
+        };
+        /**
+         * ParticipantStopOut
+         * @description What a per-participant stop did.
+         */
+        ParticipantStopOut: {
+            /**
+             * Aborted Run Id
+             * @description the running run it took part in, aborted (None: no run was running with it)
+             */
+            aborted_run_id: number | null;
+            /** Participant */
+            participant: string;
         };
         /** PasswordRequest */
         PasswordRequest: {
@@ -1649,6 +1826,20 @@ export interface components {
             /** Started At */
             started_at: number | null;
             state: components["schemas"]["RunState"];
+            /**
+             * Verdict
+             * @description an operator's judgement of the run; None: not judged
+             */
+            verdict?: ("pass" | "fail") | null;
+            /**
+             * Verdict At
+             * @description when the verdict or comment was last set (unix s)
+             */
+            verdict_at?: number | null;
+            /** Verdict By */
+            verdict_by?: string | null;
+            /** Verdict Comment */
+            verdict_comment?: string | null;
             /** Weight */
             weight: number | null;
         };
@@ -1730,6 +1921,20 @@ export interface components {
             /** Started At */
             started_at: number | null;
             state: components["schemas"]["RunState"];
+            /**
+             * Verdict
+             * @description an operator's judgement of the run; None: not judged
+             */
+            verdict?: ("pass" | "fail") | null;
+            /**
+             * Verdict At
+             * @description when the verdict or comment was last set (unix s)
+             */
+            verdict_at?: number | null;
+            /** Verdict By */
+            verdict_by?: string | null;
+            /** Verdict Comment */
+            verdict_comment?: string | null;
             /** Weight */
             weight: number | null;
         };
@@ -1819,6 +2024,21 @@ export interface components {
             t_end: number | null;
             /** T Start */
             t_start: number | null;
+        };
+        /**
+         * RunVerdict
+         * @description An operator's judgement of a run on the field (the API's ``PUT /api/runs/{id}/verdict``);
+         *     lockstep runs have none.
+         */
+        RunVerdict: {
+            /** At */
+            at?: number | null;
+            /** By */
+            by?: string | null;
+            /** Comment */
+            comment?: string | null;
+            /** Verdict */
+            verdict?: ("pass" | "fail") | null;
         };
         /** ScenarioOut */
         ScenarioOut: {
@@ -2049,6 +2269,16 @@ export interface components {
             speed_mps: number[];
             /** Width M */
             width_m: number;
+        };
+        /**
+         * VerdictIn
+         * @description An operator's verdict and comment on a run that has ended; both may be cleared (None).
+         */
+        VerdictIn: {
+            /** Comment */
+            comment?: string | null;
+            /** Verdict */
+            verdict: ("pass" | "fail") | null;
         };
     };
     responses: never;
@@ -2447,6 +2677,72 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["EstopOut"];
+                };
+            };
+        };
+    };
+    confirm_gonogo_api_field_gonogo__run_id__confirm_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["GoConfirmIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["GoNoGoOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    stop_participant_api_field_participants__participant__stop_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                participant: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ParticipantStopOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
                 };
             };
         };
@@ -2852,6 +3148,41 @@ export interface operations {
                     [name: string]: unknown;
                 };
                 content?: never;
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    set_verdict_api_runs__run_id__verdict_put: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["VerdictIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunOut"];
+                };
             };
             /** @description Validation Error */
             422: {

@@ -24,6 +24,14 @@ export type RunState = Schemas["RunState"];
 
 export type FixQuality = NonNullable<Schemas["ParticipantOut"]["fix"]>;
 
+/** The go/no-go of the run waiting to arm (backend/field/gonogo.py). */
+export type GoNoGo = Schemas["GoNoGoOut"];
+export type ParticipantGo = Schemas["ParticipantGoOut"];
+export type GoCheckName = Schemas["GoCheckOut"]["name"];
+export type ParticipantStop = Schemas["ParticipantStopOut"];
+/** An operator's verdict on a run that has ended. */
+export type Verdict = NonNullable<Schemas["RunOut"]["verdict"]>;
+
 /** A point in the map frame: x east, y north, metres; origin at the intersection centre. */
 export type Point = [number, number];
 

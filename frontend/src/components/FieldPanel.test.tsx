@@ -1,5 +1,5 @@
-import { render, screen } from "@testing-library/react";
-import { describe, expect, it } from "vitest";
+import { fireEvent, render, screen, waitFor } from "@testing-library/react";
+import { describe, expect, it, vi } from "vitest";
 import type { Participant } from "../api/types";
 import { makeField } from "../test/fixtures";
 import { FieldPanel } from "./FieldPanel";
@@ -194,5 +194,47 @@ describe("FieldPanel's e-stop", () => {
     );
     expect(screen.queryByTestId("estop-acks")).toBeNull();
     expect(screen.getByTestId("field-hold").textContent).toContain("confirms the re-arm");
+  });
+});
+
+describe("FieldPanel device health and per-participant stop", () => {
+  it("shows battery, GNSS and link age where the device reports them", () => {
+    const field = makeField({
+      participants: [
+        { ...participant("t1", 0.1), battery_pct: 12.4, gnss_age_s: 0.05, link_age_s: 3.2 },
+        participant("vut", 0.1),
+      ],
+    });
+    render(<FieldPanel field={{ value: field, receivedAt: 100 }} now={100} />);
+    expect(screen.getByTestId("battery-t1").textContent).toBe("12%");
+    expect(screen.getByTestId("battery-t1").className).toContain("bad");
+    expect(screen.getByTestId("gnss-age-t1").textContent).toBe("0.1 s");
+    expect(screen.getByTestId("link-age-t1").className).toContain("bad");
+    expect(screen.getByTestId("battery-vut").textContent).toBe("—");
+    expect(screen.queryByTestId("stop-t1")).toBeNull(); // no handler: no buttons
+  });
+
+  it("stops one participant, for an operator only", async () => {
+    const onStop = vi.fn().mockResolvedValue({ participant: "t1", aborted_run_id: null });
+    const field = makeField({ participants: [participant("t1", 0.1)] });
+    const { rerender } = render(
+      <FieldPanel
+        field={{ value: field, receivedAt: 100 }}
+        now={100}
+        userRole="viewer"
+        onStopParticipant={onStop}
+      />,
+    );
+    expect((screen.getByTestId("stop-t1") as HTMLButtonElement).disabled).toBe(true);
+    rerender(
+      <FieldPanel
+        field={{ value: field, receivedAt: 100 }}
+        now={100}
+        userRole="operator"
+        onStopParticipant={onStop}
+      />,
+    );
+    fireEvent.click(screen.getByTestId("stop-t1"));
+    await waitFor(() => expect(onStop).toHaveBeenCalledWith("t1"));
   });
 });

@@ -1,12 +1,21 @@
+import { useState } from "react";
+import { errorText } from "../api/client";
 import type { Estop, FieldState, FieldStatus, FixQuality, Participant } from "../api/types";
 import { DASH } from "../lib/format";
+import { hasRole, roleHint } from "../lib/roles";
 import { classifyAge } from "../lib/staleness";
 import type { Received } from "../live/store";
+import { GoNoGoPanel } from "./GoNoGo";
 
 interface Props {
   field: Received<FieldStatus> | null;
   /** Local unix seconds. */
   now: number;
+  userRole?: string;
+  /** The instructor's confirmation of the go/no-go shown; absent: the panel has no button. */
+  onConfirmGo?: (runId: number, generation: number) => Promise<unknown>;
+  /** A controlled stop of one participant (operator); absent: no stop buttons. */
+  onStopParticipant?: (participant: string) => Promise<unknown>;
 }
 
 /**
@@ -25,8 +34,53 @@ const FIX_CLASS: Record<FixQuality, string> = {
   rtk_float: "late",
   dgps: "late",
   gps: "bad",
+  dead_reckoning: "bad",
   none: "bad",
 };
+
+/** A device's battery below these is shown amber / red (%). */
+const BATTERY_LOW_PCT = 30;
+const BATTERY_BAD_PCT = 15;
+/** A GNSS solution or a device link older than these is shown amber / red (s). */
+const DEVICE_AGE_LATE_S = 0.5;
+const DEVICE_AGE_BAD_S = 2.0;
+
+function deviceAgeClass(age: number | null | undefined): string {
+  if (age === null || age === undefined) return "muted";
+  return age > DEVICE_AGE_BAD_S ? "bad" : age > DEVICE_AGE_LATE_S ? "late" : "ok";
+}
+
+/** What the device says of itself (protocol v1 status); a dash where it reports nothing. */
+function DeviceCells({ p }: { p: Participant }) {
+  const battery = p.battery_pct ?? null;
+  const age = (v: number | null | undefined) =>
+    v === null || v === undefined ? DASH : `${v.toFixed(1)} s`;
+  return (
+    <>
+      <td
+        className={`num ${battery === null ? "muted" : battery < BATTERY_BAD_PCT ? "bad" : battery < BATTERY_LOW_PCT ? "late" : "ok"}`}
+        data-testid={`battery-${p.id}`}
+        title="the device's battery, as it reports it"
+      >
+        {battery === null ? DASH : `${battery.toFixed(0)}%`}
+      </td>
+      <td
+        className={`num ${deviceAgeClass(p.gnss_age_s)}`}
+        data-testid={`gnss-age-${p.id}`}
+        title="age of the device's newest GNSS solution, as it last reported"
+      >
+        {age(p.gnss_age_s)}
+      </td>
+      <td
+        className={`num ${deviceAgeClass(p.link_age_s)}`}
+        data-testid={`link-age-${p.id}`}
+        title="since the device last received anything on its link (a chassis: from the cloud; a gateway: from its receiver)"
+      >
+        {age(p.link_age_s)}
+      </td>
+    </>
+  );
+}
 
 function latencyClass(latency: number | null): string {
   if (latency === null) return "muted";
@@ -83,14 +137,60 @@ function ClockCell({ p }: { p: Participant }) {
   );
 }
 
+function StopCell({
+  p,
+  userRole,
+  onStop,
+}: {
+  p: Participant;
+  userRole?: string;
+  onStop: (participant: string) => Promise<unknown>;
+}) {
+  const [error, setError] = useState<string | null>(null);
+  const stop = async () => {
+    setError(null);
+    try {
+      await onStop(p.id);
+    } catch (e) {
+      setError(errorText(e));
+    }
+  };
+  return (
+    <td>
+      <button
+        type="button"
+        data-testid={`stop-${p.id}`}
+        disabled={!hasRole(userRole, "operator")}
+        title={
+          roleHint(userRole, "operator") ??
+          `controlled stop of ${p.id} only; a run it takes part in is aborted`
+        }
+        onClick={stop}
+      >
+        stop
+      </button>
+      {error && (
+        <span className="error" role="alert">
+          {" "}
+          {error}
+        </span>
+      )}
+    </td>
+  );
+}
+
 function ParticipantRow({
   p,
   since,
   fieldState,
+  userRole,
+  onStop,
 }: {
   p: Participant;
   since: number;
   fieldState: FieldState;
+  userRole?: string;
+  onStop?: (participant: string) => Promise<unknown>;
 }) {
   const age = p.age_s === null ? null : p.age_s + since;
   const fresh = classifyAge(age);
@@ -127,7 +227,9 @@ function ParticipantRow({
         {p.watchdog ?? DASH}
       </td>
       <ClockCell p={p} />
+      <DeviceCells p={p} />
       <StatusCell p={p} fieldState={fieldState} />
+      {onStop && <StopCell p={p} userRole={userRole} onStop={onStop} />}
     </tr>
   );
 }
@@ -201,7 +303,7 @@ export function EstopAcks({ estop }: { estop: Estop }) {
  * Every participant's link health, as last reported. Once reports stop arriving, the ages keep
  * growing locally, so a silent field turns amber, then red, instead of looking frozen-fresh.
  */
-export function FieldPanel({ field, now }: Props) {
+export function FieldPanel({ field, now, userRole, onConfirmGo, onStopParticipant }: Props) {
   const since = field ? Math.max(0, now - field.receivedAt - FIELD_REPORT_PERIOD_S) : 0;
   const status = field?.value;
   return (
@@ -241,15 +343,29 @@ export function FieldPanel({ field, now }: Props) {
               <th>fix</th>
               <th>watchdog</th>
               <th>clock</th>
+              <th title="battery">batt</th>
+              <th title="age of the newest GNSS solution">gnss</th>
+              <th title="since the device last heard its link">link</th>
               <th>{ARMING.has(status.state) ? "ready" : "mode"}</th>
+              {onStopParticipant && <th aria-label="stop" />}
             </tr>
           </thead>
           <tbody>
             {status.participants.map((p) => (
-              <ParticipantRow key={p.id} p={p} since={since} fieldState={status.state} />
+              <ParticipantRow
+                key={p.id}
+                p={p}
+                since={since}
+                fieldState={status.state}
+                userRole={userRole}
+                onStop={onStopParticipant}
+              />
             ))}
           </tbody>
         </table>
+      )}
+      {status?.gonogo && (
+        <GoNoGoPanel gonogo={status.gonogo} userRole={userRole} onConfirm={onConfirmGo} />
       )}
     </section>
   );

@@ -1,7 +1,8 @@
 // @vitest-environment node
 import { describe, expect, it } from "vitest";
+import vectors from "../../../tests/vectors/format_fixed.json";
 import { makeRun } from "../test/fixtures";
-import { formatPet, formatSeconds, formatTimestamp } from "./format";
+import { formatPet, formatSeconds, formatTimestamp, formatValue } from "./format";
 
 const result = (min_pet_s: number | null) => ({
   min_pet_s,
@@ -38,4 +39,14 @@ describe("formatTimestamp", () => {
     expect(formatTimestamp(d.getTime() / 1000)).toBe("2024-03-05 07:08:09");
     expect(formatTimestamp(null)).toBe("—");
   });
+});
+
+describe("formatValue and the campaign report round alike", () => {
+  // The same vectors hold engine/report.py::fixed to this rule (tests/engine/test_report.py).
+  it.each(vectors.cases as Array<[number, number, string]>)(
+    "%f to %i decimals is %s",
+    (v, d, text) => {
+      expect(formatValue(v, d)).toBe(text);
+    },
+  );
 });

@@ -48,6 +48,17 @@ export function makeField(overrides: Partial<FieldStatus> = {}): FieldStatus {
     database_ok: true,
     participants: [],
     services: [],
+    gonogo: {
+      run_id: null,
+      generation: 0,
+      go: false,
+      reason: "no run to arm",
+      required: true,
+      confirmed: false,
+      confirmed_by: null,
+      confirmed_at: null,
+      participants: [],
+    },
     ...overrides,
   };
 }

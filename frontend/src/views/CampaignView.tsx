@@ -110,6 +110,14 @@ function RunRow({ run }: { run: CampaignRun }) {
       <td>{yesNo(run.collision)}</td>
       <td className={run.measured && !run.valid ? "error" : undefined}>{validity}</td>
       <td className={run.abort_reason ? "error" : undefined}>{run.abort_reason ?? DASH}</td>
+      <td
+        className={run.verdict === "fail" ? "error" : undefined}
+        data-testid={`campaign-verdict-${run.id}`}
+      >
+        {run.verdict
+          ? `${run.verdict}${run.verdict_comment ? `: ${run.verdict_comment}` : ""}`
+          : run.verdict_comment || DASH}
+      </td>
     </tr>
   );
 }
@@ -346,6 +354,7 @@ export function CampaignView({
                   <th>collision</th>
                   <th>validity</th>
                   <th>abort reason</th>
+                  <th title="an operator's verdict on the run (its page)">verdict</th>
                 </tr>
               </thead>
               <tbody>

@@ -103,7 +103,13 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
   return (
     <main className="dashboard">
       <div className="col-left">
-        <FieldPanel field={store.field} now={now} />
+        <FieldPanel
+          field={store.field}
+          now={now}
+          userRole={userRole}
+          onConfirmGo={(run, generation) => api.confirmGoNoGo(run, generation)}
+          onStopParticipant={(pid) => api.stopParticipant(pid)}
+        />
         <QueuePanel
           runs={queue.data}
           error={queue.error}

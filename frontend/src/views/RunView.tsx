@@ -5,6 +5,7 @@ import { Downloads } from "../components/Downloads";
 import { LinkStatsTable } from "../components/LinkStatsTable";
 import { Replay } from "../components/Replay";
 import { RunDetailPanel } from "../components/RunDetailPanel";
+import { RunVerdict } from "../components/RunVerdict";
 import { usePolling } from "../lib/hooks";
 import { useScenarioMap } from "../lib/useScenarioMap";
 import { ParticipantColours } from "../live/drawMap";
@@ -77,6 +78,7 @@ export function RunView({ api, runId }: Props) {
         <div className="run-grid">
           <div className="run-col">
             <RunDetailPanel run={run} />
+            <RunVerdict api={api} run={run} />
             <Downloads api={api} runId={runId} started={started} />
             {started && <LinkStatsTable links={links} />}
           </div>
