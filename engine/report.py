@@ -260,7 +260,7 @@ def _verdict(run: CampaignRun) -> str:
     v = run.verdict
     if v is None or (v.verdict is None and not v.comment):
         return "—"
-    text = v.verdict or "no verdict"
+    text: str = v.verdict or "no verdict"
     if v.comment:
         text += f": {v.comment}"
     return text + (f" ({v.by})" if v.by else "")

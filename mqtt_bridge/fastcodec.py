@@ -26,8 +26,8 @@ import msgspec
 from msgspec import Meta
 
 from mqtt_bridge.protocol import (
-    FixQuality,
     MAX_PAYLOAD_BYTES,
+    FixQuality,
     Message,
     ProtocolError,
     StateMsg,

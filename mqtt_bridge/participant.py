@@ -145,7 +145,6 @@ class ParticipantWire:
         )
 
 
-
 def _within(value: float | None, upper: float) -> float | None:
     """A measurement clamped to the protocol's bounds: a battery that reports 100.4 % is full,
     not an invalid message, and a clock step must not make an age negative."""

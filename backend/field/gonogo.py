@@ -68,8 +68,10 @@ class GoNoGo:
 
     @property
     def go(self) -> bool:
-        return self.run_id is not None and bool(self.participants) and all(
-            p.ok for p in self.participants
+        return (
+            self.run_id is not None
+            and bool(self.participants)
+            and all(p.ok for p in self.participants)
         )
 
     @property
@@ -102,7 +104,9 @@ def assess(
     checks: list[Check] = []
 
     def check(name: CheckName, problem: str | None) -> None:
-        checks.append(Check(name, problem is None, None if problem is None else f"{pid}: {problem}"))
+        checks.append(
+            Check(name, problem is None, None if problem is None else f"{pid}: {problem}")
+        )
 
     check(
         "online",
@@ -206,9 +210,7 @@ class GoNoGoBook:
                 candidate = GoNoGo(run_id, self._generation, participants)
             c = self._confirmation
             if c is not None and (c.run_id, c.generation) == (run_id, candidate.generation):
-                candidate = GoNoGo(
-                    run_id, candidate.generation, participants, c.actor, c.at
-                )
+                candidate = GoNoGo(run_id, candidate.generation, participants, c.actor, c.at)
             self._current = candidate
             return candidate
 

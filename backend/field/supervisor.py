@@ -86,7 +86,7 @@ class FieldSupervisor:
         before arming."""
         self.arm_needs_go = arm_needs_go
         self.gonogo = GoNoGoBook()
-        """The current go/no-go and the instructor's confirmation of it (backend/field/gonogo.py)."""
+        """The current go/no-go and its confirmation (backend/field/gonogo.py)."""
         self.seen_modes: dict[str, str | None] = {}
         """The mode each participant was in at the last tick."""
         self.view = FieldView()

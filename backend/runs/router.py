@@ -162,9 +162,7 @@ def stop_run(
 
 
 @router.put("/runs/{run_id}/verdict")
-def set_verdict(
-    run_id: RunId, body: VerdictIn, session: SessionDep, caller: OperatorDep
-) -> RunOut:
+def set_verdict(run_id: RunId, body: VerdictIn, session: SessionDep, caller: OperatorDep) -> RunOut:
     """An operator's pass/fail verdict and comment on a run that has ended (409 before); the
     campaign report and the campaign file carry it."""
     return _out(

@@ -14,13 +14,13 @@ from backend.field.supervisor import TICK_S, FieldSupervisor
 from backend.live.hub import LiveHub
 from backend.runs import service as runs
 from backend.scenarios.service import sync_catalog
+from config.settings import Settings
 from db.models import Run
 from db.session import session_scope
 from mqtt_bridge.commands import Commander
 from sim.lockstep import Lockstep
 from sim.transport import Impairment, LinkOutage
 from solver.scenario import Pose
-from config.settings import Settings
 from solver.site import Site
 from tests.backend.conftest import login
 from tests.helpers import running_run, wait_for
@@ -91,7 +91,9 @@ def test_every_check_is_green_on_a_settled_field_and_each_red_says_why() -> None
     field.run_for(0.3)
     supervisor.assess_go(7, poses, now=field.t_s)
     early = supervisor.gonogo.current
-    assert not early.go and _checks(supervisor, "vut")["clock"] == "vut: clock offset still settling"
+    assert (
+        not early.go and _checks(supervisor, "vut")["clock"] == "vut: clock offset still settling"
+    )
     field.run_for(5.0)
     supervisor.assess_go(7, poses, now=field.t_s)
     go = supervisor.gonogo.current

@@ -1,4 +1,4 @@
-"""runs.verdict*: an operator's pass/fail verdict and comment on a run (docs/operations.md)
+"""runs.verdict*: an operator's pass/fail verdict and comment on a run (docs/metrics.md)
 
 Revision ID: 0014
 Revises: 0012
