@@ -72,8 +72,12 @@ def test_a_proposal_campaign_queues_one_run_per_draw(client: TestClient) -> None
         assert run["state"] == "queued" and run["campaign_id"] == campaign["id"]
         assert run["psi_target_s"] == pytest.approx(sample.psi_target_s)
         assert run["weight"] == pytest.approx(sample.weight) and run["weight"] > 0
-        # The draw's start distance; the baseline does not aim at a PET, so ψ* is not passed on.
-        assert run["params"] == pytest.approx(sample.params)
+        # The draw's start distance; the baseline does not aim at a PET, so ψ* is neither passed
+        # on nor stored (the draw's parameters carry the scenario's default).
+        assert "target_pet_s" not in run["params"]
+        assert run["params"] == pytest.approx(
+            {k: v for k, v in sample.params.items() if k != "target_pet_s"}
+        )
         assert run["params"]["target_start_distance_m"] != 14.0  # not the catalogue's default
     positions = [queue[i]["queue_position"] for i in ids]
     assert positions == sorted(positions) and len(set(positions)) == 3
