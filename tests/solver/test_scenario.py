@@ -37,3 +37,12 @@ def test_impossible_parameters_get_a_clear_error(params: dict, message: str) -> 
 def test_unknown_scenario() -> None:
     with pytest.raises(ScenarioError, match="unknown scenario"):
         catalog.get("roundabout")
+
+
+def test_a_method_keeps_only_its_own_parameters() -> None:
+    scenario = catalog.get("left-turn")
+    values = scenario.concrete({"target_pet_s": 2.0}).params
+    assert "target_pet_s" not in scenario.params_for("baseline", values)
+    assert scenario.params_for("troublemaker", values) == values
+    psi = next(p for p in scenario.parameters if p.name == "target_pet_s")
+    assert psi.methods == ("troublemaker",)
