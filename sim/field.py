@@ -32,7 +32,14 @@ from sim.chassis import ObjectTarget
 from sim.errors import CommandRejected
 from sim.participant import Participant
 from sim.transport import ImpairedLink, Impairment, Link, LinkOutage, ThreadScheduler
-from sim.vut import DriverModel, SimulatedVut, load_driver, vut_plant
+from sim.vut import (
+    ConflictInterval,
+    DriverModel,
+    SimulatedVut,
+    TargetRoute,
+    load_driver,
+    vut_plant,
+)
 from sim.world import SharedZone, World
 from solver import catalog
 from solver.scenario import Scenario
@@ -43,11 +50,34 @@ PHYSICS_HZ = 100.0
 _MAX_CATCH_UP_S = 0.5
 
 
+def target_routes(scenario: Scenario) -> dict[str, TargetRoute]:
+    """Each target's route and its conflict area with the VUT, as a VUT's driver sees them."""
+    out: dict[str, TargetRoute] = {}
+    for t in scenario.targets:
+        area = scenario.conflict(t.id)
+        out[t.id] = TargetRoute(
+            route=scenario.path(t.id),
+            conflict=ConflictInterval(
+                own_s_in_m=area.a.s_in_m,
+                own_s_out_m=area.a.s_out_m,
+                target_s_in_m=area.b.s_in_m,
+                target_s_out_m=area.b.s_out_m,
+                own_s_point_m=area.a.s_point_m,
+                target_s_point_m=area.b.s_point_m,
+            ),
+        )
+    return out
+
+
 def build_participants(
-    scenario: Scenario, driver: DriverModel, only: Collection[str] | None = None
+    scenario: Scenario,
+    driver: DriverModel,
+    only: Collection[str] | None = None,
+    *,
+    seed: int = 0,
 ) -> dict[str, Participant]:
     """The scenario's participants (those in ``only``, if given) at their start poses
-    (``concrete({})``), ready."""
+    (``concrete({})``), ready.  ``seed``: the field's, for the VUT's driver (``run_seed``)."""
     concrete = scenario.concrete({})
     built: dict[str, Participant] = {}
     for spec in scenario.participants:
@@ -67,6 +97,8 @@ def build_participants(
                 start_pose=pose,
                 map=scenario.map,
                 driver=driver,
+                targets=target_routes(scenario),
+                seed=seed,
             )
         else:
             built[spec.id] = ObjectTarget(pid=spec.id, route=route, start_pose=pose)
@@ -88,12 +120,13 @@ class SimField:
         place_on_reset: bool = True,
         physics_hz: float = PHYSICS_HZ,
         participants: Collection[str] | None = None,
+        seed: int = 0,
     ) -> None:
         if rate_hz <= 0.0 or physics_hz < rate_hz:
             raise ValueError(f"need 0 < rate_hz ({rate_hz}) <= physics_hz ({physics_hz})")
         self.scenario = scenario
         self.field_id = field_id
-        self.participants = build_participants(scenario, driver, participants)
+        self.participants = build_participants(scenario, driver, participants, seed=seed)
         if not self.participants:
             raise ValueError("no participant of the scenario is simulated")
         missing = set(self.participants) - set(links)
@@ -266,6 +299,7 @@ def run(
             rate_hz=rate_hz,
             place_on_reset=place_on_reset,
             participants=simulated,
+            seed=seed,
         )
         log.info("simulated field %s up: %s", field_id, ", ".join(field.participants))
         _real_time_loop(field, stop)

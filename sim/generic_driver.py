@@ -268,7 +268,9 @@ class GenericDriver:
         self._curve_speed: dict[int, FloatArray] = {}
         self.reset()
 
-    def reset(self) -> None:
+    def reset(self, *, seed: int = 0, run: int = 0) -> None:
+        """Forget the previous run; the model is deterministic, so ``seed`` and ``run`` go
+        unused."""
         self._decision: dict[str, str] = {}
         self._emergency_for: str | None = None
         self._queue: deque[tuple[float, DriverCommand]] = deque()

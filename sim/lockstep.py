@@ -74,6 +74,7 @@ class Lockstep:
             t_start_s=t0_s,
             rate_hz=rate_hz,
             place_on_reset=place_on_reset,
+            seed=seed,
         )
         self.dt_s = 1.0 / PHYSICS_HZ
         self._ticks: list[Tick] = []

@@ -18,13 +18,16 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import inspect
 import logging
 import math
 import sys
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, runtime_checkable
+
+import numpy as np
 
 from mqtt_bridge.protocol import ControlMsg
 from sim.participant import Participant
@@ -75,6 +78,45 @@ class AgentView:
 
 
 @dataclass(frozen=True)
+class ConflictInterval:
+    """Where the VUT and one target share a conflict area, as intervals of arc length on each
+    route (m): a vehicle is in the area while its centre's arc length lies in its interval
+    (its footprint then touches the other's corridor, solver.conflict)."""
+
+    own_s_in_m: float
+    own_s_out_m: float
+    """On the VUT's route (compare with ``Observation.own_s_m``)."""
+    target_s_in_m: float
+    target_s_out_m: float
+    """On the target's route (compare with ``TargetView.s_m``)."""
+    own_s_point_m: float
+    target_s_point_m: float
+    """Arc lengths of the conflict point, where the two centre lines cross."""
+
+
+@dataclass(frozen=True)
+class TargetRoute:
+    """What the field knows of a target before the run: its route and the shared conflict area."""
+
+    route: ReferencePath
+    conflict: ConflictInterval
+
+
+@dataclass(frozen=True)
+class TargetView:
+    """One object target this step: its route, its conflict area with the VUT, and where on
+    its route it is (true values, like ``others``)."""
+
+    id: str
+    route: ReferencePath
+    conflict: ConflictInterval
+    s_m: float
+    """The target's arc length along its own route (m)."""
+    l_m: float
+    """Its lateral offset from that route (m, positive left)."""
+
+
+@dataclass(frozen=True)
 class Observation:
     """Everything a driver model is given each step (docs/vut-models.md)."""
 
@@ -92,6 +134,8 @@ class Observation:
     map: IntersectionMap
     cruise_speed_mps: float
     """Set speed given with the start command (or the model's default)."""
+    targets: Mapping[str, TargetView] = field(default_factory=dict)
+    """The object targets among ``others`` (the rest are other vehicles), by id."""
 
 
 @dataclass(frozen=True)
@@ -113,12 +157,33 @@ class DriverModel(Protocol):
 
     default_cruise_speed_mps: float
 
-    def reset(self) -> None:
-        """Forget everything about the previous run (called on every start)."""
+    def reset(self, *, seed: int = 0, run: int = 0) -> None:
+        """Forget everything about the previous run (called on every start).  ``seed`` is for
+        the run's random draws (the same run, the same seed), ``run`` the run's index.  A model
+        may also define ``reset(self)``; it is then called without them."""
 
     def step(self, obs: Observation) -> DriverCommand:
         """Decide this step's longitudinal command."""
         ...
+
+
+def run_seed(field_seed: int, run: int) -> int:
+    """The seed a driver model gets for one run: the field's seed and the run index mixed, so
+    that neighbouring seeds or runs do not give correlated streams."""
+    return int(np.random.SeedSequence([field_seed & 0xFFFFFFFF, run & 0xFFFFFFFF]).generate_state(1)[0])
+
+
+def resetter(driver: DriverModel) -> Callable[[int, int], None]:
+    """``reset(seed, run)`` for ``driver``: with both when its ``reset`` takes them (or
+    ``**kwargs``), without them for a model written as ``reset(self)``."""
+    try:
+        params = inspect.signature(driver.reset).parameters.values()
+    except (TypeError, ValueError):  # a builtin or C-implemented reset: call it plainly
+        return lambda seed, run: driver.reset()
+    names = {p.name for p in params}
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params) or {"seed", "run"} <= names:
+        return lambda seed, run: driver.reset(seed=seed, run=run)
+    return lambda seed, run: driver.reset()  # type: ignore[call-arg]
 
 
 def agent_view(pid: str, state: VehicleState, params: VehicleParams) -> AgentView:
@@ -148,7 +213,11 @@ class SimulatedVut(Participant):
         start_pose: Pose,
         map: IntersectionMap,
         driver: DriverModel,
+        targets: Mapping[str, TargetRoute] | None = None,
+        seed: int = 0,
     ) -> None:
+        """``targets``: the scenario's object targets, with their routes and conflict areas;
+        ``seed``: the field's seed, mixed with the run index into the driver's ``reset``."""
         super().__init__(
             pid=pid,
             params=params,
@@ -158,6 +227,10 @@ class SimulatedVut(Participant):
         )
         self.map = map
         self.driver = driver
+        self.targets = dict(targets or {})
+        self.seed = seed
+        self._reset_driver = resetter(driver)
+        self._starts = 0
         self.cruise_speed_mps = driver.default_cruise_speed_mps
         self._t_start_s = 0.0
         self.decision: str | None = None
@@ -170,21 +243,32 @@ class SimulatedVut(Participant):
         )
         self._t_start_s = now_s
         self.decision = None
-        self.driver.reset()
+        self._starts += 1
+        # The run's id when the cloud gives one (the real-time field), else the count of starts.
+        run = msg.run_id if msg.run_id is not None else self._starts
+        self._reset_driver(run_seed(self.seed, run), run)
 
     def observe(self, now_s: float, dt_s: float, world: World) -> Observation:
         st = self.state
         s, l = self.route_position()
+        others = world.others(self.pid)
+        targets = {}
+        for tid, known in self.targets.items():
+            p = others.get(tid)
+            if p is not None:  # a mixed field simulates only some participants
+                ts, tl = p.route_position()
+                targets[tid] = TargetView(tid, known.route, known.conflict, ts, tl)
         return Observation(
             t_s=now_s - self._t_start_s,
             dt_s=dt_s,
             own=agent_view(self.pid, st, self.params),
             own_s_m=s,
             own_l_m=l,
-            others={k: agent_view(k, p.state, p.params) for k, p in world.others(self.pid).items()},
+            others={k: agent_view(k, p.state, p.params) for k, p in others.items()},
             route=self.route,
             map=self.map,
             cruise_speed_mps=self.cruise_speed_mps,
+            targets=targets,
         )
 
     def _drive(self, now_s: float, dt_s: float, world: World) -> Actuation:
@@ -206,23 +290,33 @@ PROFILES = ("cautious", "nominal", "assertive")
 
 
 def load_driver(spec: str) -> DriverModel:
-    """A driver model from ``cautious | nominal | assertive | PATH.py:Class | module:Class``.
+    """A driver model from ``cautious | nominal | assertive | ZOO-NAME | PATH.py:Class |
+    module:Class`` (the zoo's names: ``sim.vuts.ZOO``).
 
-    The class is instantiated without arguments.  Raises DriverModelError saying what is wrong.
+    The class is instantiated without arguments.  A file's folder is put on ``sys.path`` (at
+    its end, so it cannot shadow the project's modules), so that the file can import the
+    modules next to it.  Raises DriverModelError saying what is wrong.
     """
     from sim.generic_driver import GenericDriver, profile
+    from sim.vuts import ZOO
 
     if spec in PROFILES:
         return GenericDriver(profile(spec))
+    if spec in ZOO:
+        spec = ZOO[spec]
     if ":" not in spec:
         raise DriverModelError(
-            f"VUT model {spec!r}: use one of {', '.join(PROFILES)}, PATH.py:Class or module:Class"
+            f"VUT model {spec!r}: use one of {', '.join(PROFILES)}, a zoo model"
+            f" ({', '.join(ZOO)}), PATH.py:Class or module:Class"
         )
     where, _, name = spec.rpartition(":")
     if where.endswith(".py"):
         path = Path(where)
         if not path.is_file():
             raise DriverModelError(f"VUT model file {path} does not exist")
+        folder = str(path.resolve().parent)
+        if folder not in sys.path:
+            sys.path.append(folder)
         module_name = f"tm_user_vut_{abs(hash(path.resolve()))}"
         loader_spec = importlib.util.spec_from_file_location(module_name, path)
         if loader_spec is None or loader_spec.loader is None:
