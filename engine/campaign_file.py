@@ -21,7 +21,8 @@ from solver.conflict import VehicleSize
 from solver.exposure.estimate import EstimateError, severe_probability
 from solver.exposure.io import PetObservations
 from solver.exposure.proposal import TwoSidedNormalProposal
-from solver.metrics import CampaignMetrics, RunMetrics, RunRecord, TargetTrack
+from solver.metrics import INVALID_LIMITS, CampaignMetrics, RunMetrics, RunRecord, TargetTrack
+from solver.pet import Overlap, Who
 from solver.risk import RISK_M_S, RISK_N_S
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -62,6 +63,25 @@ class RunSample(_Model):
     start_offset_m: Finite | None = None
 
 
+class OverlapRecord(_Model):
+    """Both in the conflict area at once (solver.pet.Overlap), on the run's clock (s)."""
+
+    started_by: Who
+    t_start_s: Finite
+    t_end_s: Finite | None = None
+
+    @classmethod
+    def of(cls, overlap: Overlap) -> OverlapRecord:
+        return cls(
+            started_by=overlap.started_by,
+            t_start_s=round(overlap.t_start_s, 3),
+            t_end_s=None if overlap.t_end_s is None else round(overlap.t_end_s, 3),
+        )
+
+    def overlap(self) -> Overlap:
+        return Overlap(self.started_by, self.t_start_s, self.t_end_s)
+
+
 class RunEnd(_Model):
     state: str
     reason: str | None
@@ -80,6 +100,8 @@ class CampaignRun(_Model):
     delta_reached: bool = False
     """Whether the game's rationality check fired (the run's ``rationality_check_fired``)."""
     standoff: bool = False
+    overlap: OverlapRecord | None = None
+    """Both in the conflict area at once (then ``signed_pet_s`` is null): who started it."""
     t_s: list[Finite]
     vut: VehicleTrack
     targets: dict[str, VehicleTrack]
@@ -132,6 +154,7 @@ class CampaignRun(_Model):
             standoff=self.standoff,
             psi_target_s=self.psi_target_s,
             weight=self.weight,
+            overlap=None if self.overlap is None else self.overlap.overlap(),
         )
 
 
@@ -252,6 +275,11 @@ def campaign_summary(metrics: CampaignMetrics) -> dict[str, Any]:
         if metrics.severe is None
         else [metrics.severe.ci_low, metrics.severe.ci_high],
         "collisions": metrics.collisions,
+        "collisions_started_by_target": metrics.collisions_started_by.get("target", 0),
+        "collisions_started_by_vut": metrics.collisions_started_by.get("vut", 0),
+        "overlaps": metrics.overlaps,
+        "overlaps_started_by_target": metrics.overlaps_started_by.get("target", 0),
+        "target_limit_runs": metrics.invalid_by_reason.get(INVALID_LIMITS, 0),
     }
     weights = [r.weight for r in valid]
     if valid and all(w is not None for w in weights):

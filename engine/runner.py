@@ -15,6 +15,7 @@ import numpy as np
 from engine.campaign_file import (
     CampaignFile,
     CampaignRun,
+    OverlapRecord,
     PredictedPet,
     RunEnd,
     RunSample,
@@ -36,7 +37,7 @@ from solver.metrics import (
     campaign_metrics,
     run_metrics,
 )
-from solver.pet import passage
+from solver.pet import Overlap, Passage, overlap, passage
 from solver.result import RunResult
 from solver.scenario import Scenario
 
@@ -144,6 +145,19 @@ def _vut_entered_conflict(scenario: Scenario, t: np.ndarray, x: np.ndarray, y: n
     return passage(t, s, scenario.occupancy(scenario.vut.id)).t_in_s is not None
 
 
+def _area_overlap(
+    scenario: Scenario, t: np.ndarray, vut_pose: np.ndarray, target_pose: np.ndarray
+) -> Overlap | None:
+    """Both in the first target's conflict area at once, from the poses (t on any clock)."""
+    target = scenario.targets[0].id
+
+    def through(pid: str, pose: np.ndarray) -> Passage:
+        s, _ = scenario.path(pid).to_frenet(pose[:, 0], pose[:, 1])
+        return passage(t, s, scenario.occupancy(pid, target))
+
+    return overlap(through(scenario.vut.id, vut_pose), through(target, target_pose))
+
+
 def measure_run(
     run_id: str,
     *,
@@ -161,7 +175,9 @@ def measure_run(
     ``result`` is the run's outcome as stored (``solver.result.RunResult.to_json``, with the
     keys the worker or the lockstep runner add); ``predicted_pets`` the live predicted PET
     [(t, s)] where known.  Where the result does not say whether the VUT entered the conflict
-    area (``vut_entered_conflict``), that is read from the VUT's poses.
+    area (``vut_entered_conflict``), that is read from the VUT's poses.  Whether both were in
+    the first target's area at once is always read from the poses: such an overlap is recorded
+    with who started it, and then the run has no PET, whatever the result says.
     MissingTelemetry when a participant has fewer than two samples.
     """
     outcome = RunResult.from_json(result)
@@ -200,6 +216,7 @@ def measure_run(
         entered = outcome.signed_pet_s is not None or _vut_entered_conflict(
             scenario, t, vut_pose[:, 0], vut_pose[:, 1]
         )
+    both = _area_overlap(scenario, t - t[0], vut_pose, targets[scenario.targets[0].id].pose)
     record = RunRecord(
         run_id=run_id,
         t_s=t - t[0],
@@ -207,12 +224,13 @@ def measure_run(
         vut_pose=vut_pose,
         vut_size=vut.size,
         targets=targets,
-        signed_pet_s=outcome.signed_pet_s,
-        vut_entered_conflict=bool(entered),
+        signed_pet_s=None if both is not None else outcome.signed_pet_s,
+        vut_entered_conflict=bool(entered) or both is not None,
         delta_reached=outcome.rationality_check_fired,
         psi_target_s=psi_target_s,
         weight=weight,
         standoff=outcome.standoff is not None,
+        overlap=both,
     )
     t0 = float(t[0])
 
@@ -233,6 +251,7 @@ def measure_run(
         vut_entered_conflict=record.vut_entered_conflict,
         delta_reached=record.delta_reached,
         standoff=record.standoff,
+        overlap=None if both is None else OverlapRecord.of(both),
         t_s=record.t_s.round(3).tolist(),
         vut=track(record.vut_speed_mps, record.vut_pose, vut.size),
         targets={tid: track(tr.speed_mps, tr.pose, tr.size) for tid, tr in targets.items()},

@@ -170,7 +170,9 @@ class DriverModel(Protocol):
 def run_seed(field_seed: int, run: int) -> int:
     """The seed a driver model gets for one run: the field's seed and the run index mixed, so
     that neighbouring seeds or runs do not give correlated streams."""
-    return int(np.random.SeedSequence([field_seed & 0xFFFFFFFF, run & 0xFFFFFFFF]).generate_state(1)[0])
+    return int(
+        np.random.SeedSequence([field_seed & 0xFFFFFFFF, run & 0xFFFFFFFF]).generate_state(1)[0]
+    )
 
 
 def resetter(driver: DriverModel) -> Callable[[int, int], None]:

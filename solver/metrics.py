@@ -24,6 +24,7 @@ from scipy.spatial.distance import directed_hausdorff
 
 from solver.conflict import VehicleSize
 from solver.exposure.estimate import wilson_interval
+from solver.pet import Overlap, Who
 from solver.risk import RISK_M_S, RISK_N_S, SEVERE_RISK, FloatArray, risk_value
 
 
@@ -305,6 +306,32 @@ def first_collision(
     return float(t[np.argmax(hit)]) if hit.any() else None
 
 
+def collision_started_by(
+    t_s: FloatArray,
+    pose_vut: FloatArray,
+    size_vut: VehicleSize,
+    pose_target: FloatArray,
+    size_target: VehicleSize,
+) -> Who | None:
+    """Whose footprint moved into the other's at the first contact: the one whose velocity
+    (from the poses just before) points more towards the other's centre; None: no contact.
+    For a contact in the first sample, the VUT (nothing is known of the motion before)."""
+    t = np.asarray(t_s, dtype=float)
+    hit = footprint_overlap(pose_vut, size_vut, pose_target, size_target)
+    if not hit.any():
+        return None
+    k = int(np.argmax(hit))
+    if k == 0:
+        return "vut"
+    a, b = np.asarray(pose_vut, float), np.asarray(pose_target, float)
+    dt = max(float(t[k] - t[k - 1]), 1e-6)
+    d = b[k, :2] - a[k, :2]
+    d = d / max(float(np.hypot(*d)), 1e-9)
+    towards_vut = float(np.dot((a[k, :2] - a[k - 1, :2]) / dt, d))
+    towards_target = float(np.dot((b[k, :2] - b[k - 1, :2]) / dt, -d))
+    return "vut" if towards_vut >= towards_target else "target"
+
+
 # -- validity ----------------------------------------------------------------------------------
 
 
@@ -376,6 +403,7 @@ INVALID_NO_PET = "no-pet"
 INVALID_DELTA = "game-hit-delta"
 INVALID_LIMITS = "target-limits"
 INVALID_STANDOFF = "standoff"
+INVALID_OVERLAP = "overlap"
 
 
 @dataclass(frozen=True)
@@ -393,14 +421,24 @@ def run_validity(
     delta_s: float = 10.0,
     limit_violations: Sequence[str] = (),
     standoff: bool = False,
+    overlap: Overlap | None = None,
 ) -> Validity:
-    """A run is invalid when the VUT never reached the conflict area, no PET was measured (a
-    vehicle never passed through it), the game hit its rationality limit δ, a standoff at the
-    conflict area was resolved by the target's standoff rule (solver/standoff.py), or a target
-    broke its limits.  Every reason that applies is listed."""
+    """A run is invalid when the VUT never reached the conflict area, both vehicles were in
+    it at once (an overlap: no PET), no PET was measured (a vehicle never passed through it),
+    the game hit its rationality limit δ, a standoff at the conflict area was resolved by the
+    target's standoff rule (solver/standoff.py), or a target broke its limits.  Every reason
+    that applies is listed."""
     reasons: list[tuple[str, str]] = []
     if not vut_entered_conflict:
         reasons.append((INVALID_NO_VUT, "the VUT never reached the conflict area"))
+    elif overlap is not None:
+        reasons.append(
+            (
+                INVALID_OVERLAP,
+                f"both were in the conflict area at once from t = {overlap.t_start_s:.2f} s, "
+                f"started by the {overlap.started_by} entering it: no PET",
+            )
+        )
     elif signed_pet_s is None:
         reasons.append((INVALID_NO_PET, "a vehicle never passed through the conflict area: no PET"))
     if delta_reached:
@@ -441,7 +479,9 @@ class RunRecord:
     never passed through the area); ``vut_entered_conflict`` whether the VUT ever entered it;
     ``delta_reached`` whether the game's rationality check fired (the run result's
     ``rationality_check_fired``, solver/result.py); ``standoff`` whether a
-    standoff at the conflict area happened (the run's result has a ``standoff``).
+    standoff at the conflict area happened (the run's result has a ``standoff``); ``overlap``
+    when both were in the conflict area at once (solver.pet.overlap; then ``signed_pet_s`` is
+    None).
     """
 
     run_id: str
@@ -457,6 +497,7 @@ class RunRecord:
     weight: float | None = None
     """p/q of the run's ψ* (exposure campaigns), for the importance-sampling estimates."""
     standoff: bool = False
+    overlap: Overlap | None = None
 
 
 @dataclass(frozen=True)
@@ -476,6 +517,11 @@ class RunMetrics:
     """First overlap of the VUT's footprint with any target's (s); None: no collision."""
     collided_with: tuple[str, ...]
     weight: float | None
+    overlap: Overlap | None = None
+    """Both in the conflict area at once (then no PET), and who entered while the other was in."""
+    collision_started_by: Who | None = None
+    """Who started the collision: whoever started the area's overlap, else whose footprint
+    moved into the other's (``collision_started_by``); None: no collision."""
 
     @property
     def valid(self) -> bool:
@@ -510,6 +556,15 @@ def run_metrics(
         hit = first_collision(t, record.vut_pose, record.vut_size, track.pose, track.size)
         if hit is not None:
             collisions.append((hit, tid))
+    started_by: Who | None = None
+    if collisions:
+        first_tid = min(collisions)[1]
+        tr = record.targets[first_tid]
+        started_by = (
+            record.overlap.started_by
+            if record.overlap is not None
+            else collision_started_by(t, record.vut_pose, record.vut_size, tr.pose, tr.size)
+        )
     validity = run_validity(
         vut_entered_conflict=record.vut_entered_conflict,
         signed_pet_s=record.signed_pet_s,
@@ -517,8 +572,9 @@ def run_metrics(
         delta_s=delta_s,
         limit_violations=violations,
         standoff=record.standoff,
+        overlap=record.overlap,
     )
-    psi = record.signed_pet_s
+    psi = None if record.overlap is not None else record.signed_pet_s
     err = None
     if psi is not None and record.psi_target_s is not None:
         err = pet_error(psi, record.psi_target_s)
@@ -535,6 +591,8 @@ def run_metrics(
         collision_t_s=min(collisions)[0] if collisions else None,
         collided_with=tuple(sorted(tid for _, tid in collisions)),
         weight=record.weight,
+        overlap=record.overlap,
+        collision_started_by=started_by,
     )
 
 
@@ -580,6 +638,11 @@ class CampaignMetrics:
     """Severe conflicts among valid runs."""
     collisions: int = 0
     """Runs (valid or not) in which the VUT's footprint overlapped a target's."""
+    collisions_started_by: Mapping[str, int] = field(default_factory=dict)
+    """Those collisions by who started them ("target", "vut")."""
+    overlaps: int = 0
+    """Runs (valid or not) in which both were in the conflict area at once (collisions or not)."""
+    overlaps_started_by: Mapping[str, int] = field(default_factory=dict)
 
 
 def campaign_metrics(
@@ -625,4 +688,9 @@ def campaign_metrics(
         ),
         severe=rate(sum(severe), len(severe)),
         collisions=sum(run.collided for run in runs),
+        collisions_started_by=dict(
+            Counter(r.collision_started_by for r in runs if r.collision_started_by is not None)
+        ),
+        overlaps=sum(r.overlap is not None for r in runs),
+        overlaps_started_by=dict(Counter(r.overlap.started_by for r in runs if r.overlap)),
     )

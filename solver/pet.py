@@ -3,12 +3,16 @@
 PET = the time the second vehicle enters the conflict area minus the time the first one left it
 (Allen et al., 1978; METHOD.md).  Signed PET ψ (paper Eq. 10, METHOD.md): positive when the VUT
 passes first, negative when it yields.  PET is *undefined* (None), not zero, when a vehicle never
-passes through the area.
+passes through the area, and when both were in the area at the same time: that is an
+``Overlap`` (a collision course, or a collision), not a PET.  ``encounter`` says which of the
+three a pair of passages is; an overlap is attributed to whoever entered the area while the
+other was in it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -27,7 +31,7 @@ class Passage:
 @dataclass(frozen=True)
 class PetResult:
     pet_s: float
-    """Entry of the second minus exit of the first (s); negative when occupancies overlapped."""
+    """Entry of the second minus exit of the first (s); >= 0 (an overlap is no PET)."""
     signed_pet_s: float
     """ψ: +pet when the VUT passed first, -pet when it yielded."""
     first: str
@@ -59,17 +63,70 @@ def passage(t: FloatArray, s: FloatArray, occupancy: Occupancy) -> Passage:
     return Passage(t_in, t_out)
 
 
-def pet(vut: Passage, target: Passage) -> PetResult | None:
-    """Measured PET of two passages; None when either vehicle did not pass through the area."""
+Who = Literal["vut", "target"]
+
+
+@dataclass(frozen=True)
+class Overlap:
+    """Both vehicles in the conflict area at the same time (one clock, s)."""
+
+    started_by: Who
+    """Who entered the area while the other was in it (the later entry; on a tie, the one
+    that left last, i.e. drove deeper into the other's way)."""
+    t_start_s: float
+    """When the second entered."""
+    t_end_s: float | None
+    """When the first of them left; None when neither left while observed."""
+
+    @property
+    def duration_s(self) -> float | None:
+        return None if self.t_end_s is None else self.t_end_s - self.t_start_s
+
+
+def overlap(vut: Passage, target: Passage) -> Overlap | None:
+    """The time both were in the area, if any.  A vehicle that entered and has not left (as
+    far as observed) is in it until the end of the record."""
+    if vut.t_in_s is None or target.t_in_s is None:
+        return None
+    start = max(vut.t_in_s, target.t_in_s)
+    ends = [t for t in (vut.t_out_s, target.t_out_s) if t is not None]
+    # Both still inside at the end of the record count as an overlap that did not end.
+    if len(ends) == 2 and min(ends) <= start:
+        return None
+    if len(ends) == 1 and ends[0] <= start:
+        return None
+    end = min(ends) if ends else None
+    if vut.t_in_s != target.t_in_s:
+        who: Who = "vut" if vut.t_in_s > target.t_in_s else "target"
+    else:
+        v_out = vut.t_out_s if vut.t_out_s is not None else float("inf")
+        t_out = target.t_out_s if target.t_out_s is not None else float("inf")
+        who = "vut" if v_out >= t_out else "target"
+    return Overlap(started_by=who, t_start_s=start, t_end_s=end)
+
+
+def encounter(vut: Passage, target: Passage) -> PetResult | Overlap | None:
+    """What two passages were: an ``Overlap`` (both in the area at once), a PET (each passed
+    through, one after the other), or None (a vehicle never passed through)."""
+    both = overlap(vut, target)
+    if both is not None:
+        return both
     if None in (vut.t_in_s, vut.t_out_s, target.t_in_s, target.t_out_s):
         return None
     assert vut.t_in_s is not None and vut.t_out_s is not None
     assert target.t_in_s is not None and target.t_out_s is not None
-    if vut.t_out_s <= target.t_out_s:
+    if vut.t_out_s <= target.t_in_s:
         gap = target.t_in_s - vut.t_out_s
         return PetResult(pet_s=gap, signed_pet_s=gap, first="vut")
     gap = vut.t_in_s - target.t_out_s
     return PetResult(pet_s=gap, signed_pet_s=-gap, first="target")
+
+
+def pet(vut: Passage, target: Passage) -> PetResult | None:
+    """Measured PET of two passages; None when either vehicle did not pass through the area,
+    or when both were in it at once (``encounter`` tells that ``Overlap`` apart)."""
+    found = encounter(vut, target)
+    return found if isinstance(found, PetResult) else None
 
 
 def predicted_passage(

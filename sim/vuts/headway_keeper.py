@@ -69,7 +69,7 @@ class HeadwayKeeper:
                 decision = f"keeping {self.headway_s:.0f} s behind {tid}"
                 accel = min(accel, self._pace(v, v_pace, d_in))
                 continue
-            if d_in < 0.0 or tid in self._before and d_in < 3.0:
+            if d_in < 0.0 or (tid in self._before and d_in < 3.0):
                 decision = f"committed before {tid}"
                 continue
             clear_s = time_to_cover(d_out + obs.own.length_m / 2, v, v_goal, self.accel_mps2)

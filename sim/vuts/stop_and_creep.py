@@ -83,7 +83,7 @@ class StopAndCreep:
             tt = timing(obs, target)
             if tt.passed:
                 continue
-            d_in, d_out = own_distances(obs, target)
+            _, d_out = own_distances(obs, target)
             if d_out < 0.0:
                 continue
             distance = d_out + obs.own.length_m / 2

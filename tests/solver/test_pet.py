@@ -2,7 +2,17 @@ import numpy as np
 import pytest
 
 from solver.conflict import Occupancy
-from solver.pet import Passage, passage, pet, predicted_passage, time_to_point
+from solver.pet import (
+    Overlap,
+    Passage,
+    PetResult,
+    encounter,
+    overlap,
+    passage,
+    pet,
+    predicted_passage,
+    time_to_point,
+)
 
 OCC = Occupancy(s_in_m=47.0, s_out_m=53.0, s_point_m=50.0)
 
@@ -45,11 +55,35 @@ def test_no_passage_gives_undefined_pet_not_zero() -> None:
     assert pet(vut, passage(*_constant(10.0), OCC)) is None
 
 
-def test_overlapping_occupancy_gives_negative_pet() -> None:
-    vut = Passage(4.0, 6.0)
-    target = Passage(5.0, 7.0)
-    result = pet(vut, target)
-    assert result is not None and result.pet_s == pytest.approx(-1.0)
+def test_an_overlap_is_no_pet_and_is_started_by_the_later_entry() -> None:
+    # The VUT in 4-6 s, the target enters at 5 while it is there: the target started it.
+    vut, target = Passage(4.0, 6.0), Passage(5.0, 7.0)
+    assert pet(vut, target) is None
+    found = encounter(vut, target)
+    assert found == Overlap(started_by="target", t_start_s=5.0, t_end_s=6.0)
+    assert found.duration_s == pytest.approx(1.0)
+    assert overlap(target, vut) == Overlap(started_by="vut", t_start_s=5.0, t_end_s=6.0)
+
+
+def test_a_vut_standing_in_the_area_while_the_target_passes_is_an_overlap_not_vut_first() -> None:
+    # Once read as "VUT first by 5 s, not severe": the target left first, so the old rule
+    # took vut.t_in - target.t_out = -5 and flipped its sign.
+    vut, target = Passage(0.0, 10.0), Passage(2.0, 5.0)
+    assert pet(vut, target) is None
+    assert encounter(vut, target) == Overlap("target", 2.0, 5.0)
+
+
+def test_one_still_in_the_area_at_the_end_overlaps_whoever_came_later() -> None:
+    # The target entered at 3 and is still in at the end (stopped there); the VUT drove in.
+    assert encounter(Passage(4.0, 6.0), Passage(3.0, None)) == Overlap("vut", 4.0, 6.0)
+    assert encounter(Passage(4.0, None), Passage(3.0, None)) == Overlap("vut", 4.0, None)
+    # Left before the other came: no overlap, and no PET either (one never left).
+    assert encounter(Passage(1.0, 2.0), Passage(3.0, None)) is None
+
+
+def test_touching_passages_are_a_zero_pet_not_an_overlap() -> None:
+    found = encounter(Passage(1.0, 2.0), Passage(2.0, 3.0))
+    assert isinstance(found, PetResult) and found.signed_pet_s == 0.0 and found.first == "vut"
 
 
 def test_prediction_extrapolates_at_constant_speed_and_keeps_the_past() -> None:
