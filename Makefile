@@ -26,6 +26,7 @@ bench: setup frontend
 	$(BIN)/troublemaker bench bridge --participants 1000 --seconds 60 --json bench/bridge.json
 	$(BIN)/python -m benchmarks.live_view --json bench/live_view.json
 	$(BIN)/troublemaker bench table2 --json bench/table2.json
+	$(BIN)/troublemaker bench robustness --json bench/robustness.json
 
 setup: $(STAMP)
 

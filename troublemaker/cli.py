@@ -634,6 +634,35 @@ def bench_table2(
     typer.echo(result["table"])
 
 
+@bench_app.command("robustness")
+def bench_robustness(
+    json_file: Annotated[Path, typer.Option("--json", help="Write the results here.")],
+    runs: Annotated[int, typer.Option(min=2, help="Draws per model (the goals are for 30).")] = 30,
+    models: Annotated[
+        str | None,
+        typer.Option(
+            help="Comma-separated VUT models (zoo names, profiles, PATH.py:Class); default: "
+            "the whole zoo and the three profiles."
+        ),
+    ] = None,
+    seed: int = 0,
+) -> None:
+    """Proposal campaigns against every VUT of the zoo and the profiles (issue 14), one table."""
+    from benchmarks.robustness import MODELS, run_robustness
+
+    try:
+        result = run_robustness(
+            runs=runs,
+            models=MODELS if models is None else models.split(","),
+            seed=seed,
+            progress=typer.echo,
+        )
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    json_file.write_text(json.dumps(result, indent=2))
+    typer.echo(result["table"])
+
+
 def main() -> None:  # pragma: no cover - console entry point
     app()
 

@@ -303,3 +303,32 @@ def test_campaign_by_hand() -> None:
     # VUT jerk of the records: -jerk/10 after t = 2 s (a constant).
     assert m.max_jerk_max_mps3 == pytest.approx(0.2, abs=1e-6)
     assert m.max_jerk_mean_mps3.mean == pytest.approx((0.1 + 0.2 + 0.1) / 3, abs=0.02)  # type: ignore[union-attr]
+
+
+def test_who_moved_into_whom_at_the_first_contact() -> None:
+    from solver.metrics import collision_started_by
+
+    size = VehicleSize(4.0, 2.0)
+    t = np.arange(0.0, 3.0, 0.05)
+    standing = np.column_stack([np.zeros_like(t), np.zeros_like(t), np.zeros_like(t)])
+    # Coming from the south at 5 m/s, heading north, into the side of the one standing.
+    moving = np.column_stack([np.zeros_like(t), -10.0 + 5.0 * t, np.full_like(t, np.pi / 2)])
+    assert collision_started_by(t, standing, size, moving, size) == "target"
+    assert collision_started_by(t, moving, size, standing, size) == "vut"
+    apart = moving + np.array([50.0, 0.0, 0.0])
+    assert collision_started_by(t, standing, size, apart, size) is None
+
+
+def test_an_overlap_makes_a_run_invalid_and_is_no_pet() -> None:
+    from solver.metrics import INVALID_OVERLAP
+    from solver.pet import Overlap
+
+    validity = run_validity(
+        vut_entered_conflict=True,
+        signed_pet_s=None,
+        delta_reached=False,
+        overlap=Overlap("target", 3.0, 4.0),
+    )
+    assert not validity.valid
+    (kind, sentence), *_ = validity.reasons
+    assert kind == INVALID_OVERLAP and "started by the target" in sentence
