@@ -102,20 +102,22 @@ def test_idm_gap_draws_its_critical_lag_and_stops_for_a_rejected_gap() -> None:
 
 
 def test_stop_and_creep_always_stops_then_creeps() -> None:
-    # Nobody near (the target 60 m out at 3 m/s arrives long after): it stops all the same.
+    # The target 60 m out at 3 m/s is 17 s from the area: the VUT stops all the same, creeps,
+    # peeks, and goes behind the target, which by then is close.
     trace = left_turn("stop-and-creep", target_distance_m=60.0, target_speed_mps=3.0)
-    assert trace.decisions[:3] == [
+    assert trace.decisions == [
         "approaching the stop line",
         "standing at the stop line",
         "creeping",
-    ] or trace.decisions[:3] == ["approaching the stop line", "standing at the stop line", "going"]
+        "peeking",
+        "going",
+    ]
     s, v = np.array(trace.s_m["vut"]), np.array(trace.speed_mps["vut"])
     near = (s > OCC_V.s_in_m - 15.0) & (s < OCC_V.s_in_m)  # not its start, nor the route's end
     stopped = s[(v < 0.05) & near]
     assert stopped.size and stopped.min() == pytest.approx(OCC_V.s_in_m - 3.0, abs=0.6)
-    near = left_turn("stop-and-creep", target_distance_m=40.0, target_speed_mps=3.0)
-    assert "peeking" in near.decisions, near.decisions
-    assert near.pet().first == "target"  # type: ignore[union-attr]
+    assert stopped.max() == pytest.approx(OCC_V.s_in_m - 0.3, abs=0.3)  # the peek position
+    assert trace.pet().first == "target"  # type: ignore[union-attr]
 
 
 def test_headway_keeper_keeps_its_headway_behind_the_target() -> None:
