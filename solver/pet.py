@@ -122,6 +122,21 @@ def encounter(vut: Passage, target: Passage) -> PetResult | Overlap | None:
     return PetResult(pet_s=gap, signed_pet_s=-gap, first="target")
 
 
+def signed_separation_s(vut: Passage, target: Passage) -> float | None:
+    """ψ extended through overlaps, for planning on *nominal* motions (root finding over a
+    start distance, solver.exposure.sampling): the signed PET when there is one, and through an
+    overlap the entry of the second minus the exit of the first (< 0), signed by who leaves
+    first.  Not a measurement: a measured overlap is an ``Overlap``, never a number of this
+    kind.  None when a vehicle does not pass through the area."""
+    if None in (vut.t_in_s, vut.t_out_s, target.t_in_s, target.t_out_s):
+        return None
+    assert vut.t_in_s is not None and vut.t_out_s is not None
+    assert target.t_in_s is not None and target.t_out_s is not None
+    if vut.t_out_s <= target.t_out_s:
+        return target.t_in_s - vut.t_out_s
+    return -(vut.t_in_s - target.t_out_s)
+
+
 def pet(vut: Passage, target: Passage) -> PetResult | None:
     """Measured PET of two passages; None when either vehicle did not pass through the area,
     or when both were in it at once (``encounter`` tells that ``Overlap`` apart)."""

@@ -41,7 +41,7 @@ import numpy as np
 from solver import catalog
 from solver.exposure.kde import NaturalisticDensity
 from solver.exposure.proposal import Proposal
-from solver.pet import Passage, pet
+from solver.pet import Passage, signed_separation_s
 from solver.scenario import ConcreteScenario, Scenario, ScenarioError
 
 SamplingMode = Literal["naturalistic", "proposal", "fixed"]
@@ -243,9 +243,10 @@ def nominal_psi(
         tm.target.time_to_cover(to_entry),
         tm.target.time_to_cover(start_distance_m + tm.target_exit_offset_m),
     )
-    result = pet(Passage(tm.vut_in_s, tm.vut_out_s), target)
-    assert result is not None
-    return result.signed_pet_s
+    # Nominal motions pass through the area, and the root finding needs ψ across overlaps too.
+    psi = signed_separation_s(Passage(tm.vut_in_s, tm.vut_out_s), target)
+    assert psi is not None
+    return psi
 
 
 def check_start_spread(start_spread_m: float) -> None:

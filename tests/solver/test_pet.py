@@ -107,3 +107,12 @@ def test_time_to_point() -> None:
     assert time_to_point(s_m=10.0, speed_mps=5.0, s_point_m=50.0) == pytest.approx(8.0)
     assert time_to_point(s_m=60.0, speed_mps=5.0, s_point_m=50.0) is None
     assert time_to_point(s_m=10.0, speed_mps=0.0, s_point_m=50.0) is None
+
+
+def test_the_nominal_separation_runs_through_an_overlap_for_root_finding() -> None:
+    from solver.pet import signed_separation_s
+
+    assert signed_separation_s(Passage(4.0, 6.0), Passage(5.0, 7.0)) == pytest.approx(-1.0)
+    assert signed_separation_s(Passage(1.0, 2.0), Passage(3.0, 4.0)) == pytest.approx(1.0)
+    assert signed_separation_s(Passage(3.0, 4.0), Passage(1.0, 2.0)) == pytest.approx(-1.0)
+    assert signed_separation_s(Passage(None, None), Passage(1.0, 2.0)) is None
