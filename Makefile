@@ -31,6 +31,7 @@ bench: setup frontend
 	$(BIN)/python -m benchmarks.live_view --json bench/live_view.json
 	$(BIN)/troublemaker bench table2 --json bench/table2.json
 	$(BIN)/troublemaker bench campaign --runs 200 --workers 1,2 --json bench/campaign.json
+	$(BIN)/troublemaker bench robustness --json bench/robustness.json
 
 setup: $(STAMP)
 
