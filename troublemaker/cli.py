@@ -459,6 +459,13 @@ def campaign(
             "admin's), who needs the instructor role to start runs."
         ),
     ] = None,
+    confirm_go: Annotated[
+        bool,
+        typer.Option(
+            help="With --realtime: confirm each run's go/no-go as this instructor when every "
+            "check is green (docs/safety.md); without it an instructor confirms in the UI."
+        ),
+    ] = False,
     calibrate: Annotated[
         bool,
         typer.Option(
@@ -523,7 +530,7 @@ def campaign(
             "start_spread_m": start_spread,
             **({} if pet is None else {"pet_s": pet}),
         }
-        result = _realtime_campaign(body, api)
+        result = _realtime_campaign(body, api, confirm_go=confirm_go)
     else:
         from engine.runner import CampaignSpec, Sampling, run_campaign
 
@@ -591,7 +598,9 @@ def _queued_campaign(spec: Any, *, workers: int, label: str) -> dict[str, Any]:
     return campaign_file.to_json()
 
 
-def _realtime_campaign(body: dict[str, Any], api: str | None) -> dict[str, Any]:
+def _realtime_campaign(
+    body: dict[str, Any], api: str | None, *, confirm_go: bool
+) -> dict[str, Any]:
     """``body`` scheduled and run on the field of the command centre at ``api``; its file."""
     from troublemaker.remote import Remote, RemoteError, run_campaign
 
@@ -604,7 +613,13 @@ def _realtime_campaign(body: dict[str, Any], api: str | None) -> dict[str, Any]:
         remote = Remote.login(url, user, password)
         label = f"{body['method']} x {runs} ({body['sampling']}, real time at {url})"
         with typer.progressbar(length=runs, label=label) as bar:
-            return run_campaign(remote, body, progress=lambda i, n, run: bar.update(1))
+            return run_campaign(
+                remote,
+                body,
+                progress=lambda i, n, run: bar.update(1),
+                confirm_go=confirm_go,
+                say=lambda text: typer.echo(text, err=True),
+            )
     except RemoteError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(1) from None

@@ -80,6 +80,38 @@ def _wait(remote: Remote, run_id: int, states: tuple[str, ...], timeout_s: float
         time.sleep(0.25)
 
 
+def _await_arming(
+    remote: Remote,
+    run_id: int,
+    *,
+    confirm_go: bool,
+    timeout_s: float,
+    say: Callable[[str], None],
+) -> dict[str, Any]:
+    """The run once it is armed or over.  Where the field needs an instructor's go/no-go
+    (docs/safety.md), it is confirmed here only with ``confirm_go`` (the CLI's instructor
+    confirming as the UI's would, each run's checks all green and printed); otherwise the wait
+    says what it waits for, and an instructor confirms in the command centre."""
+    deadline = time.monotonic() + timeout_s
+    said: int | None = None
+    while True:
+        run = remote.get(f"/api/runs/{run_id}")
+        if run["state"] in ("armed", *TERMINAL):
+            return run
+        go = remote.get("/api/field").get("gonogo")
+        if go and go.get("required") and go.get("run_id") == run_id and not go.get("confirmed"):
+            if confirm_go and go.get("go"):
+                remote.post(f"/api/field/gonogo/{run_id}/confirm", {"generation": go["generation"]})
+                say(f"run {run_id}: go/no-go all green, confirmed (generation {go['generation']})")
+            elif said != go.get("generation"):
+                said = go.get("generation")
+                why = "go" if go.get("go") else f"no-go: {go.get('reason')}"
+                say(f"run {run_id}: waiting for an instructor's go/no-go confirmation ({why})")
+        if time.monotonic() > deadline:
+            raise RemoteError(f"run {run_id} is still {run['state']} after {timeout_s:.0f} s")
+        time.sleep(0.25)
+
+
 def run_campaign(
     remote: Remote,
     request: dict[str, Any],
@@ -87,10 +119,13 @@ def run_campaign(
     progress: Callable[[int, int, dict[str, Any]], None] | None = None,
     arm_timeout_s: float = 180.0,
     run_timeout_s: float = 300.0,
+    confirm_go: bool = False,
+    say: Callable[[str], None] = print,
 ) -> dict[str, Any]:
     """Schedule ``request`` (the body of POST /api/campaigns), run it to the end and return its
     campaign file.  A run that aborts is recorded as the field left it, and the campaign goes
-    on; RemoteError for a refusal, a lost command centre or a run that never arms."""
+    on; RemoteError for a refusal, a lost command centre or a run that never arms.
+    ``confirm_go``: confirm each run's go/no-go when every check is green (see _await_arming)."""
     campaign = remote.post("/api/campaigns", request)
     cid = campaign["id"]
     runs = campaign["runs"]
@@ -98,7 +133,9 @@ def run_campaign(
     try:
         for i, row in enumerate(runs):
             current = row["id"]
-            run = _wait(remote, current, ("armed", *TERMINAL), arm_timeout_s)
+            run = _await_arming(
+                remote, current, confirm_go=confirm_go, timeout_s=arm_timeout_s, say=say
+            )
             if run["state"] == "armed":
                 remote.post(f"/api/runs/{current}/start")
                 run = _wait(remote, current, TERMINAL, run_timeout_s)

@@ -20,8 +20,14 @@ pytestmark = [pytest.mark.database, pytest.mark.broker, pytest.mark.slow]
 def test_a_realtime_campaign_from_the_cli(
     database_url: str, mqtt_url: str, field_id: str, tmp_path: Path
 ) -> None:
+    # Arming waits for an instructor's go/no-go, as on a track: the CLI's instructor confirms
+    # each one (--confirm-go) once every check is green.
     with running_stack(
-        database_url=database_url, mqtt_url=mqtt_url, field_id=field_id, workdir=tmp_path
+        database_url=database_url,
+        mqtt_url=mqtt_url,
+        field_id=field_id,
+        workdir=tmp_path,
+        extra_env={"TM_ARM_NEEDS_GO": "1"},
     ) as stack:
         out, report = tmp_path / "c.json", tmp_path / "report"
         common = ["campaign", "--realtime", "--api", stack.url, "--json", str(out)]
@@ -35,8 +41,11 @@ def test_a_realtime_campaign_from_the_cli(
         assert lockstep_only.exit_code == 2 and "for lockstep" in lockstep_only.output
 
         args = ["--method", "troublemaker", "--sampling", "fixed", "--pet", "-2.5", "--runs", "1"]
-        done = cli.invoke(app, [*common, *args, "--seed", "3", "--report", str(report)])
+        done = cli.invoke(
+            app, [*common, *args, "--seed", "3", "--report", str(report), "--confirm-go"]
+        )
         assert done.exit_code == 0, (done.output, stack.tail())
+        assert "go/no-go all green, confirmed" in done.output
         (campaign,) = stack.get("/api/campaigns")
         (run,) = stack.get(f"/api/campaigns/{campaign['id']}")["runs"]
         assert run["state"] == "completed"
