@@ -208,6 +208,7 @@ class CloudLoop:
                 pid,
                 run_id=self.run_id,
                 predicted_pet_s=out.predicted_pet_s,
+                predicted_psi_s=out.predicted_signed_pet_s,
                 strategy=out.strategy,
                 plan_xy=[(p.x_m, p.y_m) for p in points],
                 cycle_ms=self._cycle_ms() if self._cycle_ms else None,

@@ -105,14 +105,17 @@ class Commander:
         plan_xy: list[tuple[float, float]],
         cycle_ms: float | None,
         alarm: str | None = None,
+        predicted_psi_s: float | None = None,
     ) -> None:
-        """``alarm``: a text the operator must see now (e.g. a standoff at the conflict area)."""
+        """``alarm``: a text the operator must see now (e.g. a standoff at the conflict area);
+        ``predicted_psi_s``: the predicted PET with its sign (> 0: the VUT first)."""
         message = PlannerMsg(
             participant=participant,
             seq=self.link.next_seq(),
             t=self.clock(),
             run_id=run_id,
             predicted_pet_s=predicted_pet_s,
+            predicted_psi_s=predicted_psi_s,
             strategy=strategy,
             plan_xy=plan_xy,
             cycle_ms=cycle_ms,

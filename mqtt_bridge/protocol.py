@@ -145,6 +145,8 @@ class PlannerMsg(_Message):
     type: Literal["planner"] = "planner"
     run_id: Annotated[int, Field(ge=1)]
     predicted_pet_s: Finite | None = None
+    predicted_psi_s: Finite | None = None
+    """The predicted signed PET ψ (s; > 0: the VUT passes first), beside the unsigned PET."""
     strategy: Annotated[str, Field(max_length=32)] | None = None
     plan_xy: Annotated[list[tuple[Coordinate, Coordinate]], Field(max_length=MAX_TRAJECTORY_POINTS)]
     cycle_ms: Annotated[float, Field(allow_inf_nan=False, ge=0.0)] | None = None

@@ -30,7 +30,7 @@ from solver.game import (
 from solver.game.reference import RouteSpeed
 from solver.metrics import pet_error
 from solver.motion import MotionPlanner, SafeOutput
-from solver.pet import Passage, passage, pet, predicted_passage, time_to_point
+from solver.pet import Passage, PetResult, passage, pet, predicted_passage, time_to_point
 from solver.result import PlannerSummary, RunResult, Spread, StandoffSummary
 from solver.scenario import ConcreteScenario, ParticipantSpec
 from solver.standoff import CLEAR_ACCEL_MPS2, CLEAR_SPEED_MPS, Approach, Standoff, StandoffMonitor
@@ -169,6 +169,8 @@ class RunLoop:
             for t in self.scenario.targets
         }
         self.predicted_pets: list[tuple[float, float]] = []
+        # The signed ψ of each prediction, beside its PET: the operator reads who passes first.
+        self.predicted_psis: list[tuple[float, float]] = []
         self.target_pet_s = float(params.get("target_pet_s", DEFAULT_TARGET_PET_S))
         self.psi_command_s = self.target_pet_s if psi_command_s is None else float(psi_command_s)
         if not np.isfinite(self.psi_command_s):
@@ -207,7 +209,7 @@ class RunLoop:
         vut = self.scenario.vut
         vut_latest = self.tracks[vut.id].latest
         trajectories: dict[str, Trajectory] = {}
-        predicted: float | None = None
+        prediction: PetResult | None = None
         for target in self.scenario.targets:
             latest = self.tracks[target.id].latest
             if latest is None or vut_latest is None:
@@ -235,14 +237,25 @@ class RunLoop:
                 dt_s=TRAJECTORY_DT_S,
                 steps=int(HORIZON_S / TRAJECTORY_DT_S) + 1,
             )
-            predicted = self._predicted_pet(target.id, t_s)
+            prediction = self._predicted_pet(target.id, t_s)
             standoff = self._standoff_trajectory(target.id, t_s)
             if standoff is not None:
                 trajectories[target.id] = standoff
-        if predicted is not None:
-            self.predicted_pets.append((t_s, predicted))
+        predicted = None if prediction is None else prediction.pet_s
+        psi = None if prediction is None else prediction.signed_pet_s
+        if prediction is not None:
+            self.predicted_pets.append((t_s, prediction.pet_s))
+            self.predicted_psis.append((t_s, prediction.signed_pet_s))
         done, reason = self._finished(t_s)
-        return StepOutput(trajectories, predicted, "baseline", done, reason, alarm=self._alarm(t_s))
+        return StepOutput(
+            trajectories,
+            predicted,
+            "baseline",
+            done,
+            reason,
+            predicted_signed_pet_s=psi,
+            alarm=self._alarm(t_s),
+        )
 
     def _frenet(self, participant: str, t_s: float) -> FrenetState | None:
         """The latest observed state, moved on to t_s at its speed (s, s_dot, l; l_dot = 0)."""
@@ -319,8 +332,9 @@ class RunLoop:
                 strategy, psi = shown.strategy, shown.psi_s
                 log.strategies.append(strategy)
         predicted = None if psi is None else abs(psi)
-        if predicted is not None:
+        if predicted is not None and psi is not None:
             self.predicted_pets.append((t_s, predicted))
+            self.predicted_psis.append((t_s, psi))
         done, reason_done = self._finished(t_s)
         return StepOutput(
             trajectories,
@@ -408,7 +422,7 @@ class RunLoop:
             return 0.0
         return float(np.interp(t_s, traj.t, traj.a))
 
-    def _predicted_pet(self, target_id: str, t_s: float) -> float | None:
+    def _predicted_pet(self, target_id: str, t_s: float) -> PetResult | None:
         out = []
         for pid in (self.scenario.vut.id, target_id):
             latest = self.tracks[pid].latest
@@ -422,8 +436,15 @@ class RunLoop:
                     past=self.passage_of(pid, target_id),
                 )
             )
-        result = pet(out[0], out[1])
-        return None if result is None else result.pet_s
+        return pet(out[0], out[1])
+
+    def _closest_predicted_psi(self) -> float | None:
+        """The predicted ψ of the cycle whose predicted PET was smallest (s, signed: > 0 the VUT
+        first), so that the run's closest prediction is read with who was to pass first."""
+        if not self.predicted_psis:
+            return None
+        k = min(range(len(self.predicted_pets)), key=lambda i: self.predicted_pets[i][1])
+        return round(self.predicted_psis[k][1], 3)
 
     def _finished(self, t_s: float) -> tuple[bool, str | None]:
         for standoff in self.standoffs.values():
@@ -460,6 +481,7 @@ class RunLoop:
             signed_pet_s=None if measured is None else round(measured.signed_pet_s, 3),
             first=None if measured is None else measured.first,
             min_predicted_pet_s=round(min(predicted), 3) if predicted else None,
+            min_predicted_psi_s=self._closest_predicted_psi(),
             valid=invalid_reason is None,
             invalid_reason=invalid_reason,
             standoff={tid: self._standoff_summary(s) for tid, s in standoffs.items()} or None,

@@ -87,6 +87,9 @@ class RunResult:
     """Whether the game reached its rationality limit δ (then the metrics count the run
     invalid, solver.metrics.run_validity)."""
     rationality_check_t_s: float | None = None
+    min_predicted_psi_s: float | None = None
+    """The predicted ψ (s; > 0: the VUT first) of the cycle with the smallest predicted PET:
+    ``min_predicted_pet_s`` with its sign."""
 
     def to_json(self) -> dict[str, Any]:
         """The result as stored (plain JSON)."""
@@ -102,6 +105,7 @@ class RunResult:
             signed_pet_s=data.get("signed_pet_s"),
             first=data.get("first"),
             min_predicted_pet_s=data.get("min_predicted_pet_s"),
+            min_predicted_psi_s=data.get("min_predicted_psi_s"),
             valid=bool(data.get("valid", False)),
             invalid_reason=data.get("invalid_reason"),
             standoff=None

@@ -56,6 +56,10 @@ class PlannerFrame(TypedDict):
     """The target this plan is for."""
     t: float
     predicted_pet_s: float | None
+    """The predicted PET (s), unsigned as in ``min_predicted_pet_s``."""
+    predicted_psi_s: float | None
+    """The predicted signed PET ψ (s; > 0: the VUT passes first, < 0: the target does); None
+    without a prediction or from a worker that predates it."""
     strategy: str | None
     """The game's current strategy ("rush", "yield"); None for the baseline."""
     plan: list[tuple[float, float]]

@@ -101,6 +101,7 @@ def planner_frame(message: PlannerMsg) -> PlannerFrame:
         "participant": message.participant,
         "t": message.t,
         "predicted_pet_s": message.predicted_pet_s,
+        "predicted_psi_s": message.predicted_psi_s,
         "strategy": message.strategy,
         "plan": list(message.plan_xy),
         "cycle_ms": message.cycle_ms,

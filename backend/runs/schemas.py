@@ -39,6 +39,8 @@ class RunResultOut(BaseModel):
     """ψ (s; > 0: the VUT passed first)."""
     first: str | None = None
     min_predicted_pet_s: float | None = None
+    min_predicted_psi_s: float | None = None
+    """The predicted ψ (s; > 0: the VUT first) of the cycle with the smallest predicted PET."""
     valid: bool | None = None
     invalid_reason: str | None = None
     standoff: dict[str, StandoffSummary] | None = None

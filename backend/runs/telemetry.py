@@ -36,6 +36,10 @@ class PlannerSeries(BaseModel):
 
     t: list[float]
     predicted_pet_s: list[float | None]
+    predicted_psi_s: list[float | None] = Field(
+        default_factory=list,
+        description="The predicted signed PET ψ (s; > 0: the VUT first) at each frame.",
+    )
     strategy: list[str | None]
     cycle_ms: list[float | None]
     plan_xy: list[list[tuple[float, float]]] = Field(
@@ -89,10 +93,13 @@ def _planner_series(frames: list[dict[str, Any]]) -> dict[str, PlannerSeries]:
     for f in frames:
         s = out.setdefault(
             f["participant"],
-            PlannerSeries(t=[], predicted_pet_s=[], strategy=[], cycle_ms=[], plan_xy=[]),
+            PlannerSeries(
+                t=[], predicted_pet_s=[], predicted_psi_s=[], strategy=[], cycle_ms=[], plan_xy=[]
+            ),
         )
         s.t.append(f["t"])
         s.predicted_pet_s.append(f.get("predicted_pet_s"))
+        s.predicted_psi_s.append(f.get("predicted_psi_s"))
         s.strategy.append(f.get("strategy"))
         s.cycle_ms.append(f.get("cycle_ms"))
         s.plan_xy.append([(x, y) for x, y in f.get("plan_xy") or []])

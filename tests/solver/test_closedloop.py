@@ -76,6 +76,16 @@ def baseline() -> RunResult:
     return lockstep_run("baseline", {}).result
 
 
+def test_the_baseline_predicts_the_signed_pet_too(baseline: RunResult) -> None:
+    """The constant-speed prediction is signed as the measured ψ is: its closest prediction
+    says who was to pass first, and the target passes first here (ψ about -3.5 s)."""
+    assert baseline.signed_pet_s is not None and baseline.signed_pet_s < 0, baseline
+    psi = baseline.min_predicted_psi_s
+    assert psi is not None and baseline.min_predicted_pet_s is not None
+    assert abs(psi) == pytest.approx(abs(baseline.min_predicted_pet_s), abs=1e-3)
+    assert psi < 0, baseline
+
+
 def _realised(psi_target: float) -> Run:
     run = lockstep_run("troublemaker", {"target_pet_s": psi_target})
     r = run.result
@@ -111,6 +121,10 @@ def test_troublemaker_realises_the_requested_pet_far_better_than_the_baseline(
         "t1" in out.trajectories and out.strategy in ("rush", "yield") for out in run.outputs
     )
     assert all(out.predicted_signed_pet_s is not None for out in run.outputs)
+    # The closest prediction carries the sign of the realised ψ: who was to pass first.
+    assert r.min_predicted_psi_s is not None and r.min_predicted_pet_s is not None
+    assert abs(r.min_predicted_psi_s) == pytest.approx(r.min_predicted_pet_s, abs=1e-3)
+    assert (r.min_predicted_psi_s > 0) == (psi_target > 0), r
     assert not r.rationality_check_fired
 
 

@@ -1472,8 +1472,17 @@ export interface components {
                 number,
                 number
             ][];
-            /** Predicted Pet S */
+            /**
+             * Predicted Pet S
+             * @description The predicted PET (s), unsigned as in ``min_predicted_pet_s``.
+             */
             predicted_pet_s: number | null;
+            /**
+             * Predicted Psi S
+             * @description The predicted signed PET ψ (s; > 0: the VUT passes first, < 0: the target does); None
+             *     without a prediction or from a worker that predates it.
+             */
+            predicted_psi_s: number | null;
             /** Run Id */
             run_id: number;
             /**
@@ -1506,6 +1515,11 @@ export interface components {
             ][][];
             /** Predicted Pet S */
             predicted_pet_s: (number | null)[];
+            /**
+             * Predicted Psi S
+             * @description The predicted signed PET ψ (s; > 0: the VUT first) at each frame.
+             */
+            predicted_psi_s?: (number | null)[];
             /** Strategy */
             strategy: (string | null)[];
             /** T */
@@ -1754,6 +1768,8 @@ export interface components {
             min_pet_s?: number | null;
             /** Min Predicted Pet S */
             min_predicted_pet_s?: number | null;
+            /** Min Predicted Psi S */
+            min_predicted_psi_s?: number | null;
             /** Pet Error S */
             pet_error_s?: number | null;
             planner?: components["schemas"]["PlannerSummary"] | null;

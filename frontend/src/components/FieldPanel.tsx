@@ -1,5 +1,5 @@
 import type { Estop, FieldState, FieldStatus, FixQuality, Participant } from "../api/types";
-import { DASH } from "../lib/format";
+import { DASH, formatClock } from "../lib/format";
 import { classifyAge } from "../lib/staleness";
 import type { Received } from "../live/store";
 
@@ -162,7 +162,7 @@ export function EstopAcks({ estop }: { estop: Estop }) {
   return (
     <div data-testid="estop-acks">
       <p className={estop.alarm ? "error" : "muted"} role={estop.alarm ? "alert" : undefined}>
-        E-stop by {estop.actor} ({estop.role}) at {new Date(estop.at * 1000).toLocaleTimeString()}
+        E-stop by {estop.actor} ({estop.role}) at {formatClock(estop.at)}
         {estop.alarm
           ? `: ${estop.alarm}`
           : estop.confirmed

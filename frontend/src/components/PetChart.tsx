@@ -32,7 +32,7 @@ const line = (psi: number, fill: string) => ({
 });
 
 /**
- * The planner's predicted PET per target over the last {@link PLANNER_WINDOW_S} seconds, with
+ * The planner's predicted signed PET ψ (> 0: the VUT first) per target over the last {@link PLANNER_WINDOW_S} seconds, with
  * the severe zone (r(ψ) > 0.85) shaded, the requested ψ* as a line and, fainter, the ψ the game
  * was told when a campaign's calibration moved it. Breaks where the planner had no prediction.
  */
@@ -52,7 +52,7 @@ export function PetChart({ store, colours, targetPetS, commandPetS = null, risk 
       colours={colours}
       series={series}
       windowS={PLANNER_WINDOW_S}
-      yLabel="predicted PET (s)"
+      yLabel="predicted ψ (s), > 0: VUT first"
       yRange={petRange}
       bands={[
         ...(risk === null ? [] : [severeBand(risk)]),

@@ -16,6 +16,7 @@ function storeWith(frames: Partial<PlannerMessage>[], now = 1000) {
       participant: "t1",
       t: 100 + i * 0.1,
       predicted_pet_s: 1,
+      predicted_psi_s: 1,
       strategy: "rush",
       plan: [],
       cycle_ms: 20,
@@ -29,7 +30,7 @@ function storeWith(frames: Partial<PlannerMessage>[], now = 1000) {
 describe("PlannerReadout", () => {
   it("turns the predicted PET into a risk, severe above 0.85", () => {
     render(
-      <PlannerReadout risk={TABLE_I} store={storeWith([{ predicted_pet_s: 1.2 }])} now={1000} />,
+      <PlannerReadout risk={TABLE_I} store={storeWith([{ predicted_psi_s: 1.2 }])} now={1000} />,
     );
     const gauge = screen.getByTestId("risk-gauge");
     // r(1.2) = 1 − 1.44/36 = 0.96
@@ -44,15 +45,17 @@ describe("PlannerReadout", () => {
     const { unmount } = render(
       <PlannerReadout
         risk={TABLE_I}
-        store={storeWith([{ predicted_pet_s: 1.8 }])}
+        store={storeWith([{ predicted_psi_s: 1.8 }])}
         now={1000}
         targetPetS={2}
       />,
     );
-    expect(screen.getByTestId("requested-pet").textContent).toBe(" (ψ* 2.00 s)");
+    expect(screen.getByTestId("requested-pet").textContent).toBe(
+      " (ψ* 2.00 s: VUT first by 2.00 s)",
+    );
     unmount();
     render(
-      <PlannerReadout risk={TABLE_I} store={storeWith([{ predicted_pet_s: 1.8 }])} now={1000} />,
+      <PlannerReadout risk={TABLE_I} store={storeWith([{ predicted_psi_s: 1.8 }])} now={1000} />,
     );
     expect(screen.queryByTestId("requested-pet")).toBeNull();
   });
@@ -61,23 +64,42 @@ describe("PlannerReadout", () => {
     render(
       <PlannerReadout
         risk={TABLE_I}
-        store={storeWith([{ predicted_pet_s: -1.8 }])}
+        store={storeWith([{ predicted_psi_s: -1.8 }])}
         now={1000}
         targetPetS={-1.5}
         commandPetS={-1.79}
       />,
     );
-    expect(screen.getByTestId("requested-pet").textContent).toBe(" (ψ* -1.50 s, aimed at -1.79 s)");
+    expect(screen.getByTestId("requested-pet").textContent).toBe(
+      " (ψ* -1.50 s: target first by 1.50 s, aimed at -1.79 s)",
+    );
+  });
+
+  it("shows the signed ψ, not the unsigned PET, on ψ*'s scale, with who passes first", () => {
+    // A target-first run 0.05 s off ψ* = −2 s: the worker's unsigned PET is +2.05 s.
+    render(
+      <PlannerReadout
+        risk={{ m_s: 8, n_s: 4 }}
+        store={storeWith([{ predicted_pet_s: 2.05, predicted_psi_s: -2.05 }])}
+        now={1000}
+        targetPetS={-2}
+      />,
+    );
+    expect(screen.getByTestId("predicted-pet").textContent).toBe("-2.05 s");
+    expect(screen.getByTestId("predicted-who").textContent).toBe("target first by 2.05 s");
+    expect(screen.getByTestId("requested-pet").textContent).toContain("target first by 2.00 s");
+    // The risk of ψ, not of |ψ|: with m ≠ n they differ (r(−2.05) = 1, r(2.05) = 0.612).
+    expect(screen.getByTestId("risk-gauge").dataset.risk).toBe("1.000");
   });
 
   it("is not severe for a comfortable PET, and empty without a prediction", () => {
     const { unmount } = render(
-      <PlannerReadout risk={TABLE_I} store={storeWith([{ predicted_pet_s: -5 }])} now={1000} />,
+      <PlannerReadout risk={TABLE_I} store={storeWith([{ predicted_psi_s: -5 }])} now={1000} />,
     );
     expect(screen.getByTestId("risk-gauge").dataset.level).toBe("low");
     unmount();
     render(
-      <PlannerReadout risk={TABLE_I} store={storeWith([{ predicted_pet_s: null }])} now={1000} />,
+      <PlannerReadout risk={TABLE_I} store={storeWith([{ predicted_psi_s: null }])} now={1000} />,
     );
     expect(screen.getByTestId("risk-gauge").dataset.risk).toBe("");
     expect(screen.getByTestId("predicted-pet").textContent).toBe("—");

@@ -1,4 +1,5 @@
 import { formatSeconds } from "../lib/format";
+import { whoFirst } from "../lib/psi";
 import { type RiskShape, riskLevel, riskValue, SEVERE_RISK } from "../lib/risk";
 import { VEHICLE_STALE_AFTER_S } from "../lib/staleness";
 import { percentile } from "../lib/stats";
@@ -84,11 +85,12 @@ export function PlannerReadout({
   const age = now - planner.receivedAt;
   const stale = age > VEHICLE_STALE_AFTER_S;
   const p = planner.value;
-  const pet = p.predicted_pet_s;
+  // The signed ψ, as ψ* is: an unsigned PET beside a signed ψ* reads as a miss when it is a hit.
+  const psi = p.predicted_psi_s ?? null;
   const risk =
-    pet === null || !Number.isFinite(pet) || shape === null
+    psi === null || !Number.isFinite(psi) || shape === null
       ? null
-      : riskValue(pet, shape.m_s, shape.n_s);
+      : riskValue(psi, shape.m_s, shape.n_s);
 
   // The last TIMING_WINDOW_S of the planner's own output (its clock), so the summary does not
   // depend on the clock offset estimated from the vehicles' states.
@@ -115,12 +117,13 @@ export function PlannerReadout({
     <div className={stale ? "planner stale" : "planner"} data-testid="planner">
       <PlannerAlarms store={store} />
       <span>run #{p.run_id}</span>
-      <span>
-        predicted PET <strong data-testid="predicted-pet">{formatSeconds(pet)}</strong>
+      <span title="predicted signed PET ψ: > 0 when the VUT passes first, < 0 when the target does">
+        predicted ψ <strong data-testid="predicted-pet">{formatSeconds(psi)}</strong>{" "}
+        <span data-testid="predicted-who">{whoFirst(psi)}</span>
         {targetPetS !== null && (
           <span className="muted" data-testid="requested-pet" title="requested signed PET ψ*">
             {" "}
-            (ψ* {formatSeconds(targetPetS)}
+            (ψ* {formatSeconds(targetPetS)}: {whoFirst(targetPetS)}
             {commandPetS !== null && (
               <span
                 data-testid="commanded-pet"

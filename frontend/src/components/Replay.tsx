@@ -2,7 +2,7 @@ import { useCallback, useEffect, useMemo, useRef, useState } from "react";
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 import type { Role, RunTelemetry, ScenarioMap } from "../api/types";
-import { formatSeconds } from "../lib/format";
+import { formatPsi } from "../lib/psi";
 import { coverage, plannerAt, poseAt, REPLAY_MAX_GAP_S, replaySpan } from "../lib/replay";
 import { VEHICLE_STALE_AFTER_S } from "../lib/staleness";
 import { type ParticipantColours, shapeFor } from "../live/drawMap";
@@ -117,7 +117,7 @@ function PlannerAt({ telemetry, t }: { telemetry: RunTelemetry; t: number }) {
           <span key={pid}>
             {pid}:{" "}
             {frame
-              ? `predicted PET ${formatSeconds(frame.predicted_pet_s)}, ${frame.strategy ?? "no strategy"}`
+              ? `predicted ψ ${formatPsi(frame.predicted_psi_s)}, ${frame.strategy ?? "no strategy"}`
               : "no plan at this time"}{" "}
           </span>
         );
@@ -203,7 +203,7 @@ export function Replay({ telemetry, map, colours }: Props) {
         id,
         role: roleOf(map, id),
         t: s.t,
-        y: s.predicted_pet_s,
+        y: s.predicted_psi_s ?? [],
       })),
     [telemetry, map],
   );

@@ -17,7 +17,8 @@ describe("RunDetailPanel", () => {
             min_pet_s: 2.155,
             signed_pet_s: -2.155,
             first: "t1",
-            min_predicted_pet_s: -2.086,
+            min_predicted_pet_s: 2.086,
+            min_predicted_psi_s: -2.086,
             valid: true,
             invalid_reason: null,
             trigger_t_s: 1_700_000_018.4,
@@ -43,7 +44,10 @@ describe("RunDetailPanel", () => {
     );
     expect(screen.getByTestId("run-state").textContent).toBe("completed");
     expect(screen.getByTestId("result-min-pet").textContent).toBe("2.155 s");
-    expect(screen.getByTestId("result-valid").textContent).toBe("yes");
+    expect(screen.getByTestId("result-valid").textContent).toBe("valid");
+    expect(screen.getByTestId("result-min-predicted-psi").textContent).toBe(
+      "-2.086 s (target first by 2.086 s)",
+    );
     expect(screen.getByText("+8.4 s")).toBeTruthy();
     expect(screen.getByText("vut: 389, t1: 388")).toBeTruthy();
     expect(screen.getByTestId("metric-min_pet_s").textContent).toContain("2.155");
@@ -141,7 +145,7 @@ describe("RunDetailPanel", () => {
       />,
     );
     expect(screen.getByTestId("result-valid").textContent).toBe(
-      "no: a vehicle never passed through the conflict area",
+      "invalid: a vehicle never passed through the conflict area",
     );
     unmount();
     render(<RunDetailPanel run={makeRunDetail()} />);

@@ -1,5 +1,13 @@
 import type { PlannerSummary, RunDetail, RunResult, Spread, StandoffSummary } from "../api/types";
-import { DASH, formatParams, formatSeconds, formatTimestamp, formatValue } from "../lib/format";
+import {
+  DASH,
+  formatParams,
+  formatSeconds,
+  formatTimestamp,
+  formatValidity,
+  formatValue,
+} from "../lib/format";
+import { formatPsi } from "../lib/psi";
 
 interface Props {
   run: RunDetail;
@@ -83,16 +91,8 @@ function ResultTable({ result, startedAt }: { result: RunResult; startedAt: numb
     ["measured PET (min |ψ|)", formatSeconds(result.min_pet_s, 3), "min-pet"],
     ["signed PET ψ (> 0: VUT first)", formatSeconds(result.signed_pet_s, 3)],
     ["first through the conflict area", result.first ?? DASH],
-    ["min predicted PET", formatSeconds(result.min_predicted_pet_s, 3)],
-    [
-      "valid",
-      result.valid === undefined || result.valid === null
-        ? DASH
-        : result.valid
-          ? "yes"
-          : `no: ${result.invalid_reason ?? "no reason given"}`,
-      "valid",
-    ],
+    ["closest predicted ψ", formatPsi(result.min_predicted_psi_s, 3), "min-predicted-psi"],
+    ["validity", formatValidity(result.valid, [result.invalid_reason]), "valid"],
     ["trigger fired", since(result.trigger_t_s, startedAt)],
     ["end reason", result.end_reason ?? DASH],
     ["samples used", samples],

@@ -17,6 +17,7 @@ describe("RunsHistory", () => {
               signed_pet_s: -2.414,
               first: "t1",
               min_predicted_pet_s: 1.9,
+              min_predicted_psi_s: -1.9,
             },
           }),
           makeRun({
@@ -33,7 +34,8 @@ describe("RunsHistory", () => {
     expect(screen.getByTestId("run-result-11").textContent).toBe("PET —");
     expect(screen.getByTestId("run-result-10").textContent).toBe("PET —");
     expect(screen.getByTestId("run-11").textContent).toContain("target t1: no state for 600 ms");
-    expect(screen.getByTestId("run-12").textContent).toContain("1.90 s");
+    // The closest prediction signed, as ψ* is (the unsigned 1.9 s would read as VUT first).
+    expect(screen.getByTestId("run-12").textContent).toContain("-1.90 s");
   });
 
   it("keeps the order it is given (newest first from the backend)", () => {

@@ -71,7 +71,9 @@ export function RunsTable({ runs }: { runs: Run[] }) {
             PET error
           </th>
           <th>first</th>
-          <th>min pred. PET</th>
+          <th title="the predicted ψ of the run's closest prediction (> 0: the VUT first)">
+            closest pred. ψ
+          </th>
           <th>abort reason</th>
         </tr>
       </thead>
@@ -103,7 +105,7 @@ export function RunsTable({ runs }: { runs: Run[] }) {
               {formatSeconds(run.result?.pet_error_s)}
             </td>
             <td>{run.result?.first ?? DASH}</td>
-            <td className="num">{formatSeconds(run.result?.min_predicted_pet_s)}</td>
+            <td className="num">{formatSeconds(run.result?.min_predicted_psi_s)}</td>
             <td className={run.abort_reason ? "error" : undefined}>{run.abort_reason ?? DASH}</td>
           </tr>
         ))}

@@ -1,9 +1,15 @@
 import type uPlot from "uplot";
 import type { Role } from "../api/types";
+import { formatClock } from "../lib/format";
 import type { ParticipantColours } from "../live/drawMap";
 
 /** The narrowest a chart is drawn, px, however narrow its container. */
 const MIN_WIDTH_PX = 200;
+
+/** Tick labels of a time axis (unix s): "HH:MM:SS", local, 24 h. */
+export function timeTicks(_u: uPlot, splits: number[]): string[] {
+  return splits.map((s) => formatClock(s));
+}
 
 /** What the live and the replay charts share: size, no legend or cursor, the y axis label. */
 export function baseOptions(
@@ -16,7 +22,11 @@ export function baseOptions(
     height,
     legend: { live: false },
     cursor: { show: false },
-    axes: [{}, { label: yLabel, size: 50 }],
+    // The time axis in the app's one time format (local, 24 h), not uPlot's 12 h default.
+    axes: [
+      { values: timeTicks, size: 40 },
+      { label: yLabel, size: 50 },
+    ],
   };
 }
 

@@ -19,13 +19,45 @@ function pad2(n: number): string {
   return n.toString().padStart(2, "0");
 }
 
-/** Unix seconds → local "YYYY-MM-DD HH:MM:SS", or a dash. */
-export function formatTimestamp(unixS: number | null): string {
-  if (unixS === null || !Number.isFinite(unixS)) return DASH;
+/*
+ * One time format in every table, chart and log: the operator's local time zone, 24 h (a track
+ * runs on the 24 h clock; "6:45:30 PM" beside "18:45:30" is two formats for one instant), the
+ * date as YYYY-MM-DD so that it sorts and reads the same in every locale.
+ */
+
+/** Unix seconds → local "HH:MM:SS" (24 h), with `.mmm` when `millis`; or a dash. */
+export function formatClock(unixS: number | null | undefined, millis = false): string {
+  if (unixS === null || unixS === undefined || !Number.isFinite(unixS)) return DASH;
   const d = new Date(unixS * 1000);
-  const date = `${d.getFullYear()}-${pad2(d.getMonth() + 1)}-${pad2(d.getDate())}`;
   const time = `${pad2(d.getHours())}:${pad2(d.getMinutes())}:${pad2(d.getSeconds())}`;
-  return `${date} ${time}`;
+  return millis ? `${time}.${d.getMilliseconds().toString().padStart(3, "0")}` : time;
+}
+
+/** Unix seconds → local "YYYY-MM-DD". */
+export function formatDate(unixS: number | null | undefined): string {
+  if (unixS === null || unixS === undefined || !Number.isFinite(unixS)) return DASH;
+  const d = new Date(unixS * 1000);
+  return `${d.getFullYear()}-${pad2(d.getMonth() + 1)}-${pad2(d.getDate())}`;
+}
+
+/** Unix seconds → local "YYYY-MM-DD HH:MM:SS" (24 h; `.mmm` when `millis`), or a dash. */
+export function formatTimestamp(unixS: number | null | undefined, millis = false): string {
+  if (unixS === null || unixS === undefined || !Number.isFinite(unixS)) return DASH;
+  return `${formatDate(unixS)} ${formatClock(unixS, millis)}`;
+}
+
+/**
+ * A run's validity in the one wording every page uses: "valid", or "invalid: " and every
+ * reason; a dash when it is not known.
+ */
+export function formatValidity(
+  valid: boolean | null | undefined,
+  reasons: readonly (string | null | undefined)[] = [],
+): string {
+  if (valid === null || valid === undefined) return DASH;
+  if (valid) return "valid";
+  const given = reasons.filter((r): r is string => typeof r === "string" && r.length > 0);
+  return `invalid: ${given.length > 0 ? given.join("; ") : "no reason given"}`;
 }
 
 /** Concrete parameter values as "name=value, …", or a dash when the backend chose them all. */

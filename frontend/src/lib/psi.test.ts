@@ -1,7 +1,18 @@
 import { describe, expect, it } from "vitest";
 import type { Scenario } from "../api/types";
 import { makeRun } from "../test/fixtures";
-import { commandedPet, requestedPet, symmetricPetRange } from "./psi";
+import { commandedPet, formatPsi, requestedPet, symmetricPetRange, whoFirst } from "./psi";
+
+describe("whoFirst", () => {
+  it("spells out the sign of ψ: > 0 the VUT first, < 0 the target", () => {
+    expect(whoFirst(1.2)).toBe("VUT first by 1.20 s");
+    expect(whoFirst(-2)).toBe("target first by 2.00 s");
+    expect(whoFirst(0.001)).toBe("both at once");
+    expect(whoFirst(null)).toBe("—");
+    expect(formatPsi(-2.057, 3)).toBe("-2.057 s (target first by 2.057 s)");
+    expect(formatPsi(undefined)).toBe("—");
+  });
+});
 
 const scenario = {
   key: "left-turn",

@@ -33,3 +33,20 @@ export function symmetricPetRange(values: readonly (number | null)[]): [number, 
   const m = Math.max(6, Math.ceil(Math.max(0, ...finite.map(Math.abs)) + 0.5));
   return [-m, m];
 }
+
+/**
+ * The sign of ψ in words (METHOD.md: ψ > 0 when the VUT passes first): "VUT first by 1.20 s",
+ * "target first by 2.00 s"; a dash without a value.
+ */
+export function whoFirst(psiS: number | null | undefined, decimals = 2): string {
+  if (psiS === null || psiS === undefined || !Number.isFinite(psiS)) return "—";
+  const by = Math.abs(psiS).toFixed(decimals);
+  if (Number(by) === 0) return "both at once";
+  return `${psiS > 0 ? "VUT" : "target"} first by ${by} s`;
+}
+
+/** A signed ψ with its sign spelled out: "−2.00 s (target first by 2.00 s)", or a dash. */
+export function formatPsi(psiS: number | null | undefined, decimals = 2): string {
+  if (psiS === null || psiS === undefined || !Number.isFinite(psiS)) return "—";
+  return `${psiS.toFixed(decimals)} s (${whoFirst(psiS, decimals)})`;
+}

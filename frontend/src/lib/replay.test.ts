@@ -82,6 +82,7 @@ describe("plannerAt", () => {
   const series = {
     t: [10, 10.1, 10.2],
     predicted_pet_s: [2.5, null, 2.1],
+    predicted_psi_s: [-2.5, null, -2.1],
     strategy: ["yield", "yield", "rush"],
     cycle_ms: [5, 6, 7],
     plan_xy: [[[0, 0] as [number, number]], [], [[1, 1] as [number, number]]],
@@ -90,11 +91,12 @@ describe("plannerAt", () => {
   it("is the latest frame at or before the time", () => {
     expect(plannerAt(series, 10.15, 1)).toEqual({
       t: 10.1,
-      predicted_pet_s: null,
+      predicted_psi_s: null,
       strategy: "yield",
       plan: [],
     });
     expect(plannerAt(series, 10.2, 1)?.strategy).toBe("rush");
+    expect(plannerAt(series, 10.05, 1)?.predicted_psi_s).toBe(-2.5);
   });
 
   it("carries nothing forward before the planner started or after it fell silent", () => {

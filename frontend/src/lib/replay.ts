@@ -110,7 +110,8 @@ export function coverage(tel: RunTelemetry): Record<string, { samples: number; m
 /** One planner frame of a run, as the replay shows it. */
 export interface PlannerFrame {
   t: number;
-  predicted_pet_s: number | null;
+  /** The predicted signed PET ψ (s; > 0: the VUT first). */
+  predicted_psi_s: number | null;
   strategy: string | null;
   plan: Point[];
 }
@@ -124,7 +125,7 @@ export function plannerAt(s: PlannerSeries, t: number, maxAgeS: number): Planner
   if (i < 0 || t - (s.t[i] as number) > maxAgeS) return null;
   return {
     t: s.t[i] as number,
-    predicted_pet_s: s.predicted_pet_s[i] ?? null,
+    predicted_psi_s: s.predicted_psi_s?.[i] ?? null,
     strategy: s.strategy[i] ?? null,
     plan: s.plan_xy[i] ?? [],
   };

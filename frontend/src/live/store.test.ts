@@ -100,6 +100,7 @@ describe("LiveStore planner output", () => {
     participant: "t1",
     t: 100,
     predicted_pet_s: 2.5,
+    predicted_psi_s: 2.5,
     strategy: "rush",
     plan: [
       [0, 0],
@@ -110,11 +111,11 @@ describe("LiveStore planner output", () => {
     ...over,
   });
 
-  it("keeps predicted PET and cycle time per target", () => {
+  it("keeps the signed predicted ψ and cycle time per target", () => {
     const store = new LiveStore(() => 1);
     store.ingest(frame());
-    store.ingest(frame({ t: 100.1, predicted_pet_s: 2.2, cycle_ms: 15 }));
-    store.ingest(frame({ participant: "t2", t: 100.1, predicted_pet_s: null }));
+    store.ingest(frame({ t: 100.1, predicted_psi_s: 2.2, cycle_ms: 15 }));
+    store.ingest(frame({ participant: "t2", t: 100.1, predicted_psi_s: null }));
     expect(store.planners.get("t1")?.pet.toArrays()).toEqual([
       [100, 100.1],
       [2.5, 2.2],

@@ -47,7 +47,7 @@ export interface PlannerTrack {
   /** The target, or "plan" for a backend that does not name it. */
   id: string;
   latest: Received<PlannerMessage>;
-  /** predicted_pet_s against backend time t; null where the planner had no prediction. */
+  /** predicted_psi_s (signed) against backend time t; null where the planner had no prediction. */
   pet: RingBuffer;
   /** cycle_ms against backend time t. */
   cycleMs: RingBuffer;
@@ -200,7 +200,8 @@ export class LiveStore {
       track.pet.push(lastT + 1e-3, null);
       track.cycleMs.push(lastT + 1e-3, null);
     }
-    track.pet.push(msg.t, msg.predicted_pet_s);
+    // Signed, as ψ* and the severe band on the same axis are.
+    track.pet.push(msg.t, msg.predicted_psi_s ?? null);
     track.cycleMs.push(msg.t, msg.cycle_ms ?? null);
     track.latest = received;
   }

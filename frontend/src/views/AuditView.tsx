@@ -1,5 +1,6 @@
 import { useCallback, useState } from "react";
 import type { ApiClient } from "../api/client";
+import { formatTimestamp } from "../lib/format";
 import { usePolling } from "../lib/hooks";
 
 interface Props {
@@ -8,11 +9,6 @@ interface Props {
 
 const LIMITS = [100, 200, 500, 2000] as const;
 const POLL_MS = 5000;
-
-function when(unixS: number): string {
-  const d = new Date(unixS * 1000);
-  return `${d.toLocaleDateString()} ${d.toLocaleTimeString()}.${String(d.getMilliseconds()).padStart(3, "0")}`;
-}
 
 /** Every write request the backend took: who, what, from where, how it ended. */
 export function AuditView({ api }: Props) {
@@ -75,7 +71,7 @@ export function AuditView({ api }: Props) {
                   key={`${e.at}-${e.method}-${e.path}-${e.status}`}
                   className={e.status >= 400 ? "refused" : undefined}
                 >
-                  <td className="time">{when(e.at)}</td>
+                  <td className="time">{formatTimestamp(e.at, true)}</td>
                   <td>{e.actor ?? "—"}</td>
                   <td>{e.role ?? "—"}</td>
                   <td>

@@ -2,6 +2,7 @@ import { type FormEvent, useCallback, useState } from "react";
 import { type ApiClient, errorText } from "../api/client";
 import type { Session } from "../api/session";
 import { USER_ROLES, type User, type UserRole } from "../api/types";
+import { formatDate } from "../lib/format";
 import { usePolling } from "../lib/hooks";
 import { hasRole } from "../lib/roles";
 
@@ -15,7 +16,7 @@ const POLL_MS = 10_000;
 const MIN_PASSWORD = 8;
 
 function when(unixS: number): string {
-  return new Date(unixS * 1000).toLocaleDateString();
+  return formatDate(unixS);
 }
 
 interface RowActions {
