@@ -13,6 +13,7 @@ from backend.runs.recording import recording_of
 from backend.runs.schemas import QueueOrder, RunCreate, RunDetail, RunEventOut, RunOut, StopRequest
 from backend.runs.states import RunState
 from backend.runs.telemetry import RunTelemetry, as_csv, as_parquet, export_table, telemetry_of
+from backend.runs.timeline import RunTimeline, timeline_of
 from backend.types import Key
 from db.models import Run
 
@@ -84,6 +85,13 @@ def get_run(run_id: RunId, session: SessionDep, caller: CallerDep) -> RunDetail:
 @router.get("/runs/{run_id}/telemetry")
 def get_telemetry(run_id: RunId, session: SessionDep, caller: CallerDep) -> RunTelemetry:
     return telemetry_of(session, service.get_run(session, run_id))
+
+
+@router.get("/runs/{run_id}/events")
+def get_timeline(run_id: RunId, session: SessionDep, caller: CallerDep) -> RunTimeline:
+    """The run's timeline for the replay: armed, start, strategy switches, the rationality
+    check, the baseline's trigger, e-stops and the end, each with its time (unix s)."""
+    return timeline_of(session, service.get_run(session, run_id))
 
 
 @router.get("/runs/{run_id}/telemetry.{fmt}", response_class=Response)

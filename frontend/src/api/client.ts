@@ -29,6 +29,7 @@ import type {
   RunDetail,
   RunFilters,
   RunTelemetry,
+  RunTimeline,
   Scenario,
   ScenarioMap,
   User,
@@ -186,6 +187,13 @@ export class ApiClient {
       this.http.GET("/api/runs/{run_id}/links", { params: { path: { run_id: id } } }),
     );
     return reply.links;
+  }
+
+  /** The run's timeline (armed, start, strategy switches, δ, e-stops, end) for the replay. */
+  timeline(id: number): Promise<RunTimeline> {
+    return this.call(
+      this.http.GET("/api/runs/{run_id}/events", { params: { path: { run_id: id } } }),
+    );
   }
 
   /** Refined: openapi-fetch widens the planner's [x, y] points to number[]. */

@@ -395,6 +395,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/runs/{run_id}/events": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Timeline
+         * @description The run's timeline for the replay: armed, start, strategy switches, the rationality
+         *     check, the baseline's trigger, e-stops and the end, each with its time (unix s).
+         */
+        get: operations["get_timeline_api_runs__run_id__events_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/runs/{run_id}/links": {
         parameters: {
             query?: never;
@@ -1836,6 +1857,13 @@ export interface components {
             /** T Start */
             t_start: number | null;
         };
+        /** RunTimeline */
+        RunTimeline: {
+            /** Events */
+            events: components["schemas"]["TimelineEvent"][];
+            /** Run Id */
+            run_id: number;
+        };
         /** ScenarioOut */
         ScenarioOut: {
             /** Description */
@@ -1992,6 +2020,20 @@ export interface components {
         StopRequest: {
             /** Reason */
             reason?: string | null;
+        };
+        /** TimelineEvent */
+        TimelineEvent: {
+            /** At */
+            at: number;
+            /** Detail */
+            detail?: string | null;
+            /**
+             * Kind
+             * @enum {string}
+             */
+            kind: "scheduled" | "armed" | "start" | "strategy" | "trigger" | "rationality_check" | "estop" | "end";
+            /** Label */
+            label: string;
         };
         /** TokenResponse */
         TokenResponse: {
@@ -2680,6 +2722,37 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["RunOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    get_timeline_api_runs__run_id__events_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunTimeline"];
                 };
             };
             /** @description Validation Error */

@@ -85,6 +85,8 @@ export type TelemetrySeries = Schemas["Series"];
 /** One participant's link over a run, as the bridge measured it (backend/runs/links.py). */
 export type LinkSummary = Schemas["LinkSummary"];
 export type RunTelemetry = Schemas["RunTelemetry"];
+export type RunTimeline = Schemas["RunTimeline"];
+export type TimelineEvent = Schemas["TimelineEvent"];
 /** One target's persisted planner output over a run. */
 export type PlannerSeries = Schemas["PlannerSeries"];
 

@@ -2,6 +2,7 @@ import { useEffect, useRef } from "react";
 import type { Point, ScenarioMap, VehicleShape } from "../api/types";
 import {
   DEFAULT_FRAME,
+  frameAround,
   frameOfBounds,
   type MapFrame,
   panBy,
@@ -56,8 +57,9 @@ interface Props {
 const ZOOM_STEP = 1.5;
 
 /**
- * Top-down map with zoom (wheel, buttons) and pan (drag); double-click returns to the default
- * view, the intersection box ±35 m. The static layer (roads, markings, conflict area, routes)
+ * Top-down map with zoom (wheel, buttons) and pan (drag). By default it frames every
+ * participant and the intersection box, following them until the operator zooms or pans;
+ * double-click (or "participants") returns to that. The static layer (roads, markings, conflict area, routes)
  * is rendered once per view and size into an offscreen canvas; each frame blits it and draws
  * the planned trajectories and the vehicles, to scale, on top.
  */
@@ -74,13 +76,15 @@ export function MapCanvas({
   const wrapRef = useRef<HTMLDivElement>(null);
   const canvasRef = useRef<HTMLCanvasElement>(null);
   const frameRef = useRef<MapFrame>(DEFAULT_FRAME);
+  /** True while the view follows the participants (until a zoom or a pan). */
+  const followRef = useRef(true);
   const sceneRef = useRef(scene);
   sceneRef.current = scene;
   const paintedRef = useRef(onPainted);
   paintedRef.current = onPainted;
   const loopRef = useRef<RedrawLoop | null>(null);
   /** Set by the drawing effect: moves the view and redraws. */
-  const setFrameRef = useRef<(f: MapFrame) => void>(() => {});
+  const setFrameRef = useRef<(f: MapFrame | null) => void>(() => {});
 
   useEffect(() => {
     const wrap = wrapRef.current;
@@ -104,6 +108,17 @@ export function MapCanvas({
     };
 
     const draw = () => {
+      const s = sceneRef.current();
+      if (followRef.current) {
+        const framed = frameAround(
+          s.vehicles.map((v) => [v.pose.x, v.pose.y] as const),
+          frameRef.current,
+        );
+        if (framed !== frameRef.current) {
+          frameRef.current = framed;
+          staticLayer = null;
+        }
+      }
       const view = viewOf(frameRef.current, cssW, cssH);
       if (map && !staticLayer) {
         staticLayer = document.createElement("canvas");
@@ -124,7 +139,6 @@ export function MapCanvas({
         paintedRef.current?.();
         return;
       }
-      const s = sceneRef.current();
       for (const plan of s.plans) drawPlan(ctx, view, plan.points, plan.colour);
       // Pixels cannot tell a browser test which line is a plan; this says how many are drawn.
       const drawn = String(s.plans.length);
@@ -144,8 +158,10 @@ export function MapCanvas({
     resize();
     const loop = startLoop(draw);
     loopRef.current = loop;
-    setFrameRef.current = (f: MapFrame) => {
-      frameRef.current = f;
+    setFrameRef.current = (f: MapFrame | null) => {
+      // null: follow the participants again.
+      followRef.current = f === null;
+      frameRef.current = f ?? frameRef.current;
       staticLayer = null;
       loop.invalidate();
     };
@@ -180,7 +196,7 @@ export function MapCanvas({
     const onUp = (e: PointerEvent) => {
       if (drag?.id === e.pointerId) drag = null;
     };
-    const onDouble = () => setFrameRef.current(DEFAULT_FRAME);
+    const onDouble = () => setFrameRef.current(null);
     canvas.addEventListener("wheel", onWheel, { passive: false });
     canvas.addEventListener("pointerdown", onDown);
     canvas.addEventListener("pointermove", onMove);
@@ -229,8 +245,15 @@ export function MapCanvas({
         </button>
         <button
           type="button"
-          title="The intersection, ±35 m (double-click the map)"
+          title="Every participant, followed as they move (double-click the map)"
           data-testid={`${testId}-fit`}
+          onClick={() => setFrameRef.current(null)}
+        >
+          participants
+        </button>
+        <button
+          type="button"
+          title="The intersection, ±35 m"
           onClick={() => setFrameRef.current(DEFAULT_FRAME)}
         >
           intersection

@@ -1,9 +1,11 @@
 import { useCallback, useEffect, useMemo, useRef, useState } from "react";
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
-import type { Role, RunTelemetry, ScenarioMap } from "../api/types";
-import { formatPsi } from "../lib/psi";
-import { coverage, plannerAt, poseAt, REPLAY_MAX_GAP_S, replaySpan } from "../lib/replay";
+import type { Role, RunTelemetry, ScenarioMap, TimelineEvent } from "../api/types";
+import { formatClock } from "../lib/format";
+import { formatPsi, symmetricPetRange } from "../lib/psi";
+import { coverage, plannerAt, poseToShow, REPLAY_MAX_GAP_S, replaySpan } from "../lib/replay";
+import { type RiskShape, riskBand, SEVERE_FILL, SEVERE_RISK } from "../lib/risk";
 import { VEHICLE_STALE_AFTER_S } from "../lib/staleness";
 import { type ParticipantColours, shapeFor } from "../live/drawMap";
 import { onDemandLoop } from "../live/redrawLoop";
@@ -14,9 +16,40 @@ interface Props {
   telemetry: RunTelemetry;
   map: ScenarioMap | null;
   colours: ParticipantColours;
+  /** The run's timeline (GET /api/runs/{id}/events), drawn on the charts and the scrub bar. */
+  events?: TimelineEvent[] | null;
+  /** ψ* (s), drawn on the PET chart as live; null for the baseline. */
+  targetPetS?: number | null;
+  /** The ψ the game was told when calibration moved it off ψ* (s), drawn fainter. */
+  commandPetS?: number | null;
+  /** The scenario's m and n: the severe band on the PET chart; null until loaded. */
+  risk?: RiskShape | null;
 }
 
+/** Each kind of event in its own colour, on the charts and on the scrub bar alike. */
+export const EVENT_COLOURS: Record<TimelineEvent["kind"], string> = {
+  scheduled: "#adb5bd",
+  armed: "#868e96",
+  start: "#2f9e44",
+  strategy: "#1971c2",
+  trigger: "#f08c00",
+  rationality_check: "#9c36b5",
+  estop: "#e03131",
+  end: "#212529",
+};
+
+/** A horizontal band of the y axis behind the lines (the severe zone, the ψ* line). */
+interface Band {
+  from: number;
+  to: number;
+  fill: string;
+}
+
+/** Half the width of the ψ* line, s (as the live chart's). */
+const PSI_LINE_HALF_S = 0.04;
+
 const SPEEDS = [0.25, 0.5, 1, 2, 4] as const;
+const petRange = (min: number | null, max: number | null) => symmetricPetRange([min, max]);
 const STEP_S = 0.05;
 const CHART_HEIGHT_PX = 200;
 
@@ -39,6 +72,9 @@ function ReplayChart({
   span,
   yLabel,
   testId,
+  events,
+  bands = [],
+  yRange,
 }: {
   lines: ChartLine[];
   colours: ParticipantColours;
@@ -46,6 +82,9 @@ function ReplayChart({
   span: [number, number];
   yLabel: string;
   testId: string;
+  events: TimelineEvent[];
+  bands?: Band[];
+  yRange?: (min: number | null, max: number | null) => [number, number];
 }) {
   const wrapRef = useRef<HTMLDivElement>(null);
   const chartRef = useRef<uPlot | null>(null);
@@ -60,9 +99,44 @@ function ReplayChart({
     const chart = new uPlot(
       {
         ...baseOptions(wrap, CHART_HEIGHT_PX, yLabel),
-        scales: { x: { time: true, range: () => span } },
+        scales: {
+          x: { time: true, range: () => span },
+          ...(yRange ? { y: { range: (_u, min, max) => yRange(min, max) } } : {}),
+        },
         series: [{}, ...lines.map((l) => lineSeries(l.id, l.role, colours))],
         hooks: {
+          drawAxes: [
+            (u: uPlot) => {
+              // Behind the lines: the bands, then a dashed line per event.
+              const { left, top, width, height } = u.bbox;
+              const ctx = u.ctx;
+              const dpr = window.devicePixelRatio || 1;
+              ctx.save();
+              ctx.beginPath();
+              ctx.rect(left, top, width, height);
+              ctx.clip();
+              for (const b of bands) {
+                const y0 = u.valToPos(b.to, "y", true);
+                const y1 = u.valToPos(b.from, "y", true);
+                ctx.fillStyle = b.fill;
+                ctx.fillRect(left, y0, width, y1 - y0);
+              }
+              ctx.setLineDash([4 * dpr, 3 * dpr]);
+              ctx.lineWidth = dpr;
+              ctx.font = `${10 * dpr}px sans-serif`;
+              for (const e of events) {
+                const x = u.valToPos(e.at, "x", true);
+                ctx.strokeStyle = EVENT_COLOURS[e.kind];
+                ctx.beginPath();
+                ctx.moveTo(x, top);
+                ctx.lineTo(x, top + height);
+                ctx.stroke();
+                ctx.fillStyle = EVENT_COLOURS[e.kind];
+                ctx.fillText(e.label, x + 2 * dpr, top + 10 * dpr);
+              }
+              ctx.restore();
+            },
+          ],
           draw: [
             (u: uPlot) => {
               const x = u.valToPos(tRef.current, "x", true);
@@ -89,14 +163,60 @@ function ReplayChart({
       chart.destroy();
       chartRef.current = null;
     };
-  }, [lines, colours, span, yLabel]);
+  }, [lines, colours, span, yLabel, events, bands, yRange]);
 
   useEffect(() => {
     // Only the time line moved: redraw without rebuilding the paths.
     if (Number.isFinite(t)) chartRef.current?.redraw(false);
   }, [t]);
 
-  return <div className="live-chart" ref={wrapRef} data-testid={testId} />;
+  return (
+    <div
+      className="live-chart"
+      ref={wrapRef}
+      data-testid={testId}
+      // Pixels cannot tell a browser test which line is a marker; this says how many are drawn.
+      data-markers={events.filter((e) => e.at >= span[0] && e.at <= span[1]).length}
+    />
+  );
+}
+
+/**
+ * The run's events as ticks along the scrub bar, at their share of the run; a click jumps
+ * there. Events outside the replayed span (scheduled, armed) are left out: they are in the
+ * run's event list.
+ */
+function ScrubMarks({
+  events,
+  span,
+  onJump,
+}: {
+  events: TimelineEvent[];
+  span: [number, number];
+  onJump: (t: number) => void;
+}) {
+  const duration = Math.max(span[1] - span[0], 1e-6);
+  return (
+    <div className="replay-marks" data-testid="replay-marks">
+      {events.map((e) => (
+        <button
+          type="button"
+          key={`${e.kind}-${e.at}-${e.label}`}
+          className="replay-mark"
+          data-testid={`replay-mark-${e.kind}`}
+          style={{
+            left: `${(100 * (e.at - span[0])) / duration}%`,
+            background: EVENT_COLOURS[e.kind],
+          }}
+          title={`${formatClock(e.at)} (+${(e.at - span[0]).toFixed(2)} s) ${e.label}${
+            e.detail ? `: ${e.detail}` : ""
+          }`}
+          aria-label={`${e.label} at +${(e.at - span[0]).toFixed(2)} s`}
+          onClick={() => onJump(e.at)}
+        />
+      ))}
+    </div>
+  );
 }
 
 /** The planner at the scrubbed time, per target: its predicted PET and strategy. */
@@ -132,8 +252,34 @@ function PlannerAt({ telemetry, t }: { telemetry: RunTelemetry; t: number }) {
  * that moment. Interpolated between samples; across a hole in the record
  * a vehicle stays where it was last recorded, hatched with its age, as it would be live.
  */
-export function Replay({ telemetry, map, colours }: Props) {
+export function Replay({
+  telemetry,
+  map,
+  colours,
+  events = null,
+  targetPetS = null,
+  commandPetS = null,
+  risk = null,
+}: Props) {
   const span = useMemo(() => replaySpan(telemetry), [telemetry]);
+  // Only what happened while the run was replayable: the scrub bar and the charts span that.
+  const shownEvents = useMemo(
+    () =>
+      span && events ? events.filter((e) => e.at >= span[0] - 0.5 && e.at <= span[1] + 0.5) : [],
+    [events, span],
+  );
+  const petBands = useMemo((): Band[] => {
+    const out: Band[] = [];
+    if (risk) {
+      const [from, to] = riskBand(SEVERE_RISK, risk.m_s, risk.n_s);
+      out.push({ from, to, fill: SEVERE_FILL });
+    }
+    const line = (psi: number, fill: string) =>
+      out.push({ from: psi - PSI_LINE_HALF_S, to: psi + PSI_LINE_HALF_S, fill });
+    if (commandPetS !== null) line(commandPetS, "rgba(25, 113, 194, 0.35)");
+    if (targetPetS !== null) line(targetPetS, "rgba(25, 113, 194, 0.8)");
+    return out;
+  }, [risk, targetPetS, commandPetS]);
   const cover = useMemo(() => coverage(telemetry), [telemetry]);
   const [t, setT] = useState<number>(() => span?.[0] ?? 0);
   const [playing, setPlaying] = useState(false);
@@ -165,7 +311,7 @@ export function Replay({ telemetry, map, colours }: Props) {
   const scene = useCallback((): MapScene => {
     const vehicles: MapScene["vehicles"] = [];
     for (const [pid, series] of Object.entries(telemetry.participants)) {
-      const pose = poseAt(series, tRef.current);
+      const pose = poseToShow(series, tRef.current);
       if (!pose) continue;
       const role = roleOf(map, pid);
       vehicles.push({
@@ -243,20 +389,30 @@ export function Replay({ telemetry, map, colours }: Props) {
             </option>
           ))}
         </select>
-        <input
-          type="range"
-          className="replay-slider"
-          data-testid="replay-slider"
-          aria-label="Replay time"
-          min={0}
-          max={duration}
-          step={STEP_S}
-          value={Math.min(duration, Math.max(0, t - span[0]))}
-          onChange={(e) => {
-            setPlaying(false);
-            setT(span[0] + Number(e.target.value));
-          }}
-        />
+        <div className="replay-scrub">
+          <ScrubMarks
+            events={shownEvents}
+            span={span}
+            onJump={(at) => {
+              setPlaying(false);
+              setT(Math.min(span[1], Math.max(span[0], at)));
+            }}
+          />
+          <input
+            type="range"
+            className="replay-slider"
+            data-testid="replay-slider"
+            aria-label="Replay time"
+            min={0}
+            max={duration}
+            step={STEP_S}
+            value={Math.min(duration, Math.max(0, t - span[0]))}
+            onChange={(e) => {
+              setPlaying(false);
+              setT(span[0] + Number(e.target.value));
+            }}
+          />
+        </div>
         <span className="replay-time" data-testid="replay-time">
           {(t - span[0]).toFixed(2)} s / {duration.toFixed(2)} s
         </span>
@@ -288,6 +444,7 @@ export function Replay({ telemetry, map, colours }: Props) {
         span={span}
         yLabel="speed (m/s)"
         testId="replay-speed-chart"
+        events={shownEvents}
       />
       {petLines.length > 0 && (
         <ReplayChart
@@ -295,8 +452,11 @@ export function Replay({ telemetry, map, colours }: Props) {
           colours={colours}
           t={t}
           span={span}
-          yLabel="predicted PET (s)"
+          yLabel="predicted ψ (s), > 0: VUT first"
           testId="replay-pet-chart"
+          events={shownEvents}
+          bands={petBands}
+          yRange={petRange}
         />
       )}
     </div>

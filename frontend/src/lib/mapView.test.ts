@@ -2,9 +2,11 @@
 import { describe, expect, it } from "vitest";
 import {
   DEFAULT_FRAME,
+  frameAround,
   frameOfBounds,
   MAX_HALF_M,
   MIN_HALF_M,
+  PARTICIPANT_MARGIN_M,
   panBy,
   toCanvas,
   toWorld,
@@ -62,5 +64,38 @@ describe("frames: zoom and pan", () => {
     expect(wheelFactor(-100, 0)).toBeGreaterThan(1);
     expect(wheelFactor(100, 0)).toBeLessThan(1);
     expect(wheelFactor(3, 1)).toBeCloseTo(wheelFactor(48, 0));
+  });
+});
+
+describe("frameAround: every participant in view by default", () => {
+  it("is the intersection box (a little more) while everyone is inside it", () => {
+    const f = frameAround([[0, -10]], null);
+    expect(f.halfM).toBeCloseTo(35 * 1.15);
+    expect(f.cx).toBeCloseTo(0);
+  });
+
+  it("takes in a VUT far down its approach, with room around it", () => {
+    const f = frameAround(
+      [
+        [1.7, -90],
+        [-1.7, 30],
+      ],
+      null,
+    );
+    const view = viewOf(f, 600, 400);
+    const [px, py] = toCanvas(view, 1.7, -90 - PARTICIPANT_MARGIN_M);
+    expect(px).toBeGreaterThan(0);
+    expect(py).toBeLessThanOrEqual(400);
+    // The conflict area stays in view too.
+    const [, oy] = toCanvas(view, 0, 35);
+    expect(oy).toBeGreaterThanOrEqual(0);
+  });
+
+  it("keeps the view while it still fits, and zooms in once it is more than twice too wide", () => {
+    const far = frameAround([[0, -120]], null);
+    expect(frameAround([[0, -110]], far)).toBe(far);
+    const near = frameAround([[0, -10]], far);
+    expect(near).not.toBe(far);
+    expect(near.halfM).toBeLessThan(far.halfM / 2);
   });
 });

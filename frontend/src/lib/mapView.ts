@@ -89,3 +89,45 @@ export function wheelFactor(deltaY: number, deltaMode: number): number {
   const px = deltaMode === 1 ? deltaY * 16 : deltaMode === 2 ? deltaY * 400 : deltaY;
   return Math.exp(-px * 0.0015);
 }
+
+/** Room around each participant when the map frames them, m (a car length and then some). */
+export const PARTICIPANT_MARGIN_M = 8;
+
+function contains(frame: MapFrame, xmin: number, ymin: number, xmax: number, ymax: number) {
+  return (
+    xmin >= frame.cx - frame.halfM &&
+    xmax <= frame.cx + frame.halfM &&
+    ymin >= frame.cy - frame.halfM &&
+    ymax <= frame.cy + frame.halfM
+  );
+}
+
+/**
+ * The default framing: every participant (with {@link PARTICIPANT_MARGIN_M} around it) and the
+ * intersection box. `current` is kept while it still shows them all and is at most twice as
+ * wide as they need, so that the view does not creep with every sample (each move redraws the
+ * static layer) but follows a VUT that approaches from far away, and zooms in as it comes.
+ */
+export function frameAround(
+  points: readonly (readonly [number, number])[],
+  current: MapFrame | null,
+  marginM = PARTICIPANT_MARGIN_M,
+): MapFrame {
+  let xmin = DEFAULT_FRAME.cx - DEFAULT_FRAME.halfM;
+  let xmax = DEFAULT_FRAME.cx + DEFAULT_FRAME.halfM;
+  let ymin = DEFAULT_FRAME.cy - DEFAULT_FRAME.halfM;
+  let ymax = DEFAULT_FRAME.cy + DEFAULT_FRAME.halfM;
+  for (const [x, y] of points) {
+    if (!Number.isFinite(x) || !Number.isFinite(y)) continue;
+    xmin = Math.min(xmin, x - marginM);
+    xmax = Math.max(xmax, x + marginM);
+    ymin = Math.min(ymin, y - marginM);
+    ymax = Math.max(ymax, y + marginM);
+  }
+  const needHalf = Math.max(xmax - xmin, ymax - ymin) / 2;
+  if (current && contains(current, xmin, ymin, xmax, ymax) && current.halfM <= 2 * needHalf) {
+    return current;
+  }
+  // A little more than needed, so the next few samples fit without a move.
+  return { cx: (xmin + xmax) / 2, cy: (ymin + ymax) / 2, halfM: clampHalf(needHalf * 1.15) };
+}

@@ -1,7 +1,15 @@
 // @vitest-environment node
 import { describe, expect, it } from "vitest";
 import type { TelemetrySeries } from "../api/types";
-import { coverage, indexAtOrBefore, plannerAt, poseAt, replaySpan } from "./replay";
+import {
+  coverage,
+  FIRST_SAMPLE_LEAD_S,
+  indexAtOrBefore,
+  plannerAt,
+  poseAt,
+  poseToShow,
+  replaySpan,
+} from "./replay";
 
 function series(ts: number[], extra: Partial<TelemetrySeries> = {}): TelemetrySeries {
   return {
@@ -60,6 +68,16 @@ describe("poseAt", () => {
     const w = series([0, 0.1], { yaw_rad: [3.1, -3.1] });
     const yaw = poseAt(w, 0.05)?.yaw_rad ?? 0;
     expect(Math.abs(Math.abs(yaw) - Math.PI)).toBeLessThan(0.01);
+  });
+});
+
+describe("poseToShow", () => {
+  it("shows a participant at its first sample just before it: the replay's first frame", () => {
+    const s = series([10, 10.05]);
+    expect(poseToShow(s, 9.98)?.x).toBe(20);
+    expect(poseToShow(s, 9.98)?.age_s).toBe(0);
+    expect(poseToShow(s, 10 - FIRST_SAMPLE_LEAD_S - 0.1)).toBeNull();
+    expect(poseToShow(s, 10.025)?.x).toBeCloseTo(20.05);
   });
 });
 

@@ -79,6 +79,23 @@ export function poseAt(s: TelemetrySeries, t: number): ReplayPose | null {
   };
 }
 
+/** How far ahead of `t` a participant's first sample may be and still show at `t`, s. */
+export const FIRST_SAMPLE_LEAD_S = 1;
+
+/**
+ * The pose to draw at `t`: {@link poseAt}, or, just before a participant's first sample (the
+ * run's start precedes its first recorded state by up to a cycle), that first sample: the
+ * replay's first frame shows everyone where they started. Null before that.
+ */
+export function poseToShow(s: TelemetrySeries, t: number): ReplayPose | null {
+  const pose = poseAt(s, t);
+  if (pose !== null || s.t.length === 0) return pose;
+  const first = s.t[0] as number;
+  if (first - t > FIRST_SAMPLE_LEAD_S) return null;
+  const p = poseAt(s, first);
+  return p === null ? null : { ...p, t, age_s: 0 };
+}
+
 /** The time span to scrub over: the run's start and end, else the samples' extent. */
 export function replaySpan(tel: RunTelemetry): [number, number] | null {
   let lo = Number.POSITIVE_INFINITY;

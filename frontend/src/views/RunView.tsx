@@ -1,11 +1,13 @@
 import { useCallback, useEffect, useMemo, useState } from "react";
 import { type ApiClient, errorText } from "../api/client";
-import type { LinkSummary, RunTelemetry } from "../api/types";
+import type { LinkSummary, RunTelemetry, TimelineEvent } from "../api/types";
 import { Downloads } from "../components/Downloads";
 import { LinkStatsTable } from "../components/LinkStatsTable";
 import { Replay } from "../components/Replay";
 import { RunDetailPanel } from "../components/RunDetailPanel";
 import { usePolling } from "../lib/hooks";
+import { commandedPet, requestedPet } from "../lib/psi";
+import { useScenarios } from "../lib/scenarios";
 import { useScenarioMap } from "../lib/useScenarioMap";
 import { ParticipantColours } from "../live/drawMap";
 
@@ -58,6 +60,24 @@ export function RunView({ api, runId }: Props) {
     };
   }, [api, runId, telemetryKey]);
 
+  // The replay's markers: fetched with the telemetry (and again when the run ends); a replay
+  // without them is still a replay, so a failure only leaves them out.
+  const [timeline, setTimeline] = useState<TimelineEvent[] | null>(null);
+  useEffect(() => {
+    if (telemetryKey === null) return;
+    let alive = true;
+    api.timeline(runId).then(
+      (t) => alive && setTimeline(t.events),
+      () => alive && setTimeline(null),
+    );
+    return () => {
+      alive = false;
+    };
+  }, [api, runId, telemetryKey]);
+  const scenarios = useScenarios(api);
+  const scenario = scenarios.data?.find((s) => s.key === run?.scenario_key) ?? null;
+  const targetPetS = requestedPet(run, scenario);
+
   const { map } = useScenarioMap(api, run?.scenario_key ?? null);
   const colours = useMemo(() => new ParticipantColours(), []);
 
@@ -95,7 +115,15 @@ export function RunView({ api, runId }: Props) {
                     The run is still going: this is the record so far; it reloads when the run ends.
                   </p>
                 )}
-                <Replay telemetry={telemetry} map={map} colours={colours} />
+                <Replay
+                  telemetry={telemetry}
+                  map={map}
+                  colours={colours}
+                  events={timeline}
+                  targetPetS={targetPetS}
+                  commandPetS={commandedPet(run, targetPetS)}
+                  risk={scenario?.risk ?? null}
+                />
               </>
             )}
           </section>
