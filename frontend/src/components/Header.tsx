@@ -35,7 +35,9 @@ function ViewerLinks({ dashboards }: Pick<Props, "dashboards">) {
         {label} ↗
       </a>
     ) : (
-      <span className="muted">{label}: not running</span>
+      <span className="muted" title={`${label} is not running`}>
+        {label} off
+      </span>
     );
   return (
     <span className="viewer-links" data-testid="viewer-links">
@@ -57,16 +59,17 @@ export function Header({ session, field, link, now, route, dashboards, onLogout,
           className={`badge state-${state}${old ? " old" : ""}`}
           data-testid="field-state"
           data-state={state}
-          title={old ? "field status not updated recently" : undefined}
+          // The reason is in the field panel and here on hover: in the header it made the
+          // line wrap (a latched e-stop's reason is long).
+          title={
+            [field?.value.reason, old ? "field status not updated recently" : null]
+              .filter(Boolean)
+              .join("; ") || undefined
+          }
         >
           {state}
           {old ? " (old)" : ""}
         </span>
-        {field?.value.reason && (
-          <span className="field-reason" data-testid="field-reason">
-            {field.value.reason}
-          </span>
-        )}
       </div>
       {link && (
         <span className={`link link-${link}`} data-testid="link-status" data-state={link}>

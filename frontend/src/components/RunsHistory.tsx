@@ -106,7 +106,9 @@ export function RunsTable({ runs }: { runs: Run[] }) {
             </td>
             <td>{run.result?.first ?? DASH}</td>
             <td className="num">{formatSeconds(run.result?.min_predicted_psi_s)}</td>
-            <td className={run.abort_reason ? "error" : undefined}>{run.abort_reason ?? DASH}</td>
+            <td className={run.abort_reason ? "error reason-cell" : "reason-cell"}>
+              {run.abort_reason ?? DASH}
+            </td>
           </tr>
         ))}
       </tbody>

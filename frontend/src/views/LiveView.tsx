@@ -11,6 +11,7 @@ import { RunsHistory } from "../components/RunsHistory";
 import { SchedulePanel } from "../components/SchedulePanel";
 import { SpeedChart } from "../components/SpeedChart";
 import { usePolling } from "../lib/hooks";
+import { nextStep } from "../lib/nextStep";
 import { commandedPet, requestedPet } from "../lib/psi";
 import type { RunAction } from "../lib/runActions";
 import { useScenarios } from "../lib/scenarios";
@@ -73,6 +74,7 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
   const shownScenario = scenarios.data?.find((s) => s.key === mapKey) ?? null;
   const commandPetS = commandedPet(activeRun, targetPetS);
   const colours = useMemo(() => new ParticipantColours(), []);
+  const step = nextStep(field, activeRun, queue.data, userRole);
 
   const schedule = useCallback(
     async (req: CreateRunRequest) => {
@@ -102,8 +104,10 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
 
   return (
     <main className="dashboard">
-      <div className="col-left">
+      <div className="col-field">
         <FieldPanel field={store.field} now={now} />
+      </div>
+      <div className="col-left">
         <QueuePanel
           runs={queue.data}
           error={queue.error}
@@ -124,6 +128,15 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
           Live {activeRunId !== null ? `— run #${activeRunId}` : "— no active run"}
           {mapKey ? <span className="muted"> ({mapKey})</span> : null}
         </h2>
+        {step && (
+          <p
+            className={`next-step next-${step.tone}`}
+            data-testid="next-step"
+            data-tone={step.tone}
+          >
+            {step.text}
+          </p>
+        )}
         <LiveControls
           run={activeRun}
           field={field}
