@@ -58,7 +58,8 @@ def install(app: FastAPI, *, secret: str) -> None:
         response = await call_next(request)
         actor, role = _caller(request, secret)
         if request.url.path == "/api/auth/login":
-            actor = actor or "(login attempt)"
+            # Who logged in (set by the login route on success only); a refused one is unnamed.
+            actor = actor or getattr(request.state, "audit_actor", None) or "(failed login)"
         row = AuditRow(
             at=started,
             actor=actor,

@@ -52,7 +52,7 @@ async def login(
     """A bearer token; 401 for an unknown user or a wrong password (the same answer, in the same
     time), 429 with Retry-After after repeated failures for the account or the address."""
     assert settings.database_url is not None
-    return await service.login(
+    token = await service.login(
         database_url=settings.database_url,
         username=body.username,
         password=body.password,
@@ -61,6 +61,10 @@ async def login(
         known=known,
         settings=settings,
     )
+    # For the audit log (backend/audit/service.py): a login carries no token yet, and only a
+    # successful one may name its account (a failed one could name anything, a password too).
+    request.state.audit_actor = body.username
+    return token
 
 
 @auth.get("/me")

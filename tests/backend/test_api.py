@@ -123,6 +123,8 @@ def test_unknown_api_route_is_404_not_the_app(client: TestClient) -> None:
 
 def test_audit_log_records_every_command(client: TestClient) -> None:
     headers = login(client)
+    refused = client.post("/api/auth/login", json={"username": "admin", "password": "wrong"})
+    assert refused.status_code == 401
     _schedule(client, headers)
     client.post("/api/field/estop")  # refused: no token; still audited
     assert client.app.state.outbox.flush(5)  # type: ignore[attr-defined]  # rows follow replies
@@ -130,7 +132,9 @@ def test_audit_log_records_every_command(client: TestClient) -> None:
     paths = [(e["method"], e["path"], e["status"], e["actor"]) for e in entries]
     assert ("POST", "/api/runs", 201, "admin") in paths
     assert ("POST", "/api/field/estop", 401, None) in paths
-    assert any(p[1] == "/api/auth/login" for p in paths)
+    # A login names the account it logged into; a refused one names none (it could be anything).
+    assert ("POST", "/api/auth/login", 200, "admin") in paths
+    assert ("POST", "/api/auth/login", 401, "(failed login)") in paths
 
 
 def test_runs_filter_and_queue_reorder(client: TestClient) -> None:
