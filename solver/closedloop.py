@@ -28,7 +28,7 @@ from solver.game import (
     StackelbergPlanner,
 )
 from solver.game.reference import RouteSpeed
-from solver.metrics import pet_error
+from solver.metrics import NO_PET_TEXT, pet_error
 from solver.motion import MotionPlanner, SafeOutput
 from solver.pet import Passage, PetResult, passage, pet, predicted_passage, time_to_point
 from solver.result import PlannerSummary, RunResult, Spread, StandoffSummary
@@ -475,7 +475,7 @@ class RunLoop:
             )
             invalid_reason = f"standoff at the conflict area ({what})"
         elif measured is None:
-            invalid_reason = "a vehicle never passed the conflict area"
+            invalid_reason = NO_PET_TEXT
         out = RunResult(
             min_pet_s=None if measured is None else round(measured.pet_s, 3),
             signed_pet_s=None if measured is None else round(measured.signed_pet_s, 3),

@@ -373,6 +373,8 @@ def target_limit_violations(
 
 INVALID_NO_VUT = "vut-never-reached-conflict"
 INVALID_NO_PET = "no-pet"
+NO_PET_TEXT = "a vehicle never passed through the conflict area: no PET"
+"""The one wording of a run without a PET: the run's own result says it as the campaign does."""
 INVALID_DELTA = "game-hit-delta"
 INVALID_LIMITS = "target-limits"
 INVALID_STANDOFF = "standoff"
@@ -402,7 +404,7 @@ def run_validity(
     if not vut_entered_conflict:
         reasons.append((INVALID_NO_VUT, "the VUT never reached the conflict area"))
     elif signed_pet_s is None:
-        reasons.append((INVALID_NO_PET, "a vehicle never passed through the conflict area: no PET"))
+        reasons.append((INVALID_NO_PET, NO_PET_TEXT))
     if delta_reached:
         reasons.append(
             (INVALID_DELTA, f"the game reached δ = {delta_s:.0f} s before the conflict resolved")

@@ -143,6 +143,8 @@ export function MapCanvas({
       // Pixels cannot tell a browser test which line is a plan; this says how many are drawn.
       const drawn = String(s.plans.length);
       if (canvas.dataset.plans !== drawn) canvas.dataset.plans = drawn;
+      const vehicles = String(s.vehicles.length);
+      if (canvas.dataset.vehicles !== vehicles) canvas.dataset.vehicles = vehicles;
       for (const v of s.vehicles) {
         const [px, py] = toCanvas(view, v.pose.x, v.pose.y);
         if (px < 0 || py < 0 || px > cssW || py > cssH) {

@@ -52,7 +52,7 @@ export function PetChart({ store, colours, targetPetS, commandPetS = null, risk 
       colours={colours}
       series={series}
       windowS={PLANNER_WINDOW_S}
-      yLabel="predicted ψ (s), > 0: VUT first"
+      yLabel="predicted ψ (s)"
       yRange={petRange}
       bands={[
         ...(risk === null ? [] : [severeBand(risk)]),

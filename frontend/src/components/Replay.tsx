@@ -124,7 +124,7 @@ function ReplayChart({
               ctx.setLineDash([4 * dpr, 3 * dpr]);
               ctx.lineWidth = dpr;
               ctx.font = `${10 * dpr}px sans-serif`;
-              for (const e of events) {
+              events.forEach((e, i) => {
                 const x = u.valToPos(e.at, "x", true);
                 ctx.strokeStyle = EVENT_COLOURS[e.kind];
                 ctx.beginPath();
@@ -132,8 +132,12 @@ function ReplayChart({
                 ctx.lineTo(x, top + height);
                 ctx.stroke();
                 ctx.fillStyle = EVENT_COLOURS[e.kind];
-                ctx.fillText(e.label, x + 2 * dpr, top + 10 * dpr);
-              }
+                // Staggered over three rows, and left of the line near the right edge, so
+                // that events close together (e-stop, then the abort) stay readable.
+                const w = ctx.measureText(e.label).width;
+                const tx = x + w + 4 * dpr > left + width ? x - w - 2 * dpr : x + 2 * dpr;
+                ctx.fillText(e.label, tx, top + (10 + 11 * (i % 3)) * dpr);
+              });
               ctx.restore();
             },
           ],
@@ -452,7 +456,7 @@ export function Replay({
           colours={colours}
           t={t}
           span={span}
-          yLabel="predicted ψ (s), > 0: VUT first"
+          yLabel="predicted ψ (s)"
           testId="replay-pet-chart"
           events={shownEvents}
           bands={petBands}

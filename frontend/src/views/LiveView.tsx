@@ -1,6 +1,6 @@
 import { useCallback, useEffect, useMemo, useState } from "react";
 import type { ApiClient } from "../api/client";
-import type { CreateRunRequest } from "../api/types";
+import type { CreateRunRequest, Run } from "../api/types";
 import { FieldPanel } from "../components/FieldPanel";
 import { LiveControls } from "../components/LiveControls";
 import { LiveMap } from "../components/LiveMap";
@@ -11,6 +11,7 @@ import { RunsHistory } from "../components/RunsHistory";
 import { SchedulePanel } from "../components/SchedulePanel";
 import { SpeedChart } from "../components/SpeedChart";
 import { usePolling } from "../lib/hooks";
+import { withPushed } from "../lib/latestRun";
 import { nextStep } from "../lib/nextStep";
 import { commandedPet, requestedPet } from "../lib/psi";
 import type { RunAction } from "../lib/runActions";
@@ -53,7 +54,17 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
     refreshQueue();
     refreshRuns();
   }, [refreshQueue, refreshRuns]);
-  useEffect(() => store.onRun(refresh), [store, refresh]);
+  // The runs the stream pushed, so that a list fetched before a run ended cannot undo it.
+  const [pushed, setPushed] = useState<ReadonlyMap<number, Run>>(new Map());
+  useEffect(
+    () =>
+      store.onRun((run) => {
+        setPushed((m) => new Map(m).set(run.id, run));
+        refresh();
+      }),
+    [store, refresh],
+  );
+  const latestRuns = useMemo(() => withPushed(runs.data, pushed), [runs.data, pushed]);
   useEffect(() => store.onQueue(refreshQueue), [store, refreshQueue]);
   useEffect(() => store.onOpen(refresh), [store, refresh]);
 
@@ -166,7 +177,7 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
         </div>
       </section>
       <div className="col-bottom">
-        <RunsHistory runs={runs.data} error={runs.error} title="Latest runs" />
+        <RunsHistory runs={latestRuns} error={runs.error} title="Latest runs" />
       </div>
     </main>
   );
