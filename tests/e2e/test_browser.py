@@ -211,7 +211,9 @@ def test_troublemaker_run_live_and_in_history(
         re.compile(r"\b(rush|yield)\b"), timeout=30_000
     )
     expect(page.get_by_test_id("predicted-pet")).to_have_text(re.compile(r"^-?\d+\.\d+ s$"))
-    expect(page.get_by_test_id("requested-pet")).to_have_text(f" (ψ* {PSI_TARGET_S:.2f} s)")
+    expect(page.get_by_test_id("requested-pet")).to_have_text(
+        f" (ψ* {PSI_TARGET_S:.2f} s: VUT first by {PSI_TARGET_S:.2f} s)"
+    )
     expect(page.get_by_test_id("risk-gauge")).to_have_attribute("data-risk", re.compile(r"\d"))
     expect(page.get_by_test_id("planner-timing")).to_contain_text(re.compile(r"\d+ ms"))
     expect(page.get_by_test_id("map")).to_have_attribute("data-plans", re.compile(r"^[1-9]"))
@@ -241,7 +243,9 @@ def test_troublemaker_run_live_and_in_history(
     expect(page.get_by_test_id("replay-pet-chart")).to_be_visible(timeout=20_000)
     _scrub(page, 0.5)
     expect(page.get_by_test_id("replay-planner")).to_have_text(
-        re.compile(r"t1: predicted PET -?\d+\.\d\d s, (rush|yield)")
+        re.compile(
+            r"t1: predicted ψ -?\d+\.\d\d s \((VUT|target) first by \d+\.\d\d s\), (rush|yield)"
+        )
     )
     expect(page.get_by_test_id("replay-map")).to_have_attribute("data-plans", "1")
     page.screenshot(path=str(artifacts / "e2e-troublemaker-run.png"), full_page=True)

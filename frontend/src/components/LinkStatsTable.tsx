@@ -25,17 +25,17 @@ export function LinkStatsTable({ links }: Props) {
         <table className="dense">
           <thead>
             <tr>
-              <th>participant</th>
+              <th title="participant">id</th>
               <th>rate</th>
               <th>latency p50</th>
               <th>latency p99</th>
               <th>states</th>
               <th>lost</th>
-              <th>duplicates</th>
-              <th>restarts</th>
+              <th title="states received twice">dupl.</th>
+              <th title="restarts of the participant's link">restarts</th>
               <th>rtt p50</th>
               <th>rtt max</th>
-              <th>unacked</th>
+              <th title="commands not acknowledged">unack.</th>
             </tr>
           </thead>
           <tbody>

@@ -1,7 +1,7 @@
 // @vitest-environment node
 import { describe, expect, it } from "vitest";
 import { makeRun } from "../test/fixtures";
-import { formatPet, formatSeconds, formatTimestamp } from "./format";
+import { formatClock, formatPet, formatSeconds, formatTimestamp, formatValidity } from "./format";
 
 const result = (min_pet_s: number | null) => ({
   min_pet_s,
@@ -37,5 +37,26 @@ describe("formatTimestamp", () => {
     const d = new Date(2024, 2, 5, 7, 8, 9);
     expect(formatTimestamp(d.getTime() / 1000)).toBe("2024-03-05 07:08:09");
     expect(formatTimestamp(null)).toBe("—");
+  });
+});
+
+describe("one time format: local, 24 h", () => {
+  it("writes an afternoon time on the 24 h clock, with milliseconds where asked", () => {
+    const d = new Date(2026, 11, 19, 18, 45, 30, 438); // local 18:45:30.438
+    const unix = d.getTime() / 1000;
+    expect(formatClock(unix)).toBe("18:45:30");
+    expect(formatClock(unix, true)).toBe("18:45:30.438");
+    expect(formatTimestamp(unix)).toBe("2026-12-19 18:45:30");
+    expect(formatTimestamp(unix, true)).toBe("2026-12-19 18:45:30.438");
+    expect(formatClock(null)).toBe("—");
+  });
+});
+
+describe("formatValidity", () => {
+  it("is one wording for every page", () => {
+    expect(formatValidity(true)).toBe("valid");
+    expect(formatValidity(false, ["a", null, "b"])).toBe("invalid: a; b");
+    expect(formatValidity(false)).toBe("invalid: no reason given");
+    expect(formatValidity(null)).toBe("—");
   });
 });
