@@ -8,6 +8,7 @@ import {
   MIN_HALF_M,
   PARTICIPANT_MARGIN_M,
   panBy,
+  REFRAME_SLACK,
   toCanvas,
   toWorld,
   viewOf,
@@ -70,7 +71,7 @@ describe("frames: zoom and pan", () => {
 describe("frameAround: every participant in view by default", () => {
   it("is the intersection box (a little more) while everyone is inside it", () => {
     const f = frameAround([[0, -10]], null);
-    expect(f.halfM).toBeCloseTo(35 * 1.15);
+    expect(f.halfM).toBeCloseTo(35 * REFRAME_SLACK);
     expect(f.cx).toBeCloseTo(0);
   });
 

@@ -90,6 +90,9 @@ export function wheelFactor(deltaY: number, deltaMode: number): number {
   return Math.exp(-px * 0.0015);
 }
 
+/** How much wider than needed the map frames the participants when it has to move. */
+export const REFRAME_SLACK = 1.25;
+
 /** Room around each participant when the map frames them, m (a car length and then some). */
 export const PARTICIPANT_MARGIN_M = 8;
 
@@ -128,6 +131,11 @@ export function frameAround(
   if (current && contains(current, xmin, ymin, xmax, ymax) && current.halfM <= 2 * needHalf) {
     return current;
   }
-  // A little more than needed, so the next few samples fit without a move.
-  return { cx: (xmin + xmax) / 2, cy: (ymin + ymax) / 2, halfM: clampHalf(needHalf * 1.15) };
+  // A quarter more than needed, so that the next seconds of movement fit without a move (each
+  // move redraws the static layer: a slow frame).
+  return {
+    cx: (xmin + xmax) / 2,
+    cy: (ymin + ymax) / 2,
+    halfM: clampHalf(needHalf * REFRAME_SLACK),
+  };
 }
