@@ -503,6 +503,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/runs/{run_id}/events": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Timeline
+         * @description The run's timeline for the replay: armed, start, strategy switches, the rationality
+         *     check, the baseline's trigger, e-stops and the end, each with its time (unix s).
+         */
+        get: operations["get_timeline_api_runs__run_id__events_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/runs/{run_id}/links": {
         parameters: {
             query?: never;
@@ -1128,6 +1149,7 @@ export interface components {
                 [key: string]: unknown;
             } | null;
             outcome?: components["schemas"]["RunEnd"] | null;
+            overlap?: components["schemas"]["OverlapRecord"] | null;
             /** Params */
             params?: {
                 [key: string]: number;
@@ -1703,6 +1725,21 @@ export interface components {
              */
             source: string;
         };
+        /**
+         * OverlapRecord
+         * @description Both in the conflict area at once (solver.pet.Overlap), on the run's clock (s).
+         */
+        OverlapRecord: {
+            /**
+             * Started By
+             * @enum {string}
+             */
+            started_by: "vut" | "target";
+            /** T End S */
+            t_end_s?: number | null;
+            /** T Start S */
+            t_start_s: number;
+        };
         /** OwnPasswordRequest */
         OwnPasswordRequest: {
             /** New Password */
@@ -1840,8 +1877,17 @@ export interface components {
                 number,
                 number
             ][];
-            /** Predicted Pet S */
+            /**
+             * Predicted Pet S
+             * @description The predicted PET (s), unsigned as in ``min_predicted_pet_s``.
+             */
             predicted_pet_s: number | null;
+            /**
+             * Predicted Psi S
+             * @description The predicted signed PET ψ (s; > 0: the VUT passes first, < 0: the target does); None
+             *     without a prediction or from a worker that predates it.
+             */
+            predicted_psi_s: number | null;
             /** Run Id */
             run_id: number;
             /**
@@ -1874,6 +1920,11 @@ export interface components {
             ][][];
             /** Predicted Pet S */
             predicted_pet_s: (number | null)[];
+            /**
+             * Predicted Psi S
+             * @description The predicted signed PET ψ (s; > 0: the VUT first) at each frame.
+             */
+            predicted_psi_s?: (number | null)[];
             /** Strategy */
             strategy: (string | null)[];
             /** T */
@@ -2150,6 +2201,8 @@ export interface components {
             min_pet_s?: number | null;
             /** Min Predicted Pet S */
             min_predicted_pet_s?: number | null;
+            /** Min Predicted Psi S */
+            min_predicted_psi_s?: number | null;
             /** Pet Error S */
             pet_error_s?: number | null;
             planner?: components["schemas"]["PlannerSummary"] | null;
@@ -2215,6 +2268,13 @@ export interface components {
             t_end: number | null;
             /** T Start */
             t_start: number | null;
+        };
+        /** RunTimeline */
+        RunTimeline: {
+            /** Events */
+            events: components["schemas"]["TimelineEvent"][];
+            /** Run Id */
+            run_id: number;
         };
         /**
          * RunVerdict
@@ -2418,6 +2478,20 @@ export interface components {
         StopRequest: {
             /** Reason */
             reason?: string | null;
+        };
+        /** TimelineEvent */
+        TimelineEvent: {
+            /** At */
+            at: number;
+            /** Detail */
+            detail?: string | null;
+            /**
+             * Kind
+             * @enum {string}
+             */
+            kind: "scheduled" | "armed" | "start" | "strategy" | "trigger" | "rationality_check" | "estop" | "end";
+            /** Label */
+            label: string;
         };
         /** TokenResponse */
         TokenResponse: {
@@ -3275,6 +3349,37 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["RunOut"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    get_timeline_api_runs__run_id__events_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunTimeline"];
                 };
             };
             /** @description Validation Error */

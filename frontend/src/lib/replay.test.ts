@@ -1,7 +1,15 @@
 // @vitest-environment node
 import { describe, expect, it } from "vitest";
 import type { TelemetrySeries } from "../api/types";
-import { coverage, indexAtOrBefore, plannerAt, poseAt, replaySpan } from "./replay";
+import {
+  coverage,
+  FIRST_SAMPLE_LEAD_S,
+  indexAtOrBefore,
+  plannerAt,
+  poseAt,
+  poseToShow,
+  replaySpan,
+} from "./replay";
 
 function series(ts: number[], extra: Partial<TelemetrySeries> = {}): TelemetrySeries {
   return {
@@ -63,6 +71,16 @@ describe("poseAt", () => {
   });
 });
 
+describe("poseToShow", () => {
+  it("shows a participant at its first sample just before it: the replay's first frame", () => {
+    const s = series([10, 10.05]);
+    expect(poseToShow(s, 9.98)?.x).toBe(20);
+    expect(poseToShow(s, 9.98)?.age_s).toBe(0);
+    expect(poseToShow(s, 10 - FIRST_SAMPLE_LEAD_S - 0.1)).toBeNull();
+    expect(poseToShow(s, 10.025)?.x).toBeCloseTo(20.05);
+  });
+});
+
 describe("replaySpan and coverage", () => {
   it("uses the run's start and end, else the samples", () => {
     const tel = { run_id: 1, t_start: 5, t_end: 9, participants: { a: series([6, 7]) } };
@@ -82,6 +100,7 @@ describe("plannerAt", () => {
   const series = {
     t: [10, 10.1, 10.2],
     predicted_pet_s: [2.5, null, 2.1],
+    predicted_psi_s: [-2.5, null, -2.1],
     strategy: ["yield", "yield", "rush"],
     cycle_ms: [5, 6, 7],
     plan_xy: [[[0, 0] as [number, number]], [], [[1, 1] as [number, number]]],
@@ -90,11 +109,12 @@ describe("plannerAt", () => {
   it("is the latest frame at or before the time", () => {
     expect(plannerAt(series, 10.15, 1)).toEqual({
       t: 10.1,
-      predicted_pet_s: null,
+      predicted_psi_s: null,
       strategy: "yield",
       plan: [],
     });
     expect(plannerAt(series, 10.2, 1)?.strategy).toBe("rush");
+    expect(plannerAt(series, 10.05, 1)?.predicted_psi_s).toBe(-2.5);
   });
 
   it("carries nothing forward before the planner started or after it fell silent", () => {

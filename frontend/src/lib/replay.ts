@@ -79,6 +79,23 @@ export function poseAt(s: TelemetrySeries, t: number): ReplayPose | null {
   };
 }
 
+/** How far ahead of `t` a participant's first sample may be and still show at `t`, s. */
+export const FIRST_SAMPLE_LEAD_S = 1;
+
+/**
+ * The pose to draw at `t`: {@link poseAt}, or, just before a participant's first sample (the
+ * run's start precedes its first recorded state by up to a cycle), that first sample: the
+ * replay's first frame shows everyone where they started. Null before that.
+ */
+export function poseToShow(s: TelemetrySeries, t: number): ReplayPose | null {
+  const pose = poseAt(s, t);
+  if (pose !== null || s.t.length === 0) return pose;
+  const first = s.t[0] as number;
+  if (first - t > FIRST_SAMPLE_LEAD_S) return null;
+  const p = poseAt(s, first);
+  return p === null ? null : { ...p, t, age_s: 0 };
+}
+
 /** The time span to scrub over: the run's start and end, else the samples' extent. */
 export function replaySpan(tel: RunTelemetry): [number, number] | null {
   let lo = Number.POSITIVE_INFINITY;
@@ -110,7 +127,8 @@ export function coverage(tel: RunTelemetry): Record<string, { samples: number; m
 /** One planner frame of a run, as the replay shows it. */
 export interface PlannerFrame {
   t: number;
-  predicted_pet_s: number | null;
+  /** The predicted signed PET ψ (s; > 0: the VUT first). */
+  predicted_psi_s: number | null;
   strategy: string | null;
   plan: Point[];
 }
@@ -124,7 +142,7 @@ export function plannerAt(s: PlannerSeries, t: number, maxAgeS: number): Planner
   if (i < 0 || t - (s.t[i] as number) > maxAgeS) return null;
   return {
     t: s.t[i] as number,
-    predicted_pet_s: s.predicted_pet_s[i] ?? null,
+    predicted_psi_s: s.predicted_psi_s?.[i] ?? null,
     strategy: s.strategy[i] ?? null,
     plan: s.plan_xy[i] ?? [],
   };

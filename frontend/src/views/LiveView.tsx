@@ -1,6 +1,6 @@
 import { useCallback, useEffect, useMemo, useState } from "react";
 import type { ApiClient } from "../api/client";
-import type { CreateRunRequest } from "../api/types";
+import type { CreateRunRequest, Run } from "../api/types";
 import { FieldPanel } from "../components/FieldPanel";
 import { LiveControls } from "../components/LiveControls";
 import { LiveMap } from "../components/LiveMap";
@@ -11,6 +11,8 @@ import { RunsHistory } from "../components/RunsHistory";
 import { SchedulePanel } from "../components/SchedulePanel";
 import { SpeedChart } from "../components/SpeedChart";
 import { usePolling } from "../lib/hooks";
+import { withPushed } from "../lib/latestRun";
+import { nextStep } from "../lib/nextStep";
 import { commandedPet, requestedPet } from "../lib/psi";
 import type { RunAction } from "../lib/runActions";
 import { useScenarios } from "../lib/scenarios";
@@ -52,7 +54,17 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
     refreshQueue();
     refreshRuns();
   }, [refreshQueue, refreshRuns]);
-  useEffect(() => store.onRun(refresh), [store, refresh]);
+  // The runs the stream pushed, so that a list fetched before a run ended cannot undo it.
+  const [pushed, setPushed] = useState<ReadonlyMap<number, Run>>(new Map());
+  useEffect(
+    () =>
+      store.onRun((run) => {
+        setPushed((m) => new Map(m).set(run.id, run));
+        refresh();
+      }),
+    [store, refresh],
+  );
+  const latestRuns = useMemo(() => withPushed(runs.data, pushed), [runs.data, pushed]);
   useEffect(() => store.onQueue(refreshQueue), [store, refreshQueue]);
   useEffect(() => store.onOpen(refresh), [store, refresh]);
 
@@ -73,6 +85,7 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
   const shownScenario = scenarios.data?.find((s) => s.key === mapKey) ?? null;
   const commandPetS = commandedPet(activeRun, targetPetS);
   const colours = useMemo(() => new ParticipantColours(), []);
+  const step = nextStep(field, activeRun, queue.data, userRole);
 
   const schedule = useCallback(
     async (req: CreateRunRequest) => {
@@ -102,7 +115,7 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
 
   return (
     <main className="dashboard">
-      <div className="col-left">
+      <div className="col-field">
         <FieldPanel
           field={store.field}
           now={now}
@@ -110,6 +123,8 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
           onConfirmGo={(run, generation) => api.confirmGoNoGo(run, generation)}
           onStopParticipant={(pid) => api.stopParticipant(pid)}
         />
+      </div>
+      <div className="col-left">
         <QueuePanel
           runs={queue.data}
           error={queue.error}
@@ -130,6 +145,15 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
           Live {activeRunId !== null ? `— run #${activeRunId}` : "— no active run"}
           {mapKey ? <span className="muted"> ({mapKey})</span> : null}
         </h2>
+        {step && (
+          <p
+            className={`next-step next-${step.tone}`}
+            data-testid="next-step"
+            data-tone={step.tone}
+          >
+            {step.text}
+          </p>
+        )}
         <LiveControls
           run={activeRun}
           field={field}
@@ -159,7 +183,7 @@ export function LiveView({ api, store, probe, userRole, now }: Props) {
         </div>
       </section>
       <div className="col-bottom">
-        <RunsHistory runs={runs.data} error={runs.error} title="Latest runs" />
+        <RunsHistory runs={latestRuns} error={runs.error} title="Latest runs" />
       </div>
     </main>
   );
