@@ -31,8 +31,9 @@ from solver.game.reference import RouteSpeed
 from solver.metrics import pet_error
 from solver.motion import MotionPlanner, SafeOutput
 from solver.pet import Passage, passage, pet, predicted_passage, time_to_point
-from solver.result import PlannerSummary, RunResult, Spread, StandoffSummary
+from solver.result import PlannerSummary, RunResult, ShieldSummary, Spread, StandoffSummary
 from solver.scenario import ConcreteScenario, ParticipantSpec
+from solver.shield import Area, Shield, ShieldConfig, ShieldResult, VutState
 from solver.standoff import CLEAR_ACCEL_MPS2, CLEAR_SPEED_MPS, Approach, Standoff, StandoffMonitor
 from solver.trajectory import Trajectory, TrajectoryLimits, speed_profile
 
@@ -48,6 +49,9 @@ DEFAULT_TARGET_PET_S = -1.5
 DEFAULT_VUT_CRUISE_MPS = 8.0
 TARGET_L_MAX_M = 0.5
 """Largest lateral offset a target plan may use (m), within its lane."""
+SHIELD_COUNT_WITHIN_S = 0.5
+"""A shield intervention is counted when the trajectory sent departs from the plan within this
+long (s): the target's drive responds in 0.3 s, so a later departure is still replanned."""
 ACCEL_WINDOW_S = 0.3
 """A participant's acceleration is the slope of its speed over this last stretch (s)."""
 
@@ -90,6 +94,8 @@ class StepOutput:
     """True when a target was sent its previous trajectory shifted (solver or motion failure)."""
     alarm: str | None = None
     """Something the operator must see now (a standoff at the conflict area), else None."""
+    shield: dict[str, ShieldResult] = field(default_factory=dict)
+    """Per target, what the safety shield did with this cycle's trajectory (solver.shield)."""
 
 
 @dataclass
@@ -149,9 +155,12 @@ class RunLoop:
         t_start_s: float,
         game_config: GameConfig | None = None,
         psi_command_s: float | None = None,
+        shield_config: ShieldConfig | None = None,
     ) -> None:
         """``psi_command_s``: the ψ the game aims at when it is not the run's ψ* (a campaign's
-        run-to-run calibration, solver.calibration); the PET error is always against ψ*."""
+        run-to-run calibration, solver.calibration); the PET error is always against ψ*.
+        ``shield_config``: the safety shield's assumptions about the VUT (solver.shield); every
+        trajectory of every method passes it."""
         if method not in METHODS:
             raise ValueError(f"method {method!r} is not one of {', '.join(METHODS)}")
         self.concrete = concrete
@@ -177,9 +186,20 @@ class RunLoop:
         self._games: dict[str, _TargetGame] = {}
         self._log = _PlannerLog()
         self._standoffs = {t.id: StandoffMonitor(t.id) for t in self.scenario.targets}
+        config = game_config or GameConfig()
         if method == "troublemaker":
-            config = game_config or GameConfig()
             self._games = {t.id: _TargetGame(self, t, config) for t in self.scenario.targets}
+        # The target's own limits, whichever method plans for it.
+        lim = config.leader
+        self._shield = Shield(
+            TrajectoryLimits(
+                a_min_mps2=lim.a_min_mps2, a_max_mps2=lim.a_max_mps2, v_max_mps=lim.v_max_mps
+            ),
+            shield_config or ShieldConfig(vut_speed_max_mps=max(self.vut_cruise_mps, 0.0)),
+        )
+        self._shield_log: list[tuple[float, str, ShieldResult]] = []
+        self._sent: dict[str, Trajectory] = {}
+        """The trajectory each target was sent last."""
 
     # -- input -----------------------------------------------------------------------------
     def observe(
@@ -207,6 +227,7 @@ class RunLoop:
         vut = self.scenario.vut
         vut_latest = self.tracks[vut.id].latest
         trajectories: dict[str, Trajectory] = {}
+        shielded: dict[str, ShieldResult] = {}
         predicted: float | None = None
         for target in self.scenario.targets:
             latest = self.tracks[target.id].latest
@@ -239,10 +260,20 @@ class RunLoop:
             standoff = self._standoff_trajectory(target.id, t_s)
             if standoff is not None:
                 trajectories[target.id] = standoff
+            shielded[target.id] = self._shielded(target.id, trajectories[target.id], t_s)
+            trajectories[target.id] = shielded[target.id].trajectory
         if predicted is not None:
             self.predicted_pets.append((t_s, predicted))
         done, reason = self._finished(t_s)
-        return StepOutput(trajectories, predicted, "baseline", done, reason, alarm=self._alarm(t_s))
+        return StepOutput(
+            trajectories,
+            predicted,
+            "baseline",
+            done,
+            reason,
+            alarm=self._alarm(t_s),
+            shield=shielded,
+        )
 
     def _frenet(self, participant: str, t_s: float) -> FrenetState | None:
         """The latest observed state, moved on to t_s at its speed (s, s_dot, l; l_dot = 0)."""
@@ -256,6 +287,7 @@ class RunLoop:
     def _step_troublemaker(self, t_s: float) -> StepOutput:
         vut = self._frenet(self.scenario.vut.id, t_s)
         trajectories: dict[str, Trajectory] = {}
+        shielded: dict[str, ShieldResult] = {}
         strategy: str | None = None
         psi: float | None = None
         fallback = False
@@ -302,6 +334,11 @@ class RunLoop:
             held = self._standoff_trajectory(target_id, t_s)
             if held is not None:
                 traj = game.output.override(held)
+            shield = shielded[target_id] = self._shielded(target_id, traj, t_s)
+            if shield.action != "pass":
+                # What a later failure falls back to must be what was sent, not the plan the
+                # shield refused.
+                traj = game.output.override(shield.trajectory)
             game.last = traj
             fallback = fallback or result.fallback
             trajectories[target_id] = traj
@@ -331,7 +368,41 @@ class RunLoop:
             predicted_signed_pet_s=psi,
             fallback=fallback,
             alarm=self._alarm(t_s),
+            shield=shielded,
         )
+
+    # -- the safety shield (solver.shield) -----------------------------------------------------
+    def _shielded(self, target_id: str, traj: Trajectory, t_s: float) -> ShieldResult:
+        """``traj`` through the shield, against the VUT's latest measured state (not moved on:
+        the shield counts its age as reaction time); a stop ramps from the acceleration the
+        target is executing (that of the trajectory sent last)."""
+        vut_id = self.scenario.vut.id
+        track = self.tracks[vut_id]
+        vut: VutState | None = None
+        if track.t:
+            occ_vut = self.scenario.occupancy(vut_id, target_id)
+            vut = VutState(
+                t_s=track.t[-1],
+                # Its furthest measured arc length: a noisy sample never moves it back.
+                s_m=max(track.s[-16:]),
+                speed_mps=track.speed[-1],
+                s_in_m=occ_vut.s_in_m,
+                s_out_m=occ_vut.s_out_m,
+                accel_mps2=track.accel(),
+            )
+        occ = self.scenario.occupancy(target_id)
+        out = self._shield.apply(
+            traj,
+            Area(occ.s_in_m, occ.s_out_m),
+            vut,
+            t_s,
+            a_now_mps2=self._planned_accel(self._sent.get(target_id), t_s),
+        )
+        self._sent[target_id] = out.trajectory
+        # Counted when what the target does next changes, not when only a far end is cut.
+        if out.departs_s is not None and out.departs_s <= t_s + SHIELD_COUNT_WITHIN_S:
+            self._shield_log.append((t_s, target_id, out))
+        return out
 
     # -- standoff (solver.standoff) ----------------------------------------------------------
     def _approach(self, participant: str, t_s: float, target: str) -> Approach | None:
@@ -473,6 +544,13 @@ class RunLoop:
             ),
             trigger_t_s=self.triggers[target].triggered_at_s if self.method == "baseline" else None,
             samples={pid: len(track.t) for pid, track in self.tracks.items()},
+            shield=ShieldSummary(
+                stops=sum(1 for _, _, r in self._shield_log if r.action == "stop"),
+                commits=sum(1 for _, _, r in self._shield_log if r.action == "commit"),
+                first_at_s=round(self._shield_log[0][0] - self.t_start_s, 3)
+                if self._shield_log
+                else None,
+            ),
         )
         if self.method == "troublemaker":
             out = self._troublemaker_result(out)

@@ -55,6 +55,19 @@ class StandoffSummary:
 
 
 @dataclass(frozen=True)
+class ShieldSummary:
+    """What the safety shield (solver.shield) did to the targets' trajectories over the run."""
+
+    stops: int = 0
+    """Cycles in which a target was made to stop before the area (its trajectory departing
+    from the plan within 0.5 s, solver.closedloop.SHIELD_COUNT_WITHIN_S)."""
+    commits: int = 0
+    """Cycles in which a target that could no longer stop was made to clear the area."""
+    first_at_s: float | None = None
+    """When it first replaced a trajectory (s since the run's start); None: never."""
+
+
+@dataclass(frozen=True)
 class RunResult:
     """The run's measured outcome (PET over the conflict area with the first target).
 
@@ -87,6 +100,7 @@ class RunResult:
     """Whether the game reached its rationality limit δ (then the metrics count the run
     invalid, solver.metrics.run_validity)."""
     rationality_check_t_s: float | None = None
+    shield: ShieldSummary = dataclasses.field(default_factory=ShieldSummary)
 
     def to_json(self) -> dict[str, Any]:
         """The result as stored (plain JSON)."""
@@ -97,6 +111,7 @@ class RunResult:
         """A stored result back; a key it lacks reads as None (False, empty), as an older or
         partial record has it; keys of others (``end_reason``, ``alarms``) are left out."""
         standoff, planner = data.get("standoff"), data.get("planner")
+        shield = data.get("shield")
         return cls(
             min_pet_s=data.get("min_pet_s"),
             signed_pet_s=data.get("signed_pet_s"),
@@ -125,4 +140,5 @@ class RunResult:
             interaction_start_s=data.get("interaction_start_s"),
             rationality_check_fired=bool(data.get("rationality_check_fired", False)),
             rationality_check_t_s=data.get("rationality_check_t_s"),
+            shield=ShieldSummary() if shield is None else ShieldSummary(**shield),
         )
