@@ -442,6 +442,12 @@ class RunLoop:
         return None
 
     @property
+    def shield_events(self) -> tuple[tuple[float, str, ShieldResult], ...]:
+        """Every cycle in which the shield changed what a target does next: (t, target,
+        what it did)."""
+        return tuple(self._shield_log)
+
+    @property
     def standoffs(self) -> dict[str, Standoff]:
         """The standoff of each target that had one (solver.standoff)."""
         return {k: m.standoff for k, m in self._standoffs.items() if m.standoff is not None}

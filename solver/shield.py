@@ -193,7 +193,7 @@ def vut_arrival_time(vut: VutState, cfg: ShieldConfig) -> float:
     if d <= 0.0:
         return vut.t_s
     v0, a = max(vut.speed_mps, 0.0), max(vut.accel_mps2, 0.0)
-    if a <= 0.0:
+    if a < 1e-6:  # a sensor's noise, not an acceleration (and no division by it)
         return vut.t_s + d / v0 if v0 > 0.0 else math.inf
     v_cap = max(cfg.vut_speed_max_mps, v0)
     t_cap = (v_cap - v0) / a
