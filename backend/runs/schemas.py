@@ -6,7 +6,7 @@ from pydantic import BaseModel, Field
 
 from backend.runs.states import RunState
 from backend.types import Key, Text
-from solver.result import PlannerSummary, StandoffSummary
+from solver.result import PlannerSummary, ShieldSummary, StandoffSummary
 
 
 class RunCreate(BaseModel):
@@ -52,6 +52,7 @@ class RunResultOut(BaseModel):
     interaction_start_s: float | None = None
     rationality_check_fired: bool | None = None
     rationality_check_t_s: float | None = None
+    shield: ShieldSummary | None = None
     end_reason: str | None = None
     alarms: list[AlarmOut] | None = None
 

@@ -87,11 +87,13 @@ def _realised(psi_target: float) -> Run:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("psi_target", [-2.0, 2.0, 3.0])
+@pytest.mark.parametrize("psi_target", [-2.0, 3.0, 4.0])
 def test_troublemaker_realises_the_requested_pet_far_better_than_the_baseline(
     baseline: RunResult, psi_target: float
 ) -> None:
-    # The baseline's PET is whatever its trigger gives (about -3.5 s here); the game aims at ψ*.
+    # The baseline's PET is whatever its trigger gives (+1.4 s here: the shield holds its
+    # target until the VUT, which could be at the area before the target has crossed, is
+    # through; -3.5 s before the shield); the game aims at ψ*.
     # ψ* near -1.5 s is not reachable against this VUT: it yields unless the target clears its
     # path at least 1.5 s before it arrives, and then restarts (docs/method.md §8).
     run = _realised(psi_target)
@@ -124,18 +126,20 @@ def test_a_deep_rush_is_realised_too() -> None:
 
 
 class _NeverEnters:
-    """A VUT that drives up to the conflict area, creeps on at 0.5 m/s from 8 m before it and
-    stops for good just before it.  It keeps moving while the target waits, so this is no
-    standoff (solver.standoff: both at rest): the game's δ must end the deadlock.  (A VUT that
-    stands before the area while the target waits is a standoff, which the target resolves
-    within 3 s: tests/sim/test_standoff_closed_loop.py.)"""
+    """A VUT that drives up to the conflict area, creeps on at 0.5 m/s from 11 m before it and
+    stops for good 3 m before it (nearer, the shield would never let the target pass: a VUT
+    at rest within ~2.3 m of the area could be in it before the target is through).  It keeps
+    moving while the target waits, so this is no standoff (solver.standoff: both at rest): the
+    game's δ must end the deadlock.  (A VUT that stands before the area while the target waits
+    is a standoff, which the target resolves within 3 s: tests/sim/test_standoff_closed_loop.py.)
+    """
 
     default_cruise_speed_mps = 6.0
 
     def __init__(self) -> None:
         occupancy = catalog.get("left-turn").occupancy("vut", "t1")
-        self._creep_at_m = occupancy.s_in_m - 8.0
-        self._stop_at_m = occupancy.s_in_m - 0.5
+        self._creep_at_m = occupancy.s_in_m - 11.0
+        self._stop_at_m = occupancy.s_in_m - 3.0
 
     def reset(self) -> None:
         pass
@@ -207,11 +211,14 @@ def test_a_target_standing_in_the_area_creeps_out_and_stops_if_the_vut_comes(
     assert creep.v[0] < 0.3 and 0.9 < creep.v[-1] <= 1.0 + 1e-9
     assert creep.s[-1] > creep.s[0] + 1.0  # it drives on, out of the area
     assert not out.done
-    # The VUT moves off towards the area: the target brakes to a standstill, the run ends.
+    # The VUT moves off towards the area: the standoff gives up, the run ends, and the target,
+    # in the VUT's path, does not stand there: the shield has it clear the area at full
+    # acceleration (solver/shield.py, commit; docs/method.md §11).
     _observe_at(loop, 8.08, {"t1": (target_in + 1.5, 0.8), "vut": (vut_in - 0.3, 1.0)})
     out = loop.step(8.1)
-    stop = out.trajectories["t1"]
-    assert stop.v[-1] == 0.0 and np.all(np.diff(stop.v) <= 1e-12)
+    assert out.shield["t1"].action == "commit"
+    clear = out.trajectories["t1"]
+    assert np.all(np.diff(clear.v) >= -1e-12) and clear.s[-1] > scenario.occupancy("t1").s_out_m
     assert out.done and out.done_reason == (
         "standoff at the conflict area: target t1 stopped clearing, the VUT moved towards its"
         " path; run stopped"

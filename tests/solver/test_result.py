@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from solver.result import PlannerSummary, RunResult, Spread, StandoffSummary
+from solver.result import PlannerSummary, RunResult, ShieldSummary, Spread, StandoffSummary
 
 TROUBLEMAKER = RunResult(
     min_pet_s=1.2,
@@ -62,7 +62,15 @@ def test_the_keys_are_those_the_result_always_had() -> None:
         "interaction_start_s",
         "rationality_check_fired",
         "rationality_check_t_s",
+        "shield",
     ]
+
+
+def test_the_shields_summary_round_trips_and_an_older_record_has_none() -> None:
+    result = dataclasses.replace(TROUBLEMAKER, shield=ShieldSummary(stops=3, commits=1,
+                                                                    first_at_s=4.2))  # fmt: skip
+    assert RunResult.from_json(result.to_json()) == result
+    assert RunResult.from_json({"signed_pet_s": 1.0}).shield == ShieldSummary()
 
 
 def test_a_partial_record_reads_with_defaults() -> None:

@@ -33,7 +33,7 @@ DT = 0.1
 
 def drive(
     s0: float, v0: float, v_goal: float, *, t0: float = 0.0, accel: float = 2.0
-) -> Trajectory:  # noqa: E501
+) -> Trajectory:
     """A plan that drives on towards (and through) the area: what a careless planner sends."""
     return speed_profile(
         t0_s=t0, s0_m=s0, v0_mps=v0, v_goal_mps=v_goal, accel_max_mps2=accel,

@@ -1767,6 +1767,7 @@ export interface components {
             samples?: {
                 [key: string]: number;
             } | null;
+            shield?: components["schemas"]["ShieldSummary"] | null;
             /** Signed Pet S */
             signed_pet_s?: number | null;
             /** Standoff */
@@ -1867,6 +1868,24 @@ export interface components {
             online: boolean;
             /** T */
             t: number;
+        };
+        /**
+         * ShieldSummary
+         * @description What the safety shield (solver.shield) did to the targets' trajectories over the run.
+         */
+        ShieldSummary: {
+            /**
+             * Commits
+             * @default 0
+             */
+            commits: number;
+            /** First At S */
+            first_at_s?: number | null;
+            /**
+             * Stops
+             * @default 0
+             */
+            stops: number;
         };
         /**
          * SiteOut
