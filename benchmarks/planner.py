@@ -34,6 +34,7 @@ from solver.game import (
     StackelbergPlanner,
 )
 from solver.motion import MotionPlanner, SafeOutput, TrajectoryLimits
+from solver.shield import Area, Shield, ShieldConfig, VutState
 
 CYCLES_PER_CONDITION = 20
 CYCLE_S = 0.1
@@ -81,6 +82,8 @@ def run_planner_bench(
         a_min_mps2=lim.a_min_mps2, a_max_mps2=lim.a_max_mps2, v_max_mps=lim.v_max_mps
     )
     output = SafeOutput(MotionPlanner(limits, output_dt_s=CYCLE_S))
+    shield = Shield(limits, ShieldConfig(vut_speed_max_mps=10.0))
+    shield_actions = {"pass": 0, "stop": 0, "commit": 0}
     load_before = os.getloadavg()
     cycle_ms: list[float] = []
     first_ms: list[float] = []
@@ -104,7 +107,7 @@ def run_planner_bench(
         v_cruise = float(rng.uniform(6.0, 10.0))
         xl = np.array([0.0, rng.uniform(0.0, 4.0)])
         xf = np.array([0.0, rng.uniform(4.0, 10.0)])
-        a_f = 0.0
+        a_f = a_sent = 0.0
         planner.reset()
         output.reset()
         for k in range(cycles_per_condition):
@@ -127,6 +130,17 @@ def run_planner_bench(
                 failed_cycles += 1
             toc = time.perf_counter()
             sent = output.accept(game, geo, t, "game failed", s_now_m=xl[0], v_now_mps=xl[1])
+            # The safety shield, as RunLoop applies it to every trajectory (solver.shield).
+            vut_state = VutState(t_s=t, s_m=float(xf[0]), speed_mps=float(xf[1]),
+                                 s_in_m=geo.follower_in_m, s_out_m=geo.follower_out_m,
+                                 accel_mps2=a_f)  # fmt: skip
+            guarded = shield.apply(
+                sent.trajectory, Area(geo.leader_in_m, geo.leader_out_m), vut_state, t,
+                a_now_mps2=a_sent,
+            )  # fmt: skip
+            if guarded.action != "pass":
+                output.override(guarded.trajectory)
+            shield_actions[guarded.action] += 1
             elapsed_ms = 1e3 * (time.perf_counter() - tic)
             (first_ms if k == 0 else cycle_ms).append(elapsed_ms)
             game_ms.append(1e3 * (toc - tic))
@@ -141,8 +155,9 @@ def run_planner_bench(
                 rec["stationarity"].append(st.stationarity)
                 rec["complementarity"].append(st.complementarity)
             # The target follows what was sent; the VUT drives on its own.
-            traj = sent.trajectory
+            traj = guarded.trajectory
             a_l = float(np.interp(t, traj.t, traj.a))
+            a_sent = float(np.interp(t + CYCLE_S, traj.t, traj.a))
             a_f = _vut_accel(xf[0], xf[1], xl[0], xl[1], geo)
             dt = CYCLE_S
             xl = np.array([xl[0] + dt * xl[1] + 0.5 * dt**2 * a_l, max(xl[1] + dt * a_l, 0.0)])
@@ -186,7 +201,9 @@ def run_planner_bench(
             "load_avg_1_5_15_after": [round(x, 2) for x in os.getloadavg()],
             "wall_s": round(wall_s, 1),
         },
-        "note": "cycle_ms = game (both strategies) + motion planning + safe output, wall time",
+        "shield_actions": shield_actions,
+        "note": "cycle_ms = game (both strategies) + motion planning + safe output + safety"
+        " shield, wall time",
     }
 
 
