@@ -29,8 +29,9 @@ to rest, inside the 3 s the issue asks for, ``RESOLVE_WITHIN_S``):
   touches the target's corridor exactly when its arc length is inside its own occupancy interval
   (solver/conflict.py), so a VUT at least ``CLEAR_MARGIN_M`` before its entry is outside every
   part of the target's path, ahead included; a crawl through the area cannot reach it.  The
-  condition is checked every cycle: if the VUT moves into that margin, the target stops and the
-  run ends (*unresolved*).
+  condition is checked every cycle: if the VUT moves into that margin, the run ends
+  (*unresolved*); the safety shield (solver.shield), which every trajectory passes, then has
+  the target clear the area at full acceleration rather than stand in the VUT's path.
 - *hold* — the target is in the area and the VUT is in or at its edge: driving on could hit it
   and the target cannot back out, so the target holds and the run ends at once (*unresolved*).
 
