@@ -54,4 +54,36 @@ describe("nextStep", () => {
       "An instructor must press Confirm re-arm",
     );
   });
+
+  it("asks for the go/no-go a run waits for, and says why it cannot be given", () => {
+    const queued = makeRun({ id: 9, state: "queued" });
+    const gonogo = {
+      run_id: 9,
+      generation: 4,
+      go: true,
+      reason: null,
+      required: true,
+      confirmed: false,
+      confirmed_by: null,
+      confirmed_at: null,
+      participants: [],
+    };
+    expect(nextStep(field({ gonogo }), null, [queued], "instructor")).toEqual({
+      tone: "do",
+      text: "Run #9 waits for its go/no-go: check it and press Confirm go.",
+    });
+    expect(nextStep(field({ gonogo }), null, [queued], "operator")?.text).toContain(
+      "an instructor must check it and confirm",
+    );
+    const red = { ...gonogo, go: false, reason: "t1: no RTK fix (float)" };
+    expect(nextStep(field({ gonogo: red }), null, [queued], "instructor")).toEqual({
+      tone: "wait",
+      text: "Run #9: no-go (t1: no RTK fix (float)). It arms once every check is green and an instructor confirms.",
+    });
+    // Confirmed, or not required: the usual next step.
+    const done = { ...gonogo, confirmed: true };
+    expect(nextStep(field({ gonogo: done }), null, [queued], "instructor")?.text).toMatch(
+      /^Run #9 is next/,
+    );
+  });
 });

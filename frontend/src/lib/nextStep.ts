@@ -48,6 +48,20 @@ export function nextStep(
       text: `Run #${active?.id ?? field.active_run_id} is armed. ${who(instructor, "press Start", "instructor")}.`,
     };
   }
+  const go = field.gonogo;
+  if (go?.required && go.run_id != null && !go.confirmed) {
+    return go.go
+      ? {
+          tone: "do",
+          text: `Run #${go.run_id} waits for its go/no-go: ${
+            instructor ? "check it and press Confirm go" : "an instructor must check it and confirm"
+          }.`,
+        }
+      : {
+          tone: "wait",
+          text: `Run #${go.run_id}: no-go (${go.reason ?? "a check is red"}). It arms once every check is green and an instructor confirms.`,
+        };
+  }
   const waiting = (queue ?? []).filter((r) => r.state === "queued");
   if (waiting.length > 0) {
     return {
