@@ -212,6 +212,14 @@ class CampaignSummary(BaseModel):
     severe_conflict_rate: float | None
     severe_conflict_ci: list[float] | None
     collisions: int
+    collisions_started_by_target: int = 0
+    """Collisions where the target moved into the VUT (docs/metrics.md): never, with the shield."""
+    collisions_started_by_vut: int = 0
+    overlaps: int = 0
+    """Runs where both were in the conflict area at once (invalid, reason ``overlap``)."""
+    overlaps_started_by_target: int = 0
+    target_limit_runs: int = 0
+    """Runs where a target broke its motion limits."""
     p_severe_under_p: EstimateOut | None = None
     """Present when every valid run has a weight and there are at least two."""
     unmeasured_run_ids: list[int]

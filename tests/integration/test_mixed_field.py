@@ -53,6 +53,7 @@ class VboxInTheVut:
         self.gateway = gateway
         self.stop = threading.Event()
         self.started_at: float | None = None
+        self.s_end = self.s0
         self.thread = threading.Thread(target=self._run, daemon=True)
 
     def _fix(self, t: float, s: float, v: float, a: float) -> GnssFix:
@@ -72,6 +73,7 @@ class VboxInTheVut:
         s = self.s0 + np.where(
             t < t_acc, 0.5 * ACCEL_MPS2 * t * t, 0.5 * CRUISE_MPS * t_acc + CRUISE_MPS * (t - t_acc)
         )
+        self.s_end = float(s[-1])
         xy = self.route.point_at(s)
         lat, lon, alt = SITE.to_wgs84(xy[:, 0], xy[:, 1], np.zeros_like(s))
         yaw = self.route.yaw_at(s)
@@ -102,6 +104,13 @@ class VboxInTheVut:
             if self.stop.wait(max(0.0, fix.t - time.time())):
                 return
             self.gateway.feed(fix)
+        # The drive is over, the VBOX is not: it goes on reporting where the VUT stopped (the
+        # run may outlast the log, e.g. while the target waits to cross behind the VUT).
+        next_t = time.monotonic()
+        while not self.stop.is_set():
+            self.gateway.feed(self._fix(time.time(), self.s_end, 0.0, 0.0))
+            next_t += 1.0 / DEVICE_HZ
+            self.stop.wait(max(0.0, next_t - time.monotonic()))
 
 
 def test_a_run_with_a_real_vut_and_a_simulated_target(

@@ -62,6 +62,7 @@ def test_the_keys_are_those_the_result_always_had() -> None:
         "interaction_start_s",
         "rationality_check_fired",
         "rationality_check_t_s",
+        "min_predicted_psi_s",
         "shield",
     ]
 

@@ -1273,6 +1273,16 @@ export interface components {
         CampaignSummary: {
             /** Collisions */
             collisions: number;
+            /**
+             * Collisions Started By Target
+             * @default 0
+             */
+            collisions_started_by_target: number;
+            /**
+             * Collisions Started By Vut
+             * @default 0
+             */
+            collisions_started_by_vut: number;
             /** Invalid By Reason */
             invalid_by_reason: {
                 [key: string]: number;
@@ -1281,6 +1291,16 @@ export interface components {
             mean_min_pet_error_s: number | null;
             /** Mean Min Pet Error Se S */
             mean_min_pet_error_se_s: number | null;
+            /**
+             * Overlaps
+             * @default 0
+             */
+            overlaps: number;
+            /**
+             * Overlaps Started By Target
+             * @default 0
+             */
+            overlaps_started_by_target: number;
             p_severe_under_p?: components["schemas"]["EstimateOut"] | null;
             /** Runs */
             runs: number;
@@ -1288,6 +1308,11 @@ export interface components {
             severe_conflict_ci: number[] | null;
             /** Severe Conflict Rate */
             severe_conflict_rate: number | null;
+            /**
+             * Target Limit Runs
+             * @default 0
+             */
+            target_limit_runs: number;
             /** Unmeasured Run Ids */
             unmeasured_run_ids: number[];
             /** Valid Runs */
