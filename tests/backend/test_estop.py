@@ -96,9 +96,12 @@ def test_every_participant_acknowledges_and_the_estop_is_confirmed(
         assert confirmed.confirmed_at is not None and confirmed.alarm is None
         for p in ps:
             assert [m.action for m in p.received] == ["estop"]
-        # The record was handed on at the start and again at the confirmation.
+        # The record was handed on at the start and, confirmed, again.  The first record goes
+        # out after the sends' flush (up to 20 ms): acknowledgements that came within it are in
+        # it already, so it may be confirmed itself.
         wait_for("the confirmed record", lambda: any(r.confirmed for r in records))
-        assert records[0].key == estop.key and not records[0].confirmed
+        assert {r.key for r in records} == {estop.key}
+        assert records[-1].confirmed
         time.sleep(3 * ALARM_AFTER_S)
         assert dispatcher.snapshot().alarm is None  # type: ignore[union-attr]
     finally:
