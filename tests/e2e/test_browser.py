@@ -15,27 +15,17 @@ from pathlib import Path
 from urllib.parse import unquote, urlsplit
 
 import pytest
-from playwright.sync_api import Browser, Page, expect, sync_playwright
+from playwright.sync_api import Browser, Page, expect
 
 from db import migrate
 from tests.conftest import new_database
+from tests.e2e.conftest import logged_in
 from tests.exchange.runs import vertices
 from tests.stack import Stack, running_stack
 from tests.viewers.test_rerun_log import rrd_entities, stream_entities
 from troublemaker.services import free_port
 
 pytestmark = [pytest.mark.browser, pytest.mark.database, pytest.mark.broker, pytest.mark.slow]
-
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--disable-quic",
-]
 
 
 @pytest.fixture(scope="module")
@@ -57,25 +47,10 @@ def stack(
             yield running
 
 
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Browser]:
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
-        yield b
-        b.close()
-
-
 @pytest.fixture
 def page(browser: Browser, stack: Stack) -> Iterator[Page]:
-    context = browser.new_context(viewport={"width": 1600, "height": 1000})
-    page = context.new_page()
-    page.goto(stack.url)
-    page.locator("input[name=username]").fill("admin")
-    page.locator("input[name=password]").fill("admin")
-    page.get_by_test_id("login-submit").click()
-    expect(page.get_by_test_id("schedule")).to_be_visible(timeout=15_000)
-    yield page
-    context.close()
+    with logged_in(browser, stack.url, viewport={"width": 1600, "height": 1000}) as page:
+        yield page
 
 
 def _schedule_and_arm(page: Page, stack: Stack) -> int:

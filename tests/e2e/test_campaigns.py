@@ -12,9 +12,8 @@ from tests.e2e import test_browser
 from tests.stack import Stack
 
 pytestmark = [pytest.mark.browser, pytest.mark.database, pytest.mark.broker, pytest.mark.slow]
-# The stack, the browser and a logged-in page: test_browser.py's fixtures.
+# The stack and a logged-in page: test_browser.py's fixtures (the browser: conftest.py).
 stack = test_browser.stack
-browser = test_browser.browser
 page = test_browser.page
 
 

@@ -9,11 +9,11 @@ import uuid
 from collections.abc import Iterator
 
 import pytest
-from playwright.sync_api import Browser, Page, expect, sync_playwright
+from playwright.sync_api import Browser, Page, expect
 
 from db import migrate
 from tests.conftest import new_database
-from tests.e2e.test_browser import CHROMIUM, CHROMIUM_ARGS
+from tests.e2e.conftest import logged_in
 from tests.stack import Stack, running_stack
 
 pytestmark = [pytest.mark.browser, pytest.mark.database, pytest.mark.broker, pytest.mark.slow]
@@ -35,25 +35,10 @@ def stack(
             yield running
 
 
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Browser]:
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
-        yield b
-        b.close()
-
-
 @pytest.fixture
 def page(browser: Browser, stack: Stack) -> Iterator[Page]:
-    context = browser.new_context(viewport={"width": 1280, "height": 800})
-    page = context.new_page()
-    page.goto(stack.url)
-    page.locator("input[name=username]").fill("admin")
-    page.locator("input[name=password]").fill("admin")
-    page.get_by_test_id("login-submit").click()
-    expect(page.get_by_test_id("schedule")).to_be_visible(timeout=15_000)
-    yield page
-    context.close()
+    with logged_in(browser, stack.url, viewport={"width": 1280, "height": 800}) as page:
+        yield page
 
 
 def test_go_nogo_confirm_arm_stop_one_and_judge_the_run(page: Page, stack: Stack) -> None:

@@ -10,11 +10,11 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from playwright.sync_api import Browser, Page, expect, sync_playwright
+from playwright.sync_api import Browser, Page, expect
 
 from db import migrate
 from tests.conftest import new_database
-from tests.e2e.test_browser import CHROMIUM, CHROMIUM_ARGS
+from tests.e2e.conftest import logged_in
 from tests.stack import Stack, running_stack
 
 pytestmark = [pytest.mark.browser, pytest.mark.database, pytest.mark.broker, pytest.mark.slow]
@@ -65,26 +65,11 @@ def stack(
             yield running
 
 
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Browser]:
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
-        yield b
-        b.close()
-
-
 @pytest.fixture
 def page(browser: Browser, stack: Stack) -> Iterator[Page]:
     # The operator's locale is not the test's: a US locale would default to 12 h times.
-    context = browser.new_context(viewport=VIEWPORT, locale="en-US")
-    page = context.new_page()
-    page.goto(stack.url)
-    page.locator("input[name=username]").fill("admin")
-    page.locator("input[name=password]").fill("admin")
-    page.get_by_test_id("login-submit").click()
-    expect(page.get_by_test_id("schedule")).to_be_visible(timeout=15_000)
-    yield page
-    context.close()
+    with logged_in(browser, stack.url, viewport=VIEWPORT, locale="en-US") as page:
+        yield page
 
 
 def _not_cropped(page: Page, where: str) -> None:

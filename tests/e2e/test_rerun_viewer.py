@@ -40,9 +40,9 @@ from tests.stack import Stack
 from tests.viewers.test_rerun_log import download_stream, rrd_recordings
 
 pytestmark = [pytest.mark.browser, pytest.mark.database, pytest.mark.broker, pytest.mark.slow]
-# The stack (with the Rerun viewer on), the browser and a logged-in page: test_browser.py's.
+# The stack (with the Rerun viewer on) and a logged-in page: test_browser.py's (the browser:
+# conftest.py).
 stack = test_browser.stack
-browser = test_browser.browser
 page = test_browser.page
 
 
